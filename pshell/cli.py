@@ -1,0 +1,168 @@
+"""Command line: ``python -m pshell [DECK] [-var NAME VALUE ...] [-log FILE] [-echo screen|log|both|none]
+[-screen none] [--check] [--debug] [--help]``.
+
+Without DECK the built-in default scene (``pshell/scenes/default.in``) runs.  Works the same under
+``mpirun -n N`` and ``python -m mpi4py -m pshell``.  Errors print one line (``ERROR: file:line:
+command: what was expected``) and every rank exits with status 1; an unexpected exception on one rank
+prints its traceback and aborts the MPI job, so nothing hangs.
+"""
+
+import sys
+import time
+from importlib import resources
+
+USAGE = """usage: python -m pshell [DECK] [options]
+
+Runs a LAMMPS-style input deck (rheo/shell bonds, fix rheo/oxidation, ...) on all MPI ranks.
+Without DECK, runs the built-in default scene.
+
+options:
+  -var NAME VALUE ...   define an index variable (several values allowed), as LAMMPS -var
+  -log FILE             log file (default log.pshell; 'none' for no log)
+  -echo MODE            echo deck lines to: screen, log, both or none (default log)
+  -screen none          no screen output (the log is still written)
+  --check               verify invariants every step (ownership, bonds, momentum); slower
+  --debug               show Python tracebacks for deck errors
+  -h, --help            this help
+"""
+
+
+def parse_args(argv):
+    opts = {"deck": None, "vars": {}, "log": "log.pshell", "echo": "log", "screen": True, "check": False,
+            "debug": False, "help": False}
+    i = 0
+    while i < len(argv):
+        a = argv[i]
+        if a in ("-h", "--help", "-help"):
+            opts["help"] = True
+            i += 1
+        elif a in ("-var", "-v"):
+            if i + 2 >= len(argv):
+                raise SystemExit(f"pshell: {a} needs a name and a value\n\n{USAGE}")
+            name = argv[i + 1]
+            j = i + 2
+            values = []
+            while j < len(argv) and not (argv[j].startswith("-") and not _is_number(argv[j])):
+                values.append(argv[j])
+                j += 1
+            if not values:
+                raise SystemExit(f"pshell: -var {name} needs a value\n\n{USAGE}")
+            opts["vars"][name] = values
+            i = j
+        elif a in ("-log", "-l", "-echo", "-e", "-screen", "-sc"):
+            if i + 1 >= len(argv):
+                raise SystemExit(f"pshell: {a} needs a value\n\n{USAGE}")
+            key = {"-l": "-log", "-e": "-echo", "-sc": "-screen"}.get(a, a)[1:]
+            val = argv[i + 1]
+            if key == "echo" and val not in ("screen", "log", "both", "none"):
+                raise SystemExit(f"pshell: -echo expects screen, log, both or none, got '{val}'")
+            if key == "screen":
+                if val != "none":
+                    raise SystemExit("pshell: -screen supports only 'none'")
+                opts["screen"] = False
+            else:
+                opts[key] = val
+            i += 2
+        elif a == "--check":
+            opts["check"] = True
+            i += 1
+        elif a == "--debug":
+            opts["debug"] = True
+            i += 1
+        elif a.startswith("-") and opts["deck"] is None and a not in ("-",):
+            raise SystemExit(f"pshell: unknown option '{a}'\n\n{USAGE}")
+        elif opts["deck"] is None:
+            opts["deck"] = a
+            i += 1
+        else:
+            raise SystemExit(f"pshell: unexpected argument '{a}'\n\n{USAGE}")
+    return opts
+
+
+def _is_number(s):
+    try:
+        float(s)
+        return True
+    except ValueError:
+        return False
+
+
+def _load_kernels(par):
+    """Import (compile or load from cache) the numba kernels on rank 0 first, then on the others:
+    numba's on-disk cache is not safe against several processes writing it at once."""
+    if par.rank != 0:
+        par.barrier()
+    from . import kernels  # noqa: F401
+    from .kernels import integrate, neighbor, pair, shell, surface  # noqa: F401
+    if par.rank == 0:
+        par.barrier()
+
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else argv
+    opts = parse_args(argv)
+    if opts["help"]:
+        print(USAGE)
+        return 0
+    from mpi4py import MPI
+
+    from .parallel.comm import Parallel
+    par = Parallel(MPI.COMM_WORLD)
+    _install_abort_hook(par)
+    _load_kernels(par)
+    from .errors import PshellError
+    from .session import Session
+
+    session = Session(par, logfile=opts["log"], echo=opts["echo"], screen=opts["screen"],
+                      variables={k: v for k, v in opts["vars"].items()}, check=opts["check"])
+    try:
+        if opts["deck"] is None:
+            with resources.as_file(resources.files("pshell") / "scenes" / "default.in") as path:
+                session.out.print(f"pshell: no deck given, running the built-in default scene ({path})")
+                session.run_file(str(path), label="default.in")
+        else:
+            session.run_file(opts["deck"])
+    except PshellError as e:
+        if opts["debug"]:
+            import traceback
+            traceback.print_exc()
+        session.out.error(str(e))
+        session.close()
+        _stop_together(par)
+        return 1
+    except KeyboardInterrupt:
+        session.out.error("interrupted")
+        par.comm.Abort(130)
+    session.finish()
+    return 0
+
+
+def _install_abort_hook(par):
+    """An exception escaping on one rank must not leave the others waiting in a collective."""
+    if par.size == 1:
+        return
+    previous = sys.excepthook
+
+    def hook(kind, value, tb):
+        previous(kind, value, tb)
+        sys.stderr.write(f"pshell: unexpected error on rank {par.rank}; aborting all ranks\n")
+        sys.stderr.flush()
+        par.comm.Abort(1)
+
+    sys.excepthook = hook
+
+
+def _stop_together(par, seconds=5.0):
+    """After an error: if every rank reaches this point (the error was collective) return, else abort
+    the job so the ranks still waiting in a collective do not hang."""
+    if par.size == 1:
+        return
+    req = par.comm.Ibarrier()
+    deadline = time.monotonic() + seconds
+    while not req.Test():
+        if time.monotonic() > deadline:
+            sys.stderr.write(f"pshell: rank {par.rank} stopped on an error the other ranks did not see; "
+                             f"aborting all ranks\n")
+            sys.stderr.flush()
+            par.comm.Abort(1)
+        time.sleep(0.01)

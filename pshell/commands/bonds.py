@@ -1,0 +1,155 @@
+"""Bond topology commands: create_bonds and delete_bonds (SPEC 1, 7)."""
+
+import numpy as np
+
+from ..deck.args import bounds, need, positive, to_float, to_int
+from ..errors import DeckError, NotImplementedInPshell
+from ..kernels import shell as kshell
+from ..state.bonds import BOND_DTYPE
+from . import command
+
+
+def _need_bonds(sim, what):
+    sim.require_box(what)
+    if sim.nbondtypes == 0:
+        raise DeckError(f"{what}: the box has no bond types (create_box ... bond/types N)")
+
+
+@command("create_bonds")
+def create_bonds(deck, args):
+    """``create_bonds single/bond T I J`` or ``create_bonds many G1 G2 T rmin rmax`` (new bonds are pending)."""
+    need(args, 1, "create_bonds single/bond T I J | many G1 G2 T rmin rmax")
+    sim = deck.sim
+    _need_bonds(sim, "create_bonds")
+    style = args[0]
+    if style == "single/bond":
+        if len(args) not in (4, 6):
+            raise DeckError("create_bonds single/bond: expected T I J [special yes|no]")
+        btype = to_int(args[1], "bond type")
+        if not 1 <= btype <= sim.nbondtypes:
+            raise DeckError(f"bond type {btype} is out of range 1..{sim.nbondtypes}")
+        t1, t2 = sorted((to_int(args[2], "atom id"), to_int(args[3], "atom id")))
+        if t1 == t2:
+            raise DeckError(f"create_bonds single/bond: cannot bond atom {t1} to itself")
+        p = sim.particles
+        owned = p.tag[:p.nlocal]
+        found = sim.par.sum(np.array([np.count_nonzero(owned == t1), np.count_nonzero(owned == t2)]))
+        for t, c in zip((t1, t2), found):
+            if c != 1:
+                raise DeckError(f"create_bonds single/bond: atom {t} does not exist")
+        pos = np.zeros((2, 3))
+        for k, t in enumerate((t1, t2)):
+            hit = np.flatnonzero(owned == t)
+            if len(hit):
+                pos[k] = p.x[hit[0]]
+        pos = sim.par.sum(pos)
+        dist = float(np.linalg.norm(sim.box.minimum_image(pos[0] - pos[1])))
+        if np.any(owned == t1):
+            rows = np.zeros(1, dtype=BOND_DTYPE)
+            rows["tag1"], rows["tag2"], rows["btype"] = t1, t2, btype
+            sim.bonds.append(rows)
+        sim.max_bond_created = max(sim.max_bond_created, dist)
+        sim.invalidate()
+        deck.out.print("Created 1 bonds")
+    elif style == "many":
+        if len(args) != 6:
+            raise DeckError(f"create_bonds many: expected G1 G2 T rmin rmax, got {len(args) - 1} values")
+        bit1, bit2 = sim.groups.bit(args[1]), sim.groups.bit(args[2])
+        btype = to_int(args[3], "bond type")
+        if not 1 <= btype <= sim.nbondtypes:
+            raise DeckError(f"bond type {btype} is out of range 1..{sim.nbondtypes}")
+        rmin = positive(to_float(args[4], "rmin"), "rmin", allow_zero=True)
+        rmax = positive(to_float(args[5], "rmax"), "rmax")
+        if rmin > rmax:
+            raise DeckError(f"create_bonds many: rmin {rmin:g} > rmax {rmax:g}")
+        sim.ensure_lists(min_cut=rmax)
+        p, b = sim.particles, sim.bonds
+        start, nbr = sim.neighbor_pairs()
+        cap = max(1024, 8 * p.nlocal)
+        while True:
+            out_a = np.zeros(cap, dtype=np.int64)
+            out_b = np.zeros(cap, dtype=np.int64)
+            m = kshell.pairs_in_shell(p.x, p.tag, p.mask, p.nlocal, start, nbr, bit1, bit2, rmin, rmax, out_a, out_b)
+            if m <= cap:
+                break
+            cap = 2 * m
+        a, c = out_a[:m], out_b[:m]
+        rows = np.zeros(m, dtype=BOND_DTYPE)
+        rows["tag1"], rows["tag2"], rows["btype"] = p.tag[a], p.tag[c], btype
+        # no duplicate of an existing bond of this type, nor two images of one pair
+        key_new = rows["tag1"] * (sim.maxtag + 1) + rows["tag2"]
+        live = b.btype[:b.n] == btype
+        key_old = b.tag1[:b.n][live] * (sim.maxtag + 1) + b.tag2[:b.n][live]
+        _, first = np.unique(key_new, return_index=True)
+        keep = np.zeros(m, dtype=bool)
+        keep[first] = True
+        keep &= ~np.isin(key_new, key_old)
+        rows, a, c = rows[keep], a[keep], c[keep]
+        b.append(rows, a, c)
+        total = int(sim.par.sum(len(rows)))
+        sim.max_bond_created = max(sim.max_bond_created, rmax)
+        sim.invalidate()
+        deck.out.print(f"Created {total} bonds")
+    else:
+        raise NotImplementedInPshell(f"create_bonds {style}", "supported: single/bond, many")
+
+
+@command("delete_bonds")
+def delete_bonds(deck, args):
+    """``delete_bonds G stats`` | ``delete_bonds G multi|bond T [remove]`` (turned-off bonds become type 0)."""
+    need(args, 2, "delete_bonds group style [args] [remove]")
+    sim = deck.sim
+    _need_bonds(sim, "delete_bonds")
+    b = sim.bonds
+    style = args[1]
+    rest = args[2:]
+    if style == "stats":
+        _stats(deck)
+        return
+    remove = "remove" in rest
+    rest = [r for r in rest if r not in ("remove", "special")]
+    if style == "multi":
+        sel_type = np.ones(b.n, dtype=bool)
+    elif style == "bond":
+        if len(rest) != 1:
+            raise DeckError("delete_bonds bond: expected a bond type (or range; 0 = broken bonds)")
+        if rest[0] == "0":
+            lo = hi = 0
+        else:
+            lo, hi = bounds(rest[0], sim.nbondtypes, "bond type")
+        sel_type = (b.btype[:b.n] >= lo) & (b.btype[:b.n] <= hi)
+    elif style in ("atom", "angle", "dihedral", "improper", "partial", "undo"):
+        raise NotImplementedInPshell(f"delete_bonds {style}", "supported: multi, bond T, stats")
+    else:
+        raise DeckError(f"delete_bonds: unknown style '{style}'")
+    sim.ensure_lists()
+    p = sim.particles
+    bit = sim.groups.bit(args[0])
+    in_group = ((p.mask[b.i1[:b.n]] & bit) != 0) & ((p.mask[b.i2[:b.n]] & bit) != 0)
+    sel = sel_type & in_group
+    nsel = int(sim.par.sum(int(np.count_nonzero(sel))))
+    if remove:
+        b.keep(~sel)
+    else:
+        b.btype[:b.n][sel] = 0
+        b.enabled[:b.n][sel] = 0
+        b.fbond[:b.n][sel] = 0.0
+    sim.invalidate(rebuild=False, forces=True)
+    deck.out.print(f"Deleting bonds ...\n  {nsel} bonds {'removed' if remove else 'turned off (type 0)'}")
+
+
+def _stats(deck):
+    """Counts per bond type, including type 0 (broken), split into pending and enabled (collective)."""
+    sim = deck.sim
+    b = sim.bonds
+    nt = sim.nbondtypes
+    t = b.btype[:b.n]
+    on = b.enabled[:b.n] == 1
+    counts = np.zeros((nt + 1, 2), dtype=np.int64)
+    np.add.at(counts, (t, on.astype(np.int64)), 1)
+    counts = sim.par.sum(counts)
+    lines = ["Bond statistics:", f"  type 0 (broken): {int(counts[0].sum())}"]
+    for k in range(1, nt + 1):
+        lines.append(f"  type {k}: {int(counts[k].sum())} ({int(counts[k, 0])} pending, {int(counts[k, 1])} enabled)")
+    lines.append(f"  {int(counts.sum())} bonds in the table, {int(counts[1:].sum())} of type > 0")
+    deck.out.print("\n".join(lines))

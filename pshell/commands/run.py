@@ -1,0 +1,141 @@
+"""The ``run`` command: set-up, the timestep loop with its outputs, and the LAMMPS-style summary."""
+
+import time
+
+import numpy as np
+
+from ..deck.args import to_int, yes_no
+from ..errors import DeckError, NotImplementedInPshell
+from ..timing import SECTIONS
+from . import command
+
+PROGRESS_SECONDS = 30.0   # a progress line when thermo has been silent this long
+
+
+@command("run")
+def run(deck, args):
+    """``run N [upto] [pre yes|no] [post yes|no]``"""
+    if not args:
+        raise DeckError("run: expected a number of steps")
+    sim = deck.sim
+    n = to_int(args[0], "number of steps")
+    upto = False
+    post = True
+    i = 1
+    while i < len(args):
+        if args[i] == "upto":
+            upto = True
+            i += 1
+        elif args[i] in ("pre", "post") and i + 1 < len(args):
+            if args[i] == "post":
+                post = yes_no(args[i + 1], "post")
+            i += 2
+        elif args[i] in ("start", "stop", "every"):
+            raise NotImplementedInPshell(f"run {args[i]}")
+        else:
+            raise DeckError(f"run: unexpected '{args[i]}'")
+    nsteps = n - sim.step if upto else n
+    if nsteps < 0:
+        raise DeckError(f"run {n} upto: the current step {sim.step} is already past {n}")
+    run_steps(sim, nsteps, post)
+
+
+def run_steps(sim, nsteps, post=True):
+    """Run ``nsteps`` timesteps with outputs (collective)."""
+    out = sim.out
+    sim.run_first = sim.step
+    sim.run_last = sim.step + nsteps
+    sim.setup()
+    for c in sim.computes.values():
+        c.init(sim)
+    sim.thermo.validate()
+    sim.timers.reset()
+    builds0 = sim.nbuilds
+    out.print(f"Setting up Verlet run ...\n  Unit style    : {sim.units.style}\n  Current step  : {sim.step}\n"
+              f"  Time step     : {sim.dt:g}")
+    sim.running = True
+    sim.run_wall_start = time.perf_counter()
+    try:
+        sim.thermo.header()
+        output_step(sim)
+        last_print = time.perf_counter()
+        for _ in range(nsteps):
+            sim.step_once()
+            if output_step(sim):
+                last_print = time.perf_counter()
+            elif time.perf_counter() - last_print > PROGRESS_SECONDS:
+                last_print = time.perf_counter()
+                _progress(sim)
+        loop = time.perf_counter() - sim.run_wall_start
+    finally:
+        sim.running = False
+    if post:
+        summary(sim, nsteps, loop, sim.nbuilds - builds0)
+    out.flush()
+
+
+def output_step(sim):
+    """Thermo, dumps and restart files due at this step (collective).  Returns True if thermo printed."""
+    t = sim.timers
+    t.start("output")
+    printed = False
+    if sim.thermo.due(sim.step):
+        sim.thermo.row()
+        printed = True
+    for d in sim.dumps:
+        if d.due(sim):
+            d.write(sim)
+    if sim.restart_writer is not None:
+        sim.restart_writer.maybe_write(sim)
+    t.stop("output")
+    return printed
+
+
+def _progress(sim):
+    done = sim.step - sim.run_first
+    total = sim.run_last - sim.run_first
+    el = time.perf_counter() - sim.run_wall_start
+    eta = el / max(done, 1) * (total - done)
+    sim.out.print(f"  progress: step {sim.step} ({done}/{total}, {100.0 * done / max(total, 1):.0f}%), "
+                  f"{el:.0f} s elapsed, about {eta:.0f} s to go")
+    sim.out.flush()
+
+
+def summary(sim, nsteps, loop, nbuilds):
+    """Loop time, performance and the timing breakdown, as LAMMPS prints them (collective)."""
+    par, out = sim.par, sim.out
+    natoms = sim.natoms
+    out.print(f"Loop time of {loop:g} on {par.size} procs for {nsteps} steps with {natoms} atoms\n")
+    if loop > 0 and nsteps > 0:
+        sps = nsteps / loop
+        per_day = sps * sim.dt * 86400.0
+        unit = "tau/day" if sim.units.style == "lj" else "s/day"
+        asps = sps * natoms
+        aunit, aval = ("Matom-step/s", asps / 1e6) if asps >= 1e6 else ("katom-step/s", asps / 1e3)
+        out.print(f"Performance: {per_day:.3f} {unit}, {sps:.3f} timesteps/s, {aval:.3f} {aunit}")
+        out.print(f"  ({asps:.6g} atom-steps/s on {par.size} MPI ranks)\n")
+    times = np.array([sim.timers.total[s] for s in SECTIONS])
+    mins, maxs, avgs = par.min(times), par.max(times), par.sum(times) / par.size
+    other = max(loop - float(avgs.sum()), 0.0)
+    out.print("MPI task timing breakdown:")
+    out.print("Section |  min time  |  avg time  |  max time  |%varavg| %total")
+    out.print("---------------------------------------------------------------")
+    for k, s in enumerate(SECTIONS):
+        var = 100.0 * (maxs[k] - mins[k]) / avgs[k] if avgs[k] > 0 else 0.0
+        pct = 100.0 * avgs[k] / loop if loop > 0 else 0.0
+        out.print(f"{s.capitalize():<8}| {mins[k]:<10.5g} | {avgs[k]:<10.5g} | {maxs[k]:<10.5g} |{var:6.1f} |{pct:6.2f}")
+    out.print(f"{'Other':<8}|            | {other:<10.5g} |            |       |"
+              f"{(100.0 * other / loop if loop > 0 else 0.0):6.2f}\n")
+    p = sim.particles
+    counts = np.array([p.nlocal, p.nghost, int(sim.nbr_start[p.nlocal]) if p.nlocal else 0], dtype=np.float64)
+    cmin, cmax, csum = par.min(counts), par.max(counts), par.sum(counts)
+    for k, name in enumerate(("Nlocal", "Nghost", "Neighs")):
+        out.print(f"{name + ':':<20}{csum[k] / par.size:g} ave {cmax[k]:g} max {cmin[k]:g} min")
+    out.print(f"\nTotal # of neighbors = {int(csum[2])}")
+    if natoms:
+        out.print(f"Ave neighs/atom = {csum[2] / natoms:g}")
+    out.print(f"Neighbor list builds = {nbuilds}")
+    b = sim.bonds
+    live = int(par.sum(int(np.count_nonzero(b.btype[:b.n] > 0))))
+    if sim.bond_style is not None:
+        out.print(f"Bonds of type > 0 = {live}")

@@ -1,0 +1,400 @@
+"""Set-up commands: units, dimension, boundary, atom_style, lattice, region, create_box,
+create_atoms, mass, timestep, neighbor, neigh_modify, comm_modify, newton, special_bonds, processors."""
+
+import numpy as np
+
+from ..deck.args import bounds, exactly, need, positive, to_float, to_int, yes_no
+from ..errors import DeckError, NotImplementedInPshell
+from ..geometry.lattice import Lattice
+from ..geometry.region import Region
+from ..state.box import Box
+from ..state.particles import MIGRATE_DTYPE
+from ..units import get_units
+from . import command
+
+ATOM_STYLES = {"atomic": "atomic", "bond": "bond", "rheo": "rheo", "hybrid rheo bond": "rheo/bond",
+               "hybrid bond rheo": "rheo/bond"}
+
+
+def _before_box(sim, what):
+    if sim.box is not None:
+        raise DeckError(f"{what} must come before the simulation box is defined")
+
+
+@command("units")
+def units(deck, args):
+    exactly(args, 1, "a unit style (lj or si)")
+    sim = deck.sim
+    _before_box(sim, "units")
+    sim.units = get_units(args[0])
+    sim.units_set = True
+    sim.dt = sim.units.dt
+    sim.neighbor.skin = sim.units.skin
+    if not sim.thermo.norm_set:
+        sim.thermo.norm = sim.units.style == "lj"
+
+
+@command("dimension")
+def dimension(deck, args):
+    exactly(args, 1, "2 or 3")
+    sim = deck.sim
+    _before_box(sim, "dimension")
+    if args[0] not in ("2", "3"):
+        raise DeckError(f"expected 2 or 3, got '{args[0]}'")
+    sim.dimension = int(args[0])
+
+
+@command("boundary")
+def boundary(deck, args):
+    sim = deck.sim
+    _before_box(deck.sim, "boundary")
+    sim.boundary = Box.parse_boundary(args)
+
+
+@command("atom_style")
+def atom_style(deck, args):
+    sim = deck.sim
+    _before_box(sim, "atom_style")
+    key = " ".join(args)
+    if key not in ATOM_STYLES:
+        if args and args[0] in ("molecular", "full", "angle", "charge", "sphere", "bpm/sphere", "ellipsoid",
+                                "body", "line", "tri", "dipole", "peri", "template", "hybrid"):
+            raise NotImplementedInPshell(f"atom_style {key}", "supported: atomic, bond, rheo, hybrid rheo bond")
+        raise DeckError(f"expected atomic, bond, rheo or hybrid rheo bond, got '{key}'")
+    sim.atom_style = ATOM_STYLES[key]
+
+
+@command("lattice")
+def lattice(deck, args):
+    need(args, 2, "a lattice style and a scale")
+    sim = deck.sim
+    try:
+        sim.lattice = Lattice.from_args(args, sim.units.style, sim.dimension)
+    except ValueError as e:
+        raise DeckError(str(e)) from None
+    if sim.lattice.style != "none":
+        sp = sim.lattice.spacing()
+        deck.out.print(f"Lattice spacing in x,y,z = {sp[0]:.8g} {sp[1]:.8g} {sp[2]:.8g}")
+
+
+@command("region")
+def region(deck, args):
+    need(args, 2, "a region ID and a style")
+    sim = deck.sim
+    rid = args[0]
+    if args[1] == "delete":
+        if rid not in sim.regions:
+            raise DeckError(f"region {rid} does not exist")
+        del sim.regions[rid]
+        return
+    if rid in sim.regions:
+        raise DeckError(f"region ID '{rid}' is already in use")
+    if args[1] not in ("block", "sphere", "cylinder"):
+        raise NotImplementedInPshell(f"region style {args[1]}", "supported: block, sphere, cylinder")
+    box_lo = sim.box.lo if sim.box is not None else None
+    box_hi = sim.box.hi if sim.box is not None else None
+    try:
+        sim.regions[rid] = Region.from_args(rid, args[1:], box_lo, box_hi, sim.lattice, sim.dimension)
+    except ValueError as e:
+        raise DeckError(str(e)) from None
+
+
+def get_region(sim, rid):
+    if rid not in sim.regions:
+        raise DeckError(f"unknown region '{rid}'")
+    return sim.regions[rid]
+
+
+@command("create_box")
+def create_box(deck, args):
+    """``create_box N region-ID [bond/types M] [extra/... K] ...``"""
+    need(args, 2, "the number of atom types and a region ID")
+    sim = deck.sim
+    _before_box(sim, "create_box")
+    if sim.atom_style is None:
+        sim.atom_style = "atomic"
+    ntypes = to_int(args[0], "number of atom types")
+    positive(ntypes, "number of atom types")
+    reg = get_region(sim, args[1])
+    if reg.style != "block" or not reg.interior:
+        raise DeckError("create_box needs a block region with side in (pshell has orthogonal boxes only)")
+    lo, hi = reg.bbox()
+    nbondtypes = 0
+    i = 2
+    while i < len(args):
+        kw = args[i]
+        if i + 1 >= len(args):
+            raise DeckError(f"create_box: keyword '{kw}' needs a value")
+        if kw == "bond/types":
+            nbondtypes = to_int(args[i + 1], "bond/types")
+            positive(nbondtypes, "bond/types", allow_zero=True)
+            if sim.atom_style == "atomic" and nbondtypes:
+                raise DeckError("create_box bond/types needs an atom style with bonds (bond, rheo, hybrid rheo bond)")
+        elif kw.startswith("extra/") or kw in ("angle/types", "dihedral/types", "improper/types"):
+            if kw in ("angle/types", "dihedral/types", "improper/types") and to_int(args[i + 1], kw) > 0:
+                raise NotImplementedInPshell(f"create_box {kw}", "pshell has bonds only")
+        else:
+            raise DeckError(f"create_box: unknown keyword '{kw}'")
+        i += 2
+    if sim.dimension == 2:
+        if sim.boundary[2] != ("p", "p"):
+            raise DeckError("a 2d simulation needs a periodic z boundary (boundary ... p)")
+        if not (lo[2] < 0 < hi[2]):
+            raise DeckError(f"a 2d box must straddle z = 0, got z from {lo[2]:g} to {hi[2]:g}")
+    sim.set_ntypes(ntypes, nbondtypes)
+    sim.set_box(Box(lo, hi, sim.boundary, sim.dimension))
+    deck.out.print(f"Created orthogonal box = ({lo[0]:.8g} {lo[1]:.8g} {lo[2]:.8g}) to "
+                   f"({hi[0]:.8g} {hi[1]:.8g} {hi[2]:.8g})")
+    g = sim.decomp.grid
+    deck.out.print(f"  {g[0]} by {g[1]} by {g[2]} MPI processor grid")
+
+
+def add_atoms(sim, x, atype, extra=None):
+    """Append atoms at positions ``x`` (n,3; the same array on all ranks, in tag order) with type(s)
+    ``atype``; each rank keeps the ones in its brick.  New tags follow the current maximum.
+    Collective.  ``extra`` maps field names to per-atom arrays (n,) to set.  Returns the count."""
+    n = len(x)
+    first = sim.maxtag + 1
+    rows = np.zeros(n, dtype=MIGRATE_DTYPE)
+    rows["tag"] = np.arange(first, first + n, dtype=np.int64)
+    rows["type"] = atype
+    rows["mask"] = 1
+    rows["x"] = x
+    rows["xref"] = x
+    rows["mass"] = sim.type_mass[rows["type"]]
+    for k, v in (extra or {}).items():
+        rows[k] = v
+    owner = sim.decomp.owner_rank(x) if n else np.zeros(0, dtype=np.int64)
+    sim.particles.append_local(rows[owner == sim.par.rank])
+    sim.update_natoms()
+    sim.maxtag = max(sim.maxtag, first + n - 1)
+    sim.invalidate()
+    return n
+
+
+def _box_points(sim, lo, hi):
+    """Lattice points in [lo, hi) clipped to the box, upper bound included on non-periodic sides."""
+    box = sim.box
+    lo = np.maximum(lo, box.lo)
+    hi = np.minimum(hi, box.hi).astype(np.float64)
+    for d in range(3):
+        if not box.periodic[d]:
+            hi[d] = hi[d] + 1e-6 * box.prd[d]
+    if sim.dimension == 2:
+        lo[2], hi[2] = -0.5, 0.5
+    return sim.lattice.points_in_box(lo, hi)
+
+
+@command("create_atoms")
+def create_atoms(deck, args):
+    """``create_atoms type box | region ID | single x y z | random N seed region-ID [units box|lattice]``"""
+    need(args, 2, "an atom type and a style (box, region, single, random)")
+    sim = deck.sim
+    sim.require_box("create_atoms")
+    atype = to_int(args[0], "atom type")
+    if not 1 <= atype <= sim.ntypes:
+        raise DeckError(f"atom type {atype} is out of range 1..{sim.ntypes}")
+    style = args[1]
+    if style == "box":
+        rest = args[2:]
+    elif style == "region":
+        need(args, 3, "create_atoms T region ID")
+        rest = args[3:]
+    elif style == "single":
+        need(args, 5, "create_atoms T single x y z")
+        rest = args[5:]
+    elif style == "random":
+        need(args, 5, "create_atoms T random N seed region-ID")
+        rest = args[5:]
+    else:
+        raise NotImplementedInPshell(f"create_atoms {style}", "supported: box, region, single, random")
+    units = "lattice"
+    i = 0
+    while i < len(rest):
+        if rest[i] == "units" and i + 1 < len(rest) and rest[i + 1] in ("box", "lattice"):
+            units = rest[i + 1]
+            i += 2
+        elif rest[i] in ("basis", "remap", "overlap", "maxtry", "mol", "ratio", "subset", "var", "set",
+                         "rotate", "radscale", "meshmode"):
+            raise NotImplementedInPshell(f"create_atoms keyword {rest[i]}")
+        else:
+            raise DeckError(f"create_atoms: unknown keyword '{rest[i]}'")
+    box = sim.box
+    if style in ("box", "region"):
+        if sim.lattice.style == "none":
+            raise DeckError(f"create_atoms {style} needs a lattice (use the lattice command first)")
+        if style == "box":
+            x = _box_points(sim, box.lo, box.hi)
+        else:
+            reg = get_region(sim, args[2])
+            ext = reg.bbox()
+            lo, hi = (box.lo, box.hi) if ext is None else ext
+            x = _box_points(sim, np.asarray(lo, float), np.asarray(hi, float))
+            x = x[reg.contains(x)]
+    elif style == "single":
+        x = np.array([[to_float(a, "coordinate") for a in args[2:5]]])
+        if units == "lattice":
+            x *= sim.lattice.spacing()
+        xin = x.copy()
+        for d in range(3):
+            if box.periodic[d]:
+                L = box.prd[d]
+                xin[:, d] = box.lo[d] + np.mod(xin[:, d] - box.lo[d], L)
+        if np.any(xin < box.lo) or np.any(xin > box.hi):
+            raise DeckError(f"create_atoms single: point {x[0].tolist()} is outside the box")
+        x = xin
+    else:
+        count = to_int(args[2], "number of atoms")
+        seed = to_int(args[3], "random seed")
+        positive(count, "number of atoms", allow_zero=True)
+        positive(seed, "random seed")
+        reg = get_region(sim, args[4])
+        ext = reg.bbox()
+        lo, hi = (box.lo.copy(), box.hi.copy()) if ext is None else (np.maximum(ext[0], box.lo),
+                                                                      np.minimum(ext[1], box.hi))
+        rng = np.random.default_rng(seed)
+        got = []
+        have, tries = 0, 0
+        while have < count:
+            trial = lo + (hi - lo) * rng.random((max(2 * (count - have), 64), 3))
+            if sim.dimension == 2:
+                trial[:, 2] = 0.0
+            trial = trial[reg.contains(trial)]
+            got.append(trial[:count - have])
+            have += len(got[-1])
+            tries += 1
+            if tries > 1000:
+                raise DeckError(f"create_atoms random: region {reg.id} is too small to place {count} atoms")
+        x = np.concatenate(got) if got else np.zeros((0, 3))
+    n = add_atoms(sim, x, atype)
+    deck.out.print(f"Created {n} atoms")
+
+
+@command("mass")
+def mass(deck, args):
+    exactly(args, 2, "an atom type (or range) and a mass")
+    sim = deck.sim
+    sim.require_box("mass")
+    lo, hi = bounds(args[0], sim.ntypes, "atom type")
+    m = positive(to_float(args[1], "mass"), "mass")
+    sim.type_mass[lo:hi + 1] = m
+    sim.type_mass_set[lo:hi + 1] = True
+    p = sim.particles
+    sel = (p.type[:p.nlocal] >= lo) & (p.type[:p.nlocal] <= hi)
+    p.mass[:p.nlocal][sel] = m
+    sim.invalidate(rebuild=True, forces=True)
+
+
+@command("timestep")
+def timestep(deck, args):
+    exactly(args, 1, "a timestep size")
+    dt = to_float(args[0], "timestep size")
+    if not dt > 0:
+        raise DeckError(f"timestep must be > 0, got {dt:g}")
+    deck.sim.dt = dt
+
+
+@command("neighbor")
+def neighbor(deck, args):
+    exactly(args, 2, "a skin distance and a style (bin)")
+    skin = positive(to_float(args[0], "neighbor skin"), "neighbor skin", allow_zero=True)
+    if args[1] not in ("bin", "nsq", "multi"):
+        raise DeckError(f"neighbor: expected bin, nsq or multi, got '{args[1]}'")
+    sim = deck.sim
+    if skin != sim.neighbor.skin:
+        sim.neighbor.skin = skin
+        sim.invalidate(rebuild=True, forces=False)
+
+
+@command("neigh_modify")
+def neigh_modify(deck, args):
+    s = deck.sim.neighbor
+    i = 0
+    while i < len(args):
+        kw = args[i]
+        if i + 1 >= len(args):
+            raise DeckError(f"neigh_modify: keyword '{kw}' needs a value")
+        val = args[i + 1]
+        if kw == "every":
+            s.every = int(positive(to_int(val, "every"), "every"))
+        elif kw == "delay":
+            s.delay = int(positive(to_int(val, "delay"), "delay", allow_zero=True))
+        elif kw == "check":
+            s.check = yes_no(val, "check")
+        elif kw == "once":
+            s.once = yes_no(val, "once")
+        elif kw in ("one", "page", "binsize", "cluster", "include", "collection/type", "collection/interval"):
+            pass
+        elif kw == "exclude":
+            raise NotImplementedInPshell("neigh_modify exclude")
+        else:
+            raise DeckError(f"neigh_modify: unknown keyword '{kw}'")
+        i += 2
+
+
+@command("comm_modify")
+def comm_modify(deck, args):
+    sim = deck.sim
+    i = 0
+    while i < len(args):
+        kw = args[i]
+        if i + 1 >= len(args):
+            raise DeckError(f"comm_modify: keyword '{kw}' needs a value")
+        if kw == "vel":
+            sim.comm_vel = yes_no(args[i + 1], "vel")
+        elif kw == "cutoff":
+            sim.comm_cutoff = positive(to_float(args[i + 1], "cutoff"), "cutoff", allow_zero=True)
+        elif kw in ("mode", "group", "cutoff/multi"):
+            if kw == "mode" and args[i + 1] != "single":
+                raise NotImplementedInPshell(f"comm_modify mode {args[i + 1]}")
+        else:
+            raise DeckError(f"comm_modify: unknown keyword '{kw}'")
+        i += 2
+
+
+@command("newton")
+def newton(deck, args):
+    if len(args) not in (1, 2) or any(a not in ("on", "off") for a in args):
+        raise DeckError("newton: expected on or off (and optionally a second on/off for bonds)")
+    deck.sim.newton = args[0] == "on"
+
+
+@command("special_bonds")
+def special_bonds(deck, args):
+    # accepted: shell bonds never change special lists, and pshell has no other bond style
+    deck.sim.warn_once("special_bonds", "special_bonds has no effect in pshell: rheo/shell bonds never "
+                       "change special lists, so pair forces act between bonded particles as between any others")
+
+
+@command("processors")
+def processors(deck, args):
+    need(args, 3, "Px Py Pz (numbers or *)")
+    sim = deck.sim
+    _before_box(sim, "processors")
+    grid = []
+    for a in args[:3]:
+        grid.append(None if a == "*" else int(positive(to_int(a, "processor count"), "processor count")))
+    if len(args) > 3:
+        raise NotImplementedInPshell(f"processors keyword {args[3]}")
+    prod = np.prod([g for g in grid if g is not None]) if any(g is not None for g in grid) else 1
+    if sim.par.size % prod:
+        raise DeckError(f"processors {' '.join(args[:3])} does not divide {sim.par.size} ranks")
+    sim.user_grid = grid
+
+
+@command("thermo")
+def thermo(deck, args):
+    exactly(args, 1, "an output interval")
+    n = to_int(args[0], "thermo interval")
+    deck.sim.thermo.every = int(positive(n, "thermo interval", allow_zero=True))
+
+
+@command("thermo_style")
+def thermo_style(deck, args):
+    deck.sim.thermo.set_style(args)
+
+
+@command("thermo_modify")
+def thermo_modify(deck, args):
+    deck.sim.thermo.modify(args)
+

@@ -1,0 +1,1 @@
+"""Reading LAMMPS-style input decks: expressions, commands and their execution."""

@@ -1,0 +1,57 @@
+"""Parsing of command arguments with messages that say what was expected."""
+
+from ..errors import DeckError
+
+
+def to_float(word, what):
+    """A float; ``what`` names the argument in the error ("timestep size")."""
+    try:
+        return float(word)
+    except (TypeError, ValueError):
+        raise DeckError(f"expected a number for {what}, got '{word}'") from None
+
+
+def to_int(word, what):
+    try:
+        v = float(word)
+    except (TypeError, ValueError):
+        raise DeckError(f"expected an integer for {what}, got '{word}'") from None
+    if not v.is_integer():
+        raise DeckError(f"expected an integer for {what}, got '{word}'")
+    return int(v)
+
+
+def positive(value, what, allow_zero=False):
+    if value < 0 or (value == 0 and not allow_zero):
+        raise DeckError(f"{what} must be {'>= 0' if allow_zero else '> 0'}, got {value:g}")
+    return value
+
+
+def bounds(word, nmax, what):
+    """LAMMPS type ranges: ``n``, ``*``, ``n*``, ``*n``, ``m*n`` -> inclusive (lo, hi) within 1..nmax."""
+    if "*" in word:
+        a, _, b = word.partition("*")
+        lo = to_int(a, what) if a else 1
+        hi = to_int(b, what) if b else nmax
+    else:
+        lo = hi = to_int(word, what)
+    if lo < 1 or hi > nmax or lo > hi:
+        raise DeckError(f"{what} '{word}' is out of range 1..{nmax}")
+    return lo, hi
+
+
+def yes_no(word, what):
+    if word not in ("yes", "no"):
+        raise DeckError(f"expected yes or no for {what}, got '{word}'")
+    return word == "yes"
+
+
+def need(args, n, usage):
+    """At least ``n`` arguments, else an error quoting the usage."""
+    if len(args) < n:
+        raise DeckError(f"expected {usage}")
+
+
+def exactly(args, n, usage):
+    if len(args) != n:
+        raise DeckError(f"expected {usage} ({n} argument{'s' if n != 1 else ''}), got {len(args)}")

@@ -1,0 +1,247 @@
+"""Reading and executing LAMMPS-style decks.
+
+Parsing rules (LAMMPS "Parsing rules"): a line ending in ``&`` continues on the next; text from an
+unquoted ``#`` is a comment; ``$x``, ``${name}`` and ``$(formula)`` (optionally ``$(formula:%fmt)``)
+are replaced by variable values, except inside quotes; the line is split into words at whitespace,
+with ``"..."``, ``'...'`` and ``\"\"\"...\"\"\"`` grouping words (the quotes are removed).  The
+``if`` and ``print`` commands substitute inside their quoted arguments themselves, when they run.
+
+Files are read on rank 0 and broadcast, so every rank executes the same commands.  Every error is
+raised as a :class:`~pshell.errors.DeckError` carrying ``file:line: command``.
+"""
+
+import re
+
+from ..errors import DeckError, PshellError
+from .context import SimContext
+from .expression import ExpressionError, parse
+from .variables import format_number
+
+NAME_CHARS = re.compile(r"[A-Za-z0-9_]")
+
+
+def logical_lines(text):
+    """Join ``&`` continuations (and lines inside triple quotes); yields (line, first line number)."""
+    out = []
+    buf, start, in_triple = "", None, False
+    for lineno, raw in enumerate(text.splitlines(), 1):
+        if start is None:
+            start = lineno
+        line = raw.rstrip("\r")
+        if raw.count('"""') % 2:
+            in_triple = not in_triple
+        if in_triple:
+            buf += line + "\n"
+            continue
+        stripped = line.rstrip()
+        if stripped.endswith("&") and not _in_comment(stripped):
+            buf += stripped[:-1] + " "
+            continue
+        out.append((buf + line, start))
+        buf, start = "", None
+    if buf:
+        out.append((buf, start))
+    return out
+
+
+def _in_comment(line):
+    """True if the trailing ``&`` of ``line`` sits inside a comment."""
+    return strip_comment(line).rstrip() != line.rstrip()
+
+
+def strip_comment(line):
+    """Remove text from the first ``#`` that is not inside quotes."""
+    quote = None
+    i = 0
+    while i < len(line):
+        if line.startswith('"""', i):
+            quote = None if quote == '"""' else ('"""' if quote is None else quote)
+            i += 3
+            continue
+        c = line[i]
+        if quote is None and c == "#":
+            return line[:i]
+        if c in "'\"" and (quote is None or quote == c):
+            quote = None if quote == c else c
+        i += 1
+    return line
+
+
+def split_words(line):
+    """Split at whitespace; quotes group and are removed.  Unbalanced quotes are an error."""
+    words, i, n = [], 0, len(line)
+    while i < n:
+        while i < n and line[i].isspace():
+            i += 1
+        if i >= n:
+            break
+        for q in ('"""', '"', "'"):
+            if line.startswith(q, i):
+                end = line.find(q, i + len(q))
+                if end < 0:
+                    raise DeckError(f"unbalanced quote {q} in: {line.strip()}")
+                words.append(line[i + len(q):end])
+                i = end + len(q)
+                break
+        else:
+            j = i
+            while j < n and not line[j].isspace():
+                j += 1
+            words.append(line[i:j])
+            i = j
+    return words
+
+
+class Deck:
+    """Executes deck lines on a Simulation; ``commands`` maps names to handlers ``f(deck, args)``."""
+
+    def __init__(self, sim, commands, known_lammps):
+        self.sim = sim
+        self.par = sim.par
+        self.out = sim.out
+        self.commands = commands
+        self.known_lammps = known_lammps
+        self.ctx = SimContext(sim)
+        self.where = None
+        self.files = []
+
+    # ---- files ---------------------------------------------------------------------------------------
+    def read_text(self, path):
+        """Text of ``path`` read on rank 0 and broadcast; a missing file is a DeckError on all ranks."""
+        text, err = None, None
+        if self.par.is_root:
+            try:
+                with open(path) as fh:
+                    text = fh.read()
+            except OSError as e:
+                err = f"cannot open '{path}': {e.strerror}"
+        text, err = self.par.bcast((text, err))
+        if err:
+            raise DeckError(err)
+        return text
+
+    def run_file(self, path, label=None):
+        text = self.read_text(path)
+        self.run_text(text, label or path)
+
+    def run_text(self, text, name):
+        self.files.append(name)
+        try:
+            for line, lineno in logical_lines(text):
+                self.execute(line, f"{name}:{lineno}")
+        finally:
+            self.files.pop()
+
+    # ---- one line --------------------------------------------------------------------------------------
+    def execute(self, line, where):
+        """Substitute, split and run one logical line; errors get ``where`` and the command name."""
+        saved = self.where
+        self.where = where
+        command = None
+        try:
+            text = strip_comment(line)
+            if not text.strip():
+                return
+            self.out.echo_line(line.rstrip())
+            subst = self.substitute(text)
+            if subst != text:
+                self.out.echo_line(subst.rstrip())
+            words = split_words(subst)
+            if not words:
+                return
+            command, args = words[0], words[1:]
+            handler = self.commands.get(command)
+            if handler is None:
+                if command in self.known_lammps:
+                    raise DeckError(f"pshell does not implement the command '{command}'")
+                raise DeckError(f"unknown command '{command}'")
+            handler(self, args)
+        except PshellError as e:
+            if isinstance(e, DeckError) and e.where is None:
+                e.where = f"{where}: {command}" if command else where
+            raise
+        finally:
+            self.where = saved
+
+    # ---- substitution ------------------------------------------------------------------------------------
+    def substitute(self, text):
+        """Replace ``$x``, ``${name}``, ``$(formula[:fmt])`` outside quotes."""
+        out, i, n, quote = [], 0, len(text), None
+        while i < n:
+            if text.startswith('"""', i):
+                quote = None if quote == '"""' else ('"""' if quote is None else quote)
+                out.append('"""')
+                i += 3
+                continue
+            c = text[i]
+            if c in "'\"" and (quote is None or quote == c):
+                quote = None if quote == c else c
+                out.append(c)
+                i += 1
+                continue
+            if c != "$" or quote is not None:
+                out.append(c)
+                i += 1
+                continue
+            value, i = self._expand(text, i)
+            out.append(value)
+        return "".join(out)
+
+    def substitute_all(self, text):
+        """Substitution that also works inside quotes (used by ``if`` and ``print``)."""
+        out, i = [], 0
+        while i < len(text):
+            if text[i] == "$":
+                value, i = self._expand(text, i)
+                out.append(value)
+            else:
+                out.append(text[i])
+                i += 1
+        return "".join(out)
+
+    def _expand(self, text, i):
+        """Expand the ``$`` reference starting at ``text[i]``; returns (value, next index)."""
+        n = len(text)
+        if i + 1 >= n:
+            raise DeckError("'$' at end of line: expected a variable name")
+        nxt = text[i + 1]
+        if nxt == "{":
+            end = text.find("}", i + 2)
+            if end < 0:
+                raise DeckError("unbalanced '${': expected '}'")
+            name = text[i + 2:end]
+            return self._variable_text(name), end + 1
+        if nxt == "(":
+            depth, j = 0, i + 1
+            while j < n:
+                if text[j] == "(":
+                    depth += 1
+                elif text[j] == ")":
+                    depth -= 1
+                    if depth == 0:
+                        break
+                j += 1
+            if j >= n:
+                raise DeckError("unbalanced '$(': expected ')'")
+            body = text[i + 2:j]
+            fmt = None
+            m = re.match(r"^(.*):(%[-+ 0#]*\d*(?:\.\d+)?[eEfgGdi])$", body, re.S)
+            if m:
+                body, fmt = m.group(1), m.group(2)
+            try:
+                val = parse(body).evaluate(self.ctx)
+            except ExpressionError as e:
+                raise DeckError(f"immediate variable $({body}): {e}") from None
+            text_val = (fmt % val) if fmt else format_number(val)
+            return text_val, j + 1
+        if NAME_CHARS.match(nxt):
+            return self._variable_text(nxt), i + 2
+        raise DeckError(f"invalid '$' reference '${nxt}': expected $x, ${{name}} or $(formula)")
+
+    def _variable_text(self, name):
+        try:
+            return self.sim.variables.as_text(name, self.ctx)
+        except KeyError:
+            raise DeckError(f"substitution for undefined variable '{name}'") from None
+        except ExpressionError as e:
+            raise DeckError(f"variable '{name}': {e}") from None

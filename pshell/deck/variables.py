@@ -1,0 +1,133 @@
+"""Deck variables (the ``variable`` command) and ``$`` substitution.
+
+Same on all ranks.  Styles:
+
+* ``index V1 V2 ...`` -- a list of strings, the first is current; a later definition of an existing
+  index variable is ignored (so ``-var`` on the command line overrides the deck, as in LAMMPS).
+* ``loop N`` -- like index with values 1..N; also ignored if it exists.
+* ``string TEXT`` -- one string, may be redefined.
+* ``equal EXPR`` -- a formula evaluated when used (global value).
+* ``atom EXPR`` -- a per-atom formula evaluated when used (rank-local array over owned atoms).
+* ``internal VALUE`` -- a number, may be redefined.
+* ``NAME delete`` removes a variable.
+"""
+
+from ..errors import DeckError, NotImplementedInPshell
+from .expression import ExpressionError, parse
+
+LAMMPS_ONLY_STYLES = ("world", "universe", "uloop", "getenv", "file", "atomfile", "python", "timer",
+                      "vector", "format")
+
+
+class Variable:
+    def __init__(self, name, style, values=None, expr=None):
+        self.name = name
+        self.style = style
+        self.values = values or []
+        self.which = 0
+        self.expr = expr
+
+
+class Variables:
+    """All variables of the deck; evaluation goes through an expression context (collective for
+    formulas that reduce over atoms)."""
+
+    def __init__(self, cmdline=None):
+        self.table = {}
+        for name, value in (cmdline or {}).items():
+            values = value if isinstance(value, (list, tuple)) else [value]
+            self.table[name] = Variable(name, "index", list(values))
+
+    def define(self, args):
+        """The ``variable`` command, ``args`` after the command word."""
+        if not args:
+            raise DeckError("variable: expected a name and a style")
+        name = args[0]
+        if not name.replace("_", "a").isalnum():
+            raise DeckError(f"variable: name '{name}' must be letters, digits and underscores")
+        if len(args) == 2 and args[1] == "delete":
+            self.table.pop(name, None)
+            return
+        if len(args) < 2:
+            raise DeckError(f"variable {name}: expected a style (index, loop, string, equal, atom, internal)")
+        style, rest = args[1], args[2:]
+        old = self.table.get(name)
+        if style in ("index", "loop"):
+            if old is not None:
+                return
+            if style == "index":
+                if not rest:
+                    raise DeckError(f"variable {name} index: expected at least one value")
+                self.table[name] = Variable(name, "index", list(rest))
+            else:
+                if len(rest) not in (1, 2) or not rest[0].isdigit() or int(rest[0]) < 1:
+                    raise DeckError(f"variable {name} loop: expected a positive integer count, got {' '.join(rest)}")
+                self.table[name] = Variable(name, "index", [str(i) for i in range(1, int(rest[0]) + 1)])
+            return
+        if old is not None and old.style != style:
+            raise DeckError(f"variable {name}: cannot redefine a(n) {old.style} variable as {style}")
+        if style == "string":
+            if len(rest) != 1:
+                raise DeckError(f"variable {name} string: expected one value (quote it if it has spaces), "
+                                f"got {len(rest)}")
+            self.table[name] = Variable(name, "string", [rest[0]])
+        elif style in ("equal", "atom"):
+            if not rest:
+                raise DeckError(f"variable {name} {style}: expected a formula")
+            text = " ".join(rest)
+            try:
+                expr = parse(text)
+            except ExpressionError as e:
+                raise DeckError(f"variable {name}: {e}") from None
+            self.table[name] = Variable(name, style, expr=expr)
+        elif style == "internal":
+            if len(rest) != 1:
+                raise DeckError(f"variable {name} internal: expected one number")
+            try:
+                value = float(rest[0])
+            except ValueError:
+                raise DeckError(f"variable {name} internal: expected a number, got '{rest[0]}'") from None
+            self.table[name] = Variable(name, "internal", [value])
+        elif style in LAMMPS_ONLY_STYLES:
+            raise NotImplementedInPshell(f"variable style {style}")
+        else:
+            raise DeckError(f"variable {name}: unknown style '{style}' (expected index, loop, string, "
+                            f"equal, atom or internal)")
+
+    def get(self, name):
+        if name not in self.table:
+            raise KeyError(name)
+        return self.table[name]
+
+    def evaluate(self, name, ctx):
+        """Value of a variable for an expression: float (index/string/internal/equal) or per-atom
+        array (atom).  Raises KeyError if undefined."""
+        var = self.get(name)
+        if var.style == "equal":
+            return var.expr.evaluate(ctx, peratom=False)
+        if var.style == "atom":
+            return var.expr.evaluate(ctx, peratom=True)
+        if var.style == "internal":
+            return var.values[0]
+        text = var.values[var.which]
+        try:
+            return float(text)
+        except ValueError:
+            try:
+                return parse(text).evaluate(ctx)
+            except ExpressionError:
+                raise ExpressionError(f"variable '{name}' holds '{text}', not a number") from None
+
+    def as_text(self, name, ctx):
+        """Text substituted for ``$name`` / ``${name}``."""
+        var = self.get(name)
+        if var.style in ("index", "string"):
+            return var.values[var.which]
+        if var.style == "atom":
+            raise DeckError(f"cannot substitute atom-style variable '{name}' into a command")
+        return format_number(self.evaluate(name, ctx))
+
+
+def format_number(value):
+    """Numbers substituted into commands, formatted as LAMMPS does (%.15g)."""
+    return f"{value:.15g}"

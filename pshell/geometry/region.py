@@ -1,0 +1,258 @@
+"""The ``region`` command: LAMMPS-style block, sphere and cylinder regions.
+
+All stored lengths are in box units.  With ``units lattice`` (the default, as in LAMMPS)
+the numbers in the deck are multiplied by the lattice spacings ``Lattice.spacing()``:
+per dimension for block bounds, sphere centre and cylinder centre/ends; the sphere radius
+by xlattice; the cylinder radius by the spacing of the first radial axis (ylattice for
+axis x, xlattice for axes y and z).  ``INF`` and ``EDGE`` are never scaled.
+
+Inside tests include the surface, as LAMMPS's ``inside()``: block lo <= x <= hi, sphere
+r <= R, cylinder radial distance r <= R and lo <= axial coordinate <= hi.  With ``side out``
+a point matches when it is not inside, so surface points match neither side.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pshell.geometry.lattice import Lattice
+
+_AXES = {"x": 0, "y": 1, "z": 2}
+_UNSUPPORTED_KEYWORDS = ("open", "move", "rotate")
+
+
+def _number(text: str, what: str, where: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"{where}: expected a number for {what}, got {text!r}") from None
+    if not math.isfinite(value):
+        raise ValueError(f"{where}: expected a finite number for {what}, got {text!r}")
+    return value
+
+
+class Region:
+    """A parsed ``region`` command (use :meth:`from_args`; the styles are subclasses).
+
+    Attributes:
+        id: the region ID.
+        style: 'block', 'sphere' or 'cylinder'.
+        interior: True for ``side in`` (default), False for ``side out``.
+    """
+
+    style = ""
+
+    def __init__(self, rid: str, interior: bool) -> None:
+        self.id = rid
+        self.interior = interior
+
+    def contains(self, x: np.ndarray) -> np.ndarray:
+        """Bool (n,) mask of the points x (n, 3, box units) that match the region, respecting
+        ``side``: inside-or-on-surface for side in, strictly outside for side out."""
+        x = np.asarray(x, dtype=np.float64)
+        if x.ndim != 2 or x.shape[1] != 3:
+            raise ValueError(f"region {self.id}: expected points of shape (n, 3), "
+                             f"got {x.shape}")
+        inside = self._inside(x)
+        return inside if self.interior else ~inside
+
+    def bbox(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(lo, hi) extent of the region's interior in box units, or None when that is
+        unbounded (an INF bound) or the region is ``side out``."""
+        if not self.interior:
+            return None
+        lo, hi = self._extent()
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+            return None
+        return lo, hi
+
+    def _inside(self, x: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def _extent(self) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    @classmethod
+    def from_args(cls, rid: str, args: list[str], box_lo, box_hi, lattice: Lattice | None,
+                  dimension: int) -> "Region":
+        """Build a region from the words after ``region ID`` in a deck.
+
+        Forms (lengths as described in the module docstring)::
+
+            block xlo xhi ylo yhi zlo zhi
+            sphere xc yc zc radius
+            cylinder x|y|z c1 c2 radius lo hi
+
+        followed by keywords ``side in|out`` and ``units box|lattice``.  Block bounds and the
+        cylinder ends may be ``INF`` (infinite on that side; ``-INF`` is also accepted for a
+        lower bound) or ``EDGE`` (the box bound on that side, from ``box_lo``/``box_hi``,
+        which may be None before the box exists).  ``units lattice`` needs a lattice (LAMMPS's
+        default is ``lattice none 1.0``, whose spacing is 1).  ``dimension`` (2 or 3) is the simulation dimension.  Raises
+        ValueError with a one-line message on bad input; ``open``, ``move`` and ``rotate``
+        are not implemented.
+        """
+        if dimension not in (2, 3):
+            raise ValueError(f"region {rid}: expected dimension 2 or 3, got {dimension!r}")
+        if not args:
+            raise ValueError(f"region {rid}: expected a style (block, sphere or cylinder)")
+        style = args[0]
+        if style not in _STYLE_CLASSES:
+            raise ValueError(f"region {rid}: expected a style (block, sphere or cylinder), "
+                             f"got {style!r}")
+        sub = _STYLE_CLASSES[style]
+        where = f"region {rid} {style}"
+        nvalues = sub.nargs
+        if len(args) - 1 < nvalues:
+            raise ValueError(f"{where}: expected {nvalues} values ({sub.syntax}), "
+                             f"got {len(args) - 1}")
+        values = args[1:1 + nvalues]
+
+        interior, lattice_units = True, True
+        keywords = args[1 + nvalues:]
+        iarg = 0
+        while iarg < len(keywords):
+            word = keywords[iarg]
+            if word in _UNSUPPORTED_KEYWORDS:
+                raise ValueError(f"{where}: keyword {word!r} is not implemented")
+            if word not in ("side", "units"):
+                raise ValueError(f"{where}: expected keyword 'side' or 'units', got {word!r}")
+            if iarg + 1 >= len(keywords):
+                raise ValueError(f"{where}: keyword {word!r} expects a value")
+            value = keywords[iarg + 1]
+            if word == "side":
+                if value not in ("in", "out"):
+                    raise ValueError(f"{where}: expected side in or out, got {value!r}")
+                interior = value == "in"
+            else:
+                if value not in ("box", "lattice"):
+                    raise ValueError(f"{where}: expected units box or lattice, got {value!r}")
+                lattice_units = value == "lattice"
+            iarg += 2
+
+        if lattice_units:
+            if lattice is None:
+                raise ValueError("region with units lattice needs a lattice command first "
+                                 "(or 'units box')")
+            scale = lattice.spacing()
+        else:
+            scale = np.ones(3)
+        bounds = _Bounds(where, box_lo, box_hi, scale)
+        return sub(rid, interior, values, bounds, where)
+
+
+class _Bounds:
+    """Converts the words of one region command into box-unit numbers."""
+
+    def __init__(self, where: str, box_lo, box_hi, scale: np.ndarray) -> None:
+        self.where = where
+        self.box_lo = box_lo
+        self.box_hi = box_hi
+        self.scale = scale
+
+    def length(self, text: str, what: str, d: int) -> float:
+        """A plain number scaled by the spacing of dimension d."""
+        return self.scale[d] * _number(text, what, self.where)
+
+    def bound(self, text: str, what: str, d: int, upper: bool) -> float:
+        """A lower or upper bound along dimension d: a number, INF, -INF (lower) or EDGE."""
+        if text == "EDGE":
+            box = self.box_hi if upper else self.box_lo
+            if box is None:
+                raise ValueError(f"{self.where}: EDGE needs a simulation box")
+            return float(box[d])
+        if text == "INF" or (text == "-INF" and not upper):
+            return math.inf if upper else -math.inf
+        try:
+            return self.length(text, what, d)
+        except ValueError:
+            infs = "INF" if upper else "INF, -INF"
+            raise ValueError(f"{self.where}: expected a number, {infs} or EDGE for {what}, "
+                             f"got {text!r}") from None
+
+
+class _Block(Region):
+    style = "block"
+    nargs = 6
+    syntax = "xlo xhi ylo yhi zlo zhi"
+
+    def __init__(self, rid, interior, values, bounds: _Bounds, where) -> None:
+        super().__init__(rid, interior)
+        lo, hi = np.empty(3), np.empty(3)
+        for d, c in enumerate("xyz"):
+            lo[d] = bounds.bound(values[2 * d], f"{c}lo", d, upper=False)
+            hi[d] = bounds.bound(values[2 * d + 1], f"{c}hi", d, upper=True)
+            if lo[d] > hi[d]:
+                raise ValueError(f"{where}: expected {c}lo <= {c}hi, got {lo[d]:g} > {hi[d]:g}")
+        self.lo, self.hi = lo, hi
+
+    def _inside(self, x):
+        return np.all((x >= self.lo) & (x <= self.hi), axis=1)
+
+    def _extent(self):
+        return self.lo.copy(), self.hi.copy()
+
+
+class _Sphere(Region):
+    style = "sphere"
+    nargs = 4
+    syntax = "xc yc zc radius"
+
+    def __init__(self, rid, interior, values, bounds: _Bounds, where) -> None:
+        super().__init__(rid, interior)
+        self.center = np.array([bounds.length(values[d], f"{c} centre", d)
+                                for d, c in enumerate("xyz")])
+        self.radius = bounds.length(values[3], "radius", 0)
+        if self.radius < 0.0:
+            raise ValueError(f"{where}: expected a radius >= 0, got {values[3]}")
+
+    def _inside(self, x):
+        delx = x[:, 0] - self.center[0]
+        dely = x[:, 1] - self.center[1]
+        delz = x[:, 2] - self.center[2]
+        return np.sqrt(delx * delx + dely * dely + delz * delz) <= self.radius
+
+    def _extent(self):
+        return self.center - self.radius, self.center + self.radius
+
+
+class _Cylinder(Region):
+    style = "cylinder"
+    nargs = 6
+    syntax = "axis c1 c2 radius lo hi"
+
+    def __init__(self, rid, interior, values, bounds: _Bounds, where) -> None:
+        super().__init__(rid, interior)
+        if values[0] not in _AXES:
+            raise ValueError(f"{where}: expected axis x, y or z, got {values[0]!r}")
+        self.axis = _AXES[values[0]]
+        #: the two radial dimensions, in LAMMPS's c1, c2 order
+        self.radial = tuple(d for d in range(3) if d != self.axis)
+        self.center = np.array([bounds.length(values[1 + n], f"c{1 + n}", d)
+                                for n, d in enumerate(self.radial)])
+        self.radius = bounds.length(values[3], "radius", self.radial[0])
+        if self.radius <= 0.0:
+            raise ValueError(f"{where}: expected a positive radius, got {values[3]}")
+        self.lo = bounds.bound(values[4], "lo", self.axis, upper=False)
+        self.hi = bounds.bound(values[5], "hi", self.axis, upper=True)
+        if self.lo > self.hi:
+            raise ValueError(f"{where}: expected lo <= hi, got {self.lo:g} > {self.hi:g}")
+
+    def _inside(self, x):
+        del1 = x[:, self.radial[0]] - self.center[0]
+        del2 = x[:, self.radial[1]] - self.center[1]
+        axial = x[:, self.axis]
+        return ((np.sqrt(del1 * del1 + del2 * del2) <= self.radius)
+                & (axial >= self.lo) & (axial <= self.hi))
+
+    def _extent(self):
+        lo, hi = np.empty(3), np.empty(3)
+        lo[self.axis], hi[self.axis] = self.lo, self.hi
+        for n, d in enumerate(self.radial):
+            lo[d] = self.center[n] - self.radius
+            hi[d] = self.center[n] + self.radius
+        return lo, hi
+
+
+_STYLE_CLASSES = {cls.style: cls for cls in (_Block, _Sphere, _Cylinder)}

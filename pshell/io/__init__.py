@@ -1,0 +1,1 @@
+"""Files: LAMMPS text dumps (reading), data files, restarts."""

@@ -1,0 +1,51 @@
+"""Velocity-Verlet half steps (``fix nve`` and ``fix rheo``), in LAMMPS's operation order."""
+
+import numpy as np
+
+from .jit import kernel
+
+
+@kernel("void(float64[:, ::1], float64[:, ::1], float64[:, ::1], float64[::1], int64[::1], int64, int64, "
+        "float64, float64)")
+def initial_integrate(x, v, f, mass, mask, groupbit, n, dtf, dtv):
+    """First half kick and drift of owned rows [0, n) in the group: v += dtf/m f; x += dtv v."""
+    for i in range(n):
+        if mask[i] & groupbit:
+            dtfm = dtf / mass[i]
+            v[i, 0] += dtfm * f[i, 0]
+            v[i, 1] += dtfm * f[i, 1]
+            v[i, 2] += dtfm * f[i, 2]
+            x[i, 0] += dtv * v[i, 0]
+            x[i, 1] += dtv * v[i, 1]
+            x[i, 2] += dtv * v[i, 2]
+
+
+@kernel("void(float64[:, ::1], float64[:, ::1], float64[::1], int64[::1], int64, int64, float64)")
+def final_integrate(v, f, mass, mask, groupbit, n, dtf):
+    """Second half kick of owned rows [0, n) in the group: v += dtf/m f."""
+    for i in range(n):
+        if mask[i] & groupbit:
+            dtfm = dtf / mass[i]
+            v[i, 0] += dtfm * f[i, 0]
+            v[i, 1] += dtfm * f[i, 1]
+            v[i, 2] += dtfm * f[i, 2]
+
+
+@kernel("int64(float64[:, ::1], float64[:, ::1], float64[:, ::1], int64)")
+def first_nonfinite(x, v, f, n):
+    """Row of the first owned particle with a NaN or infinite position, velocity or force, else -1."""
+    for i in range(n):
+        for d in range(3):
+            if not (np.isfinite(x[i, d]) and np.isfinite(v[i, d]) and np.isfinite(f[i, d])):
+                return i
+    return -1
+
+
+@kernel("float64(float64[:, ::1], float64[::1], int64[::1], int64, int64)")
+def kinetic_energy_sum(v, mass, mask, groupbit, n):
+    """Sum of m v^2 over owned rows in the group (mass length^2/time^2; twice the kinetic energy)."""
+    s = 0.0
+    for i in range(n):
+        if mask[i] & groupbit:
+            s += mass[i] * (v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1] + v[i, 2] * v[i, 2])
+    return s

@@ -1,0 +1,224 @@
+"""The rheo/shell bond: formation timer, pending-bond deletion, break test, force and damping.
+
+One call processes every bond of this rank in table order.  For a bond between rows ``a`` (tag1,
+owned) and ``b`` (nearest copy of tag2): ``d = x[a] - x[b]``, ``r = |d|``, ``dv = v[a] - v[b]``.
+
+Pending bond (``enabled == 0``), in a timestep (``tick``): deleted (``btype = -1``) if ``r > cut``
+(when ``cut[type] >= 0``) or a fluid end has ``rsurface > rsurf`` (when ``rsurf[type] >= 0``); otherwise
+``timer += dt`` and, once ``timer >= tform`` (within 1e-6 dt, so ten ticks of 0.1 reach 1.0),
+enabled with ``r0 = r``, its force applied in the same step.
+
+Enabled bond: broken if ``|r - r0| / r0 > eps_c`` (``btype = 0``, no force), else
+
+    F = 2 k (-dr + dr^3 / (r0^2 eps_c^2)) - gamma (d . dv) / r      (law soften; dr = r - r0)
+    F = 2 k (-dr - dr^3 / (r0^2 eps_c^2)) - gamma (d . dv) / r      (law stiffen)
+
+with F > 0 repulsive, ``f[a] += F d / r`` and ``f[b] -= F d / r``: the operation order of LAMMPS's
+``BondRHEOShell::compute``.  Outside a timestep (``tick == 0``, the force evaluation at the start of a
+run) nothing changes state: pending bonds are skipped and an enabled bond beyond its break strain
+applies no force (it breaks in the first step).
+"""
+
+import math
+
+import numpy as np
+
+from .jit import kernel
+
+TIMER_TOLERANCE = 1e-6  # fraction of dt by which the timer may fall short of t/form and still enable
+
+
+@kernel("int64(float64[:, ::1], float64[:, ::1], float64[:, ::1], int32[::1], float64[::1], "
+        "int64[::1], int64[::1], int32[::1], float64[::1], float64[::1], int8[::1], float64[::1], float64[::1], "
+        "int64, float64[::1], float64[::1], float64[::1], float64, float64, int64, int64, float64[::1], "
+        "float64[::1], int64[::1], int64[::1], float64[::1])")
+def shell_bonds(x, v, f, phase, rsurface, i1, i2, btype, r0, timer, enabled, fbond, rlen,
+                nb, k, ecrit, gamma, dt, tform, tick, law, cut, rsurf,
+                events, counts, tally):
+    """Process bonds [0, nb).  Writes ``fbond`` (scalar F) and ``rlen`` (r) per bond.
+
+    ``events`` (>= 2 nb) receives bond indices: broken ones from the front, newly enabled ones from
+    the back.  ``counts`` = [n broken, n enabled, n deleted].  ``tally`` (7,) accumulates
+    [0, virial xx, yy, zz, xy, xz, yz] (the bond reports no energy).  Returns 0.
+    """
+    nbroken = 0
+    nenabled = 0
+    ndeleted = 0
+    cap = events.shape[0]
+    for n in range(nb):
+        t = btype[n]
+        if t <= 0:
+            fbond[n] = 0.0
+            continue
+        a = i1[n]
+        b = i2[n]
+        delx = x[a, 0] - x[b, 0]
+        dely = x[a, 1] - x[b, 1]
+        delz = x[a, 2] - x[b, 2]
+        rsq = delx * delx + dely * dely + delz * delz
+        r = math.sqrt(rsq)
+        rlen[n] = r
+        fbond[n] = 0.0
+        rr0 = r0[n]
+        if enabled[n] == 0:
+            if tick == 0:
+                continue
+            ct = cut[t]
+            rs = rsurf[t]
+            if (ct >= 0.0 and r > ct) or (rs >= 0.0 and (
+                    (phase[a] == 0 and rsurface[a] > rs) or (phase[b] == 0 and rsurface[b] > rs))):
+                btype[n] = -1
+                ndeleted += 1
+                continue
+            timer[n] += dt
+            if timer[n] < tform - TIMER_TOLERANCE * dt:
+                continue
+            enabled[n] = 1
+            r0[n] = r
+            rr0 = r
+            nenabled += 1
+            events[cap - nenabled] = n
+        ec = ecrit[t]
+        e = (r - rr0) / rr0
+        if abs(e) > ec:
+            if tick:
+                btype[n] = 0
+                events[nbroken] = n
+                nbroken += 1
+            continue
+        rinv = 1.0 / r
+        dr = r - rr0
+        if law == 0:
+            fb = 2 * k[t] * (-dr + dr * dr * dr / (rr0 * rr0 * ec * ec))
+        else:
+            fb = 2 * k[t] * (-dr - dr * dr * dr / (rr0 * rr0 * ec * ec))
+        delvx = v[a, 0] - v[b, 0]
+        delvy = v[a, 1] - v[b, 1]
+        delvz = v[a, 2] - v[b, 2]
+        dot = delx * delvx + dely * delvy + delz * delvz
+        fb -= gamma[t] * dot * rinv
+        fbond[n] = fb
+        fb *= rinv
+        f[a, 0] += delx * fb
+        f[a, 1] += dely * fb
+        f[a, 2] += delz * fb
+        f[b, 0] -= delx * fb
+        f[b, 1] -= dely * fb
+        f[b, 2] -= delz * fb
+        tally[1] += delx * delx * fb
+        tally[2] += dely * dely * fb
+        tally[3] += delz * delz * fb
+        tally[4] += delx * dely * fb
+        tally[5] += delx * delz * fb
+        tally[6] += dely * delz * fb
+    counts[0] = nbroken
+    counts[1] = nenabled
+    counts[2] = ndeleted
+    return 0
+
+
+@kernel("int64(float64[:, ::1], int64[::1], int64[::1], int32[::1], float64[::1], int64, int64[::1], "
+        "int32[::1], int64[::1], int64[::1], int32[::1], int64, int64, float64, float64, int64, "
+        "int64[::1], int64[::1])")
+def oxidation_candidates(x, tag, mask, phase, rsurface, nlocal, start, nbr,
+                         bond_i1, bond_tag2, bond_type, nb, groupbit, cut, rsurf, btype,
+                         out_a, out_b):
+    """Pairs that ``fix rheo/oxidation`` bonds this step (SPEC 5), in neighbour-list order.
+
+    A pair qualifies if both ends are in the group, ``r <= cut``, it is not solid-solid, every fluid end
+    has ``rsurface <= rsurf``, and the lower-tag end has no bond of type ``btype`` to the other yet.
+    Writes (lower-tag row, other row) to ``out_a``/``out_b``; returns the count (may exceed their length:
+    then the caller grows them and calls again).
+    """
+    # bonds by owner row (CSR over i1), to test "already bonded"
+    head = np.zeros(nlocal + 1, dtype=np.int64)
+    for n in range(nb):
+        if bond_i1[n] >= 0:
+            head[bond_i1[n] + 1] += 1
+    for i in range(nlocal):
+        head[i + 1] += head[i]
+    fill = head[:nlocal].copy()
+    members = np.zeros(max(head[nlocal], 1), dtype=np.int64)
+    for n in range(nb):
+        a = bond_i1[n]
+        if a >= 0:
+            members[fill[a]] = n
+            fill[a] += 1
+    cutsq = cut * cut
+    cap = out_a.shape[0]
+    m = 0
+    for i in range(nlocal):
+        if not (mask[i] & groupbit):
+            continue
+        fluid_i = phase[i] == 0
+        if fluid_i and rsurface[i] > rsurf:
+            continue
+        for kk in range(start[i], start[i + 1]):
+            j = nbr[kk]
+            if not (mask[j] & groupbit):
+                continue
+            fluid_j = phase[j] == 0
+            if not fluid_i and not fluid_j:
+                continue
+            if fluid_j and rsurface[j] > rsurf:
+                continue
+            if tag[i] == tag[j]:
+                continue
+            d0 = x[i, 0] - x[j, 0]
+            d1 = x[i, 1] - x[j, 1]
+            d2 = x[i, 2] - x[j, 2]
+            if d0 * d0 + d1 * d1 + d2 * d2 > cutsq:
+                continue
+            if tag[i] < tag[j]:
+                a = i
+                b = j
+            else:
+                a = j
+                b = i
+            tb = tag[b]
+            have = False
+            for q in range(head[a], head[a + 1]):
+                n = members[q]
+                if bond_type[n] == btype and bond_tag2[n] == tb:
+                    have = True
+                    break
+            if have:
+                continue
+            if m < cap:
+                out_a[m] = a
+                out_b[m] = b
+            m += 1
+    return m
+
+
+@kernel("int64(float64[:, ::1], int64[::1], int64[::1], int64, int64[::1], int32[::1], int64, int64, "
+        "float64, float64, int64[::1], int64[::1])")
+def pairs_in_shell(x, tag, mask, nlocal, start, nbr, bit1, bit2, rmin, rmax, out_a, out_b):
+    """Pairs for ``create_bonds many``: one end in group 1 and the other in group 2, with
+    rmin <= r <= rmax (inclusive, as LAMMPS).  Output as in :func:`oxidation_candidates`."""
+    rminsq = rmin * rmin
+    rmaxsq = rmax * rmax
+    cap = out_a.shape[0]
+    m = 0
+    for i in range(nlocal):
+        for kk in range(start[i], start[i + 1]):
+            j = nbr[kk]
+            if tag[i] == tag[j]:
+                continue
+            if not ((mask[i] & bit1 and mask[j] & bit2) or (mask[i] & bit2 and mask[j] & bit1)):
+                continue
+            d0 = x[i, 0] - x[j, 0]
+            d1 = x[i, 1] - x[j, 1]
+            d2 = x[i, 2] - x[j, 2]
+            rsq = d0 * d0 + d1 * d1 + d2 * d2
+            if rsq < rminsq or rsq > rmaxsq:
+                continue
+            if m < cap:
+                if tag[i] < tag[j]:
+                    out_a[m] = i
+                    out_b[m] = j
+                else:
+                    out_a[m] = j
+                    out_b[m] = i
+            m += 1
+    return m

@@ -1,0 +1,1 @@
+"""Screen/log output, thermo, dumps and the broken-bond log."""

@@ -1,0 +1,190 @@
+"""Thermo output: the column header, one row every N steps and on the last step, and the
+end-of-run summary, laid out like LAMMPS's so that existing log parsers read it.
+
+Values are computed collectively (every rank takes part in the reductions); rank 0 prints.
+"""
+
+import re
+
+import numpy as np
+
+from ..deck.context import SimContext, compute_value
+from ..deck.expression import ExpressionError
+from ..errors import DeckError, NotImplementedInPshell
+from . import thermo_keywords as tk
+
+STYLE_ONE = ["step", "temp", "epair", "emol", "etotal", "press"]
+REF = re.compile(r"^([cfv])_([A-Za-z0-9_]+)(?:\[(\d+)\])?$")
+
+
+def c_format(fmt, value):
+    """Apply a C printf-style format (``%.15g``, ``%10d``) to a number."""
+    try:
+        if re.search(r"%[-+ 0#]*\d*[di]", fmt):
+            return fmt % int(round(value))
+        return fmt % value
+    except (TypeError, ValueError) as e:
+        raise DeckError(f"thermo_modify format '{fmt}' cannot format {value!r}: {e}") from None
+
+
+class Thermo:
+    """``thermo``, ``thermo_style`` and ``thermo_modify`` settings and output."""
+
+    def __init__(self, sim):
+        self.sim = sim
+        self.every = 0
+        self.keywords = list(STYLE_ONE)
+        self.norm = sim.units.style == "lj"
+        self.norm_set = False
+        self.format_line = None
+        self.format_int = None
+        self.format_float = None
+        self.format_col = {}
+        self.flush = False
+
+    def set_style(self, args):
+        if not args:
+            raise DeckError("thermo_style: expected one, multi or custom")
+        if args[0] == "one":
+            self.keywords = list(STYLE_ONE)
+        elif args[0] == "custom":
+            if len(args) < 2:
+                raise DeckError("thermo_style custom: expected at least one keyword")
+            for kw in args[1:]:
+                if kw not in tk.KEYWORDS and not REF.match(kw):
+                    raise DeckError(f"thermo_style custom: unknown keyword '{kw}'")
+            self.keywords = list(args[1:])
+        elif args[0] in ("multi", "yaml"):
+            raise NotImplementedInPshell(f"thermo_style {args[0]}", "use one or custom")
+        else:
+            raise DeckError(f"thermo_style: expected one or custom, got '{args[0]}'")
+        self.format_col = {}
+
+    def modify(self, args):
+        i = 0
+        while i < len(args):
+            kw = args[i]
+            if kw == "norm":
+                self.norm = _yesno(args, i, "thermo_modify norm")
+                self.norm_set = True
+                i += 2
+            elif kw == "flush":
+                self.flush = _yesno(args, i, "thermo_modify flush")
+                i += 2
+            elif kw == "format":
+                if i + 2 >= len(args) + 1 or i + 1 >= len(args):
+                    raise DeckError("thermo_modify format: expected line|int|float|N and a format")
+                what = args[i + 1]
+                if what == "none":
+                    self.format_line = self.format_int = self.format_float = None
+                    self.format_col = {}
+                    i += 2
+                    continue
+                if i + 2 >= len(args):
+                    raise DeckError(f"thermo_modify format {what}: expected a format string")
+                fmt = args[i + 2]
+                if what == "line":
+                    self.format_line = fmt.split()
+                elif what == "int":
+                    self.format_int = fmt
+                elif what == "float":
+                    self.format_float = fmt
+                elif what.isdigit():
+                    self.format_col[int(what)] = fmt
+                else:
+                    raise DeckError(f"thermo_modify format: expected line, int, float, N or none, got '{what}'")
+                i += 3
+            elif kw in ("lost", "lost/bond", "warn", "temp", "press", "line", "every"):
+                raise NotImplementedInPshell(f"thermo_modify {kw}")
+            else:
+                raise DeckError(f"thermo_modify: unknown keyword '{kw}'")
+
+    # ---- evaluation -----------------------------------------------------------------------------------
+    def validate(self):
+        """Check that every referenced compute, fix and variable exists (at run set-up)."""
+        sim = self.sim
+        for kw in self.keywords:
+            m = REF.match(kw)
+            if not m:
+                continue
+            kind, name, _ = m.groups()
+            if kind == "c" and name not in sim.computes:
+                raise DeckError(f"thermo keyword {kw}: no compute with ID '{name}'")
+            if kind == "f" and sim.fix_by_id(name) is None:
+                raise DeckError(f"thermo keyword {kw}: no fix with ID '{name}'")
+            if kind == "v":
+                try:
+                    sim.variables.get(name)
+                except KeyError:
+                    raise DeckError(f"thermo keyword {kw}: no variable '{name}'") from None
+
+    def values(self):
+        """Current values of all columns (collective)."""
+        sim = self.sim
+        ctx = SimContext(sim)
+        out = []
+        for kw in self.keywords:
+            m = REF.match(kw)
+            if m is None:
+                out.append(tk.value(sim, kw, self.norm))
+                continue
+            kind, name, idx = m.groups()
+            idx = int(idx) if idx else None
+            if kind == "c":
+                c = sim.computes[name]
+                v = compute_value(sim, c, idx)
+                if isinstance(v, np.ndarray):
+                    raise DeckError(f"thermo keyword {kw}: compute {name} gives per-atom values, not a global one")
+                if c.extensive and self.norm and sim.natoms:
+                    v /= sim.natoms
+            elif kind == "f":
+                v = sim.fix_by_id(name).value(sim, idx)
+            else:
+                try:
+                    v = sim.variables.evaluate(name, ctx)
+                except ExpressionError as e:
+                    raise DeckError(f"thermo keyword {kw}: {e}") from None
+                if isinstance(v, np.ndarray):
+                    raise DeckError(f"thermo keyword {kw}: atom-style variable cannot be printed by thermo")
+            out.append(v)
+        return out
+
+    def _is_int(self, kw):
+        return kw in tk.INT_KEYWORDS
+
+    def header(self):
+        cols = []
+        for kw in self.keywords:
+            name = tk.HEADERS.get(kw, kw)
+            cols.append(f"{name:^10} " if self._is_int(kw) else f"{name:^14} ")
+        self.sim.out.print("".join(cols).rstrip())
+
+    def row(self):
+        vals = self.values()
+        parts = []
+        for k, (kw, v) in enumerate(zip(self.keywords, vals)):
+            fmt = self.format_col.get(k + 1)
+            if fmt is None and self.format_line is not None and k < len(self.format_line):
+                fmt = self.format_line[k]
+            if fmt is None:
+                fmt = self.format_int if self._is_int(kw) else self.format_float
+            if fmt is not None:
+                parts.append(c_format(fmt, v) + " ")
+            elif self._is_int(kw):
+                parts.append(f"{int(v):10d} ")
+            else:
+                parts.append(f"{v:<14.8g} ")
+        self.sim.out.print("".join(parts).rstrip())
+        if self.flush:
+            self.sim.out.flush()
+
+    def due(self, step):
+        """True if a row is printed at ``step`` (every N steps, plus first and last of the run)."""
+        sim = self.sim
+        return step == sim.run_first or step == sim.run_last or (self.every > 0 and step % self.every == 0)
+
+
+def _yesno(args, i, what):
+    if i + 1 >= len(args) or args[i + 1] not in ("yes", "no"):
+        raise DeckError(f"{what}: expected yes or no")
+    return args[i + 1] == "yes"

@@ -1,0 +1,135 @@
+"""Global thermo quantities by LAMMPS keyword (collective; same value on all ranks).
+
+Energies follow LAMMPS: ``ke`` = kinetic energy through the temperature's degrees of freedom
+(``dof = dimension * N - dimension``), ``pe`` = pair + bond energy of the last force evaluation
+(shell bonds contribute 0), ``press`` from the kinetic term and the pair + bond virial.  Extensive
+keywords are divided by the atom count when ``thermo_modify norm yes`` (the lj default).
+"""
+
+import time
+
+import numpy as np
+
+from ..kernels import integrate as kint
+
+INT_KEYWORDS = {"step", "elapsed", "elaplong", "atoms", "bonds", "nbuild"}
+EXTENSIVE = {"pe", "ke", "etotal", "evdwl", "ecoul", "epair", "ebond", "eangle", "edihed", "eimp", "emol",
+             "elong", "etail", "enthalpy"}
+HEADERS = {"step": "Step", "elapsed": "Elapsed", "elaplong": "Elaplong", "dt": "Dt", "time": "Time",
+           "cpu": "CPU", "tpcpu": "T/CPU", "spcpu": "S/CPU", "atoms": "Atoms", "temp": "Temp", "press": "Press",
+           "pe": "PotEng", "ke": "KinEng", "etotal": "TotEng", "evdwl": "E_vdwl", "ecoul": "E_coul",
+           "epair": "E_pair", "ebond": "E_bond", "eangle": "E_angle", "edihed": "E_dihed", "eimp": "E_impro",
+           "emol": "E_mol", "elong": "E_long", "bonds": "Bonds", "vol": "Volume", "lx": "Lx", "ly": "Ly",
+           "lz": "Lz", "xlo": "Xlo", "xhi": "Xhi", "ylo": "Ylo", "yhi": "Yhi", "zlo": "Zlo", "zhi": "Zhi",
+           "fmax": "Fmax", "fnorm": "Fnorm", "density": "Density", "nbuild": "Nbuild"}
+
+
+def dof(sim):
+    """Degrees of freedom of the default temperature (LAMMPS ``compute temp``)."""
+    return sim.dimension * sim.natoms - sim.dimension
+
+
+def temperature(sim):
+    p = sim.particles
+    mv2 = sim.par.sum(kint.kinetic_energy_sum(p.v, p.mass, p.mask, 1, p.nlocal))
+    n = dof(sim)
+    return sim.units.mvv2e * mv2 / (n * sim.units.boltz) if n > 0 else 0.0
+
+
+def kinetic(sim):
+    return temperature(sim) * 0.5 * dof(sim) * sim.units.boltz
+
+
+def tally(sim):
+    """Global [energy, virial xx yy zz xy xz yz] of the last force evaluation."""
+    return sim.par.sum(sim.tally)
+
+
+def potential(sim):
+    return float(tally(sim)[0])
+
+
+def pressure(sim):
+    d = sim.dimension
+    vir = tally(sim)
+    trace = vir[1] + vir[2] + (vir[3] if d == 3 else 0.0)
+    n = dof(sim)
+    t = temperature(sim)
+    return (n * sim.units.boltz * t + trace) / d / sim.box.volume * sim.units.nktv2p
+
+
+def bond_count(sim):
+    b = sim.bonds
+    return int(sim.par.sum(int(np.count_nonzero(b.btype[:b.n] > 0))))
+
+
+def _fmax(sim):
+    p = sim.particles
+    m = float(np.abs(p.f[:p.nlocal]).max()) if p.nlocal else 0.0
+    return sim.par.max(m)
+
+
+def _fnorm(sim):
+    p = sim.particles
+    return float(np.sqrt(sim.par.sum(float((p.f[:p.nlocal] ** 2).sum()))))
+
+
+def _cpu(sim):
+    return time.perf_counter() - sim.run_wall_start if sim.running else 0.0
+
+
+KEYWORDS = {
+    "step": lambda s: s.step,
+    "elapsed": lambda s: s.step - s.run_first,
+    "elaplong": lambda s: s.step - s.run_first,
+    "dt": lambda s: s.dt,
+    "time": lambda s: s.time,
+    "cpu": _cpu,
+    "tpcpu": lambda s: 0.0,
+    "spcpu": lambda s: 0.0,
+    "atoms": lambda s: s.natoms,
+    "temp": temperature,
+    "press": pressure,
+    "pe": potential,
+    "ke": kinetic,
+    "etotal": lambda s: potential(s) + kinetic(s),
+    "evdwl": potential,
+    "epair": potential,
+    "ecoul": lambda s: 0.0,
+    "ebond": lambda s: 0.0,
+    "eangle": lambda s: 0.0,
+    "edihed": lambda s: 0.0,
+    "eimp": lambda s: 0.0,
+    "emol": lambda s: 0.0,
+    "elong": lambda s: 0.0,
+    "bonds": bond_count,
+    "vol": lambda s: s.box.volume,
+    "lx": lambda s: float(s.box.prd[0]),
+    "ly": lambda s: float(s.box.prd[1]),
+    "lz": lambda s: float(s.box.prd[2]),
+    "xlo": lambda s: float(s.box.lo[0]),
+    "xhi": lambda s: float(s.box.hi[0]),
+    "ylo": lambda s: float(s.box.lo[1]),
+    "yhi": lambda s: float(s.box.hi[1]),
+    "zlo": lambda s: float(s.box.lo[2]),
+    "zhi": lambda s: float(s.box.hi[2]),
+    "fmax": _fmax,
+    "fnorm": _fnorm,
+    "density": lambda s: s.par.sum(float(s.particles.mass[:s.particles.nlocal].sum())) / s.box.volume,
+    "nbuild": lambda s: s.nbuilds,
+}
+
+
+def value(sim, name, normalize=None):
+    """Value of thermo keyword ``name``; KeyError if unknown.  ``normalize`` (default: the thermo
+    setting) divides extensive energies by the atom count."""
+    if name not in KEYWORDS:
+        raise KeyError(name)
+    if name not in ("step", "elapsed", "elaplong", "dt", "time", "cpu", "tpcpu", "spcpu"):
+        sim.require_box(f"thermo keyword '{name}'")
+    v = KEYWORDS[name](sim)
+    if normalize is None:
+        normalize = sim.thermo.norm if sim.thermo is not None else False
+    if normalize and name in EXTENSIVE and sim.natoms:
+        v = v / sim.natoms
+    return v

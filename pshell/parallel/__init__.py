@@ -1,0 +1,1 @@
+"""Everything that calls MPI: the world, the decomposition, migration and ghost exchange."""

@@ -1,0 +1,214 @@
+"""Particle migration and ghost exchange (forward and reverse communication).
+
+All functions here are collective.  The ghost layer is built LAMMPS-style ("borders"): dimension by
+dimension, each rank sends to its lower and upper neighbour the particles (owned, or ghosts acquired
+in earlier dimensions) lying within ``cutghost`` of that face; if ``cutghost`` exceeds the brick width,
+several hops relay them further.  Each hop is a :class:`Swap` that records which rows were sent and
+the periodic shift applied, so later forward communication re-sends just positions (and whatever
+field is asked for) along the same path, and reverse communication sums ghost contributions back
+along it in reverse order.
+
+A swap whose partner is this rank itself (one rank along a periodic dimension) is a memory copy.
+"""
+
+import numpy as np
+from mpi4py import MPI
+
+from ..state.bonds import BOND_DTYPE
+from ..state.particles import BORDER_DTYPE, MIGRATE_DTYPE
+
+
+class Swap:
+    """One hop of the ghost exchange: rows ``sendlist`` go to ``send_rank`` shifted by ``shift``;
+    ``nrecv`` ghosts arrive from ``recv_rank`` into rows ``[first, first + nrecv)``."""
+
+    __slots__ = ("send_rank", "recv_rank", "sendlist", "shift", "first", "nrecv", "self_copy")
+
+    def __init__(self, send_rank, recv_rank, sendlist, shift, first, nrecv, self_copy):
+        self.send_rank = send_rank
+        self.recv_rank = recv_rank
+        self.sendlist = sendlist
+        self.shift = shift
+        self.first = first
+        self.nrecv = nrecv
+        self.self_copy = self_copy
+
+
+class Exchange:
+    """Migration and ghost communication for one rank's :class:`~pshell.state.particles.Particles`."""
+
+    def __init__(self, par, decomp, particles):
+        self.par = par
+        self.decomp = decomp
+        self.p = particles
+        self.swaps = []
+        self.cutghost = 0.0
+
+    # ---- migration ------------------------------------------------------------------------------------
+    def migrate(self, bonds):
+        """Send every owned particle (and the bonds it owns as lower tag) to the rank owning its brick.
+
+        Positions must already be wrapped.  Ghosts are dropped.  Works for any distance travelled (used
+        also to distribute freshly created or read particles), at the cost of one Alltoallv for particles
+        and one for bonds.
+        """
+        p, par = self.p, self.par
+        p.clear_ghosts()
+        if par.size == 1:
+            return
+        n = p.nlocal
+        dest = self.decomp.owner_rank(p.x[:n])
+        moving = dest != par.rank
+        nmove = int(np.count_nonzero(moving))
+        if not par.any(nmove > 0):
+            return
+        idx = np.flatnonzero(moving)
+        rows = p.pack(idx, MIGRATE_DTYPE)
+        # bonds follow their lower-tag particle: find the owner row of each bond by tag
+        brows = np.zeros(0, dtype=BOND_DTYPE)
+        bdest = np.zeros(0, dtype=np.int64)
+        if bonds.n:
+            row_of = _owned_row_of_tags(p.tag[:n], bonds.tag1[:bonds.n])
+            bmove = moving[row_of]
+            if np.any(bmove):
+                bidx = np.flatnonzero(bmove)
+                brows = bonds.rows(bidx)
+                bdest = dest[row_of[bidx]]
+                bonds.keep(~bmove)
+        p.keep_local(~moving)
+        incoming = par.alltoall_rows(rows, dest[idx])
+        p.append_local(incoming)
+        bin_ = par.alltoall_rows(brows, bdest)
+        if len(bin_):
+            bonds.append(bin_)
+
+    def distribute(self, rows, brows):
+        """Place structured particle ``rows`` and bond ``brows`` held anywhere onto their owners.
+
+        Used by ``read_restart`` / ``read_data``: each rank passes the slab it read; the rows go to
+        the rank owning their position, the bonds to the owner of their tag1 (found by an exchange of
+        tag owners).  Appends the particles to the local store and returns this rank's bonds.
+        """
+        par = self.par
+        dest = self.decomp.owner_rank(rows["x"]) if len(rows) else np.zeros(0, dtype=np.int64)
+        mine = par.alltoall_rows(rows, dest)
+        self.p.append_local(mine)
+        if par.size == 1:
+            missing = np.setdiff1d(brows["tag1"], mine["tag"])
+            par.check(f"bond refers to atom {int(missing[0])}, which does not exist" if len(missing) else None)
+            return brows
+        # owner of each tag: every rank publishes (tag, rank) for its new rows
+        owners = np.zeros(len(mine), dtype=[("tag", np.int64), ("rank", np.int64)])
+        owners["tag"] = mine["tag"]
+        owners["rank"] = par.rank
+        allown = par.allgather_rows(owners)
+        order = np.argsort(allown["tag"])
+        tags_sorted = allown["tag"][order]
+        pos = np.clip(np.searchsorted(tags_sorted, brows["tag1"]), 0, max(len(tags_sorted) - 1, 0))
+        found = tags_sorted[pos] == brows["tag1"] if len(tags_sorted) else np.zeros(len(brows), dtype=bool)
+        missing = None
+        if not np.all(found):
+            b = brows[~found][0]
+            missing = f"bond {int(b['tag1'])}-{int(b['tag2'])} refers to atom {int(b['tag1'])}, which does not exist"
+        par.check(missing)
+        bdest = allown["rank"][order][pos]
+        return par.alltoall_rows(brows, bdest)
+
+    # ---- ghosts ------------------------------------------------------------------------------------------
+    def borders(self, cutghost):
+        """Rebuild the ghost layer so every particle within ``cutghost`` of this brick is present."""
+        p, dec, box = self.p, self.decomp, self.decomp.box
+        p.clear_ghosts()
+        self.swaps = []
+        self.cutghost = cutghost
+        sublo, subhi = dec.sublo, dec.subhi
+        width = dec.brick_width()
+        for d in range(box.dimension):
+            if dec.grid[d] == 1 and not box.periodic[d]:
+                continue
+            nhop = max(1, int(np.ceil(cutghost / width[d])))
+            nbase = p.nall
+            for direction in (0, 1):  # 0: send to lower neighbour, 1: send to upper
+                send_rank = dec.neighbors[d][direction]
+                recv_rank = dec.neighbors[d][1 - direction]
+                shift = np.zeros(3)
+                if box.periodic[d]:
+                    if direction == 0 and dec.coords[d] == 0:
+                        shift[d] = box.prd[d]
+                    elif direction == 1 and dec.coords[d] == dec.grid[d] - 1:
+                        shift[d] = -box.prd[d]
+                cand_lo, cand_hi = 0, nbase
+                for _ in range(nhop):
+                    xs = p.x[cand_lo:cand_hi, d]
+                    if send_rank == MPI.PROC_NULL:
+                        sel = np.zeros(0, dtype=np.int64)
+                    elif direction == 0:
+                        sel = cand_lo + np.flatnonzero(xs < sublo[d] + cutghost)
+                    else:
+                        sel = cand_lo + np.flatnonzero(xs >= subhi[d] - cutghost)
+                    first = p.nall
+                    nrecv = self._exchange_border_rows(sel, send_rank, recv_rank, shift)
+                    self.swaps.append(Swap(send_rank, recv_rank, sel, shift, first, nrecv,
+                                           send_rank == self.par.rank))
+                    cand_lo, cand_hi = first, first + nrecv
+
+    def _exchange_border_rows(self, sel, send_rank, recv_rank, shift):
+        p = self.p
+        rows = p.pack(sel, BORDER_DTYPE)
+        rows["x"] += shift
+        if send_rank == self.par.rank:
+            p.append_ghosts(rows)
+            return len(rows)
+        comm = self.par.comm
+        cnt = np.array([len(rows)], dtype=np.int64)
+        rcnt = np.zeros(1, dtype=np.int64)
+        comm.Sendrecv(cnt, dest=send_rank, recvbuf=rcnt, source=recv_rank)
+        recv = np.empty(int(rcnt[0]), dtype=BORDER_DTYPE)
+        comm.Sendrecv(rows.view(np.uint8), dest=send_rank, recvbuf=recv.view(np.uint8), source=recv_rank)
+        p.append_ghosts(recv)
+        return len(recv)
+
+    # ---- forward / reverse ----------------------------------------------------------------------------------
+    def forward(self, name):
+        """Copy field ``name`` (or an array of per-row values) of the owners onto their ghosts;
+        positions (``"x"``) get the periodic shift."""
+        arr = getattr(self.p, name) if isinstance(name, str) else name
+        is_x = isinstance(name, str) and name == "x"
+        comm = self.par.comm
+        for s in self.swaps:
+            if s.self_copy:
+                if is_x:
+                    arr[s.first:s.first + s.nrecv] = arr[s.sendlist] + s.shift
+                else:
+                    arr[s.first:s.first + s.nrecv] = arr[s.sendlist]
+                continue
+            buf = arr[s.sendlist]
+            if is_x:
+                buf += s.shift
+            comm.Sendrecv(buf, dest=s.send_rank, recvbuf=arr[s.first:s.first + s.nrecv], source=s.recv_rank)
+
+    def reverse(self, name, op="sum"):
+        """Fold ghost values of field ``name`` (or an array) back into their owners: ``sum``
+        (forces, counts), ``min`` (distances) or ``max`` (flags), walking the swaps in reverse."""
+        arr = getattr(self.p, name) if isinstance(name, str) else name
+        comm = self.par.comm
+        for s in reversed(self.swaps):
+            ghost = arr[s.first:s.first + s.nrecv]
+            if s.self_copy:
+                buf = ghost.copy()
+            else:
+                buf = np.empty((len(s.sendlist),) + arr.shape[1:], dtype=arr.dtype)
+                comm.Sendrecv(np.ascontiguousarray(ghost), dest=s.recv_rank, recvbuf=buf, source=s.send_rank)
+            if op == "sum":
+                arr[s.sendlist] += buf
+            elif op == "min":
+                arr[s.sendlist] = np.minimum(arr[s.sendlist], buf)
+            else:
+                arr[s.sendlist] = np.maximum(arr[s.sendlist], buf)
+
+
+def _owned_row_of_tags(owned_tags, tags):
+    """Row in ``owned_tags`` of each entry of ``tags`` (all must be present)."""
+    order = np.argsort(owned_tags, kind="stable")
+    pos = np.searchsorted(owned_tags[order], tags)
+    return order[pos]

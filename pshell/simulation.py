@@ -1,0 +1,532 @@
+"""The simulation: state, styles and the timestep loop in the order of SPEC section 2.
+
+One :class:`Simulation` exists per process; every rank holds one and they execute the same deck
+commands in lockstep.  Attributes marked *rank-local* hold this rank's part only; the rest is the
+same on all ranks.
+
+Order of one timestep (``Simulation.step_once``):
+
+1. ``initial_integrate`` fixes (``fix nve`` / ``fix rheo``): half kick and drift;
+2. neighbour check: if the rebuild criterion holds, wrap, migrate, rebuild ghosts and lists,
+   otherwise forward ghost positions (and velocities);
+3. ``post_integrate`` fixes (``fix rheo/oxidation``): new pending bonds from the previous step's
+   surface classification, using current positions;
+4. ``pre_force`` fixes (``fix rheo`` surface detection) from current positions;
+5. forces: zero, pair style, bond style (timers, deletion, enabling, breaking, forces), reverse
+   communication of ghost forces; then ``post_force`` fixes (``fix setforce``, ``fix enforce2d``);
+6. ``end_of_force`` hooks: broken-bond records published when ``step % N == 0``;
+7. ``final_integrate`` fixes: second half kick; collective checks (non-finite values, warnings);
+   outputs (thermo, dumps, restarts) for this step.
+
+Forces are state (SPEC 2): :meth:`Simulation.setup` recomputes them only if a command changed the
+state since they were computed, so ``run 400`` and ``run 200`` twice are bitwise identical.
+"""
+
+import numpy as np
+
+from .errors import DeckError, RunError
+from .geometry.lattice import Lattice
+from .kernels import integrate as kint
+from .kernels import neighbor as kneigh
+from .parallel.decomposition import Decomposition
+from .parallel.exchange import Exchange
+from .state.bonds import BondTable
+from .state.particles import Particles
+from .styles.base import FIX_HOOKS
+from .timing import Timers
+from .units import get_units
+
+MAX_GROUPS = 63
+TALLY_SIZE = 7  # energy, virial xx yy zz xy xz yz
+
+
+class NeighborSettings:
+    """``neighbor`` / ``neigh_modify`` settings (skin in length units)."""
+
+    def __init__(self, skin):
+        self.skin = skin
+        self.every = 1
+        self.delay = 0
+        self.check = True
+        self.once = False
+
+
+class Groups:
+    """Group names and their mask bits (bit 0 is ``all``).  Same on all ranks."""
+
+    def __init__(self):
+        self.bits = {"all": 0}
+
+    def bit(self, name, where="group"):
+        if name not in self.bits:
+            raise DeckError(f"unknown group '{name}' (defined: {', '.join(self.bits)})")
+        return 1 << self.bits[name]
+
+    def create(self, name):
+        if name in self.bits:
+            return 1 << self.bits[name]
+        used = set(self.bits.values())
+        free = next((b for b in range(MAX_GROUPS) if b not in used), None)
+        if free is None:
+            raise DeckError(f"too many groups (at most {MAX_GROUPS})")
+        self.bits[name] = free
+        return 1 << free
+
+
+class Simulation:
+    """All state of a pshell run on this rank, and the run loop."""
+
+    def __init__(self, par, out):
+        self.par = par
+        self.out = out
+        self.units = get_units("lj")
+        self.units_set = False
+        self.dimension = 3
+        self.boundary = [("p", "p")] * 3
+        self.atom_style = None
+        self.box = None
+        self.decomp = None
+        self.exchange = None
+        self.particles = Particles()          # rank-local
+        self.bonds = BondTable()              # rank-local
+        self.natoms = 0
+        self.maxtag = 0
+        self.ntypes = 0
+        self.nbondtypes = 0
+        self.type_mass = np.zeros(1)
+        self.type_mass_set = np.zeros(1, dtype=bool)
+        self.groups = Groups()
+        self.regions = {}
+        self.lattice = Lattice.from_args(["none", "1.0"], "lj", 3)   # LAMMPS's default lattice
+        self.pair = None
+        self.bond_style = None
+        self.fixes = []
+        self.computes = {}
+        self.dumps = []
+        self.variables = None                 # set by the deck executor
+        self.thermo = None                    # set by the deck executor
+        self.restart_writer = None
+        self.dt = self.units.dt
+        self.step = 0
+        self.time = 0.0
+        self.neighbor = NeighborSettings(self.units.skin)
+        self.comm_vel = False
+        self.comm_cutoff = 0.0
+        self.nbuilds = 0
+        self.run_wall_start = 0.0
+        self.newton = True
+        self.user_grid = None
+        # neighbour list (rank-local)
+        self.nbr_start = np.zeros(1, dtype=np.int64)
+        self.nbr = np.zeros(1024, dtype=np.int32)
+        self.cutneigh = 0.0
+        self.cutghost = 0.0
+        self.last_build = -1
+        self.tagmap = np.full(1, -1, dtype=np.int64)
+        self.sametag = np.zeros(1, dtype=np.int64)
+        # dirty flags: see invalidate()
+        self.needs_rebuild = True
+        self.restore_from_hold = False
+        self.forces_valid = False
+        self.tally = np.zeros(TALLY_SIZE)     # rank-local pair + bond energy/virial of the last force call
+        self.timers = Timers()
+        self.running = False
+        self.run_first = 0
+        self.run_last = 0
+        self.warned = set()
+        self.local_error = None
+        self.max_bond_created = 0.0           # longest distance at which a bond was created (length)
+        self.saved_fix_states = {}            # fix ID -> (style, state) from a restart file
+        self._stability = None                # per bond type: worst dt*omega and dt*gamma/mu this step
+        self.checks = None                    # invariant checker (--check)
+
+    # ---- set-up helpers ------------------------------------------------------------------------------
+    def require_box(self, what):
+        if self.box is None:
+            raise DeckError(f"{what} needs a simulation box (create_box, read_data or read_restart first)")
+
+    def set_box(self, box):
+        """Install a new box and its decomposition (collective)."""
+        self.box = box
+        self.decomp = Decomposition(self.par, box, self.user_grid)
+        self.exchange = Exchange(self.par, self.decomp, self.particles)
+        self.invalidate()
+
+    def invalidate(self, rebuild=True, forces=True):
+        """Mark the state as changed by a command: ghosts/lists must be rebuilt and/or forces
+        recomputed at the next run's set-up."""
+        if rebuild:
+            self.needs_rebuild = True
+            self.restore_from_hold = False
+        if forces:
+            self.forces_valid = False
+
+    def set_ntypes(self, ntypes, nbondtypes):
+        self.ntypes = ntypes
+        self.nbondtypes = nbondtypes
+        self.type_mass = np.zeros(ntypes + 1)
+        self.type_mass_set = np.zeros(ntypes + 1, dtype=bool)
+
+    def update_natoms(self):
+        """Recount atoms and the largest tag (collective)."""
+        p = self.particles
+        n = p.nlocal
+        self.natoms = int(self.par.sum(n))
+        self.maxtag = int(self.par.max(int(p.tag[:n].max()) if n else 0))
+
+    def fix_by_style(self, style):
+        return [f for f in self.fixes if f.style == style]
+
+    def fix_by_id(self, fid):
+        return next((f for f in self.fixes if f.id == fid), None)
+
+    def warn_once(self, key, message):
+        """Print a warning on rank 0 the first time ``key`` is seen (all ranks must agree on it)."""
+        if key not in self.warned:
+            self.warned.add(key)
+            self.out.warning(message)
+
+    # ---- cutoffs -------------------------------------------------------------------------------------------
+    def interaction_cutoff(self):
+        """Largest distance any local computation needs between a particle and a neighbour (length)."""
+        cut = self.pair.cutoff() if self.pair else 0.0
+        for f in self.fixes:
+            cut = max(cut, f.neighbor_cutoff())
+        return cut
+
+    def bond_reach(self):
+        """Longest bond that can exist (length): largest creation distance times (1 + max eps_c)."""
+        return self.bond_style.reach(self) if self.bond_style else 0.0
+
+    def required_cutoffs(self, min_cut=0.0):
+        """(neighbour-list cutoff, ghost cutoff) the current styles need, skin included (length)."""
+        skin = self.neighbor.skin
+        cutneigh = max(self.interaction_cutoff(), min_cut) + skin
+        cutghost = max(cutneigh, self.bond_reach() + skin, self.comm_cutoff)
+        return cutneigh, cutghost
+
+    def ensure_lists(self, min_cut=0.0):
+        """Make ghosts, bond partners and neighbour lists valid for the current styles (collective).
+
+        Lists still valid and large enough are kept as they are (so consecutive runs continue
+        bitwise); a changed state rebuilds them with exactly the cutoffs required.
+        """
+        self.require_box("this command")
+        cutneigh, cutghost = self.required_cutoffs(min_cut)
+        fits = cutneigh <= self.cutneigh and cutghost <= self.cutghost
+        if self.restore_from_hold and fits:
+            self.rebuild(from_hold=True)
+        elif self.needs_rebuild:
+            self.cutneigh, self.cutghost = cutneigh, cutghost
+            self.rebuild()
+        elif not fits:
+            self.cutneigh, self.cutghost = max(cutneigh, self.cutneigh), max(cutghost, self.cutghost)
+            self.rebuild()
+
+    # ---- rebuild -------------------------------------------------------------------------------------------
+    def rebuild(self, from_hold=False):
+        """Wrap, migrate, sort, rebuild ghosts, tag map, bond partners and the neighbour list.
+
+        Collective.  With ``from_hold`` (after ``read_restart`` on the same rank count) ownership,
+        ghosts and lists are rebuilt from the positions of the last build (``xhold``) without
+        wrapping, reproducing the writer's state exactly; current positions are then restored.
+        """
+        p, t = self.particles, self.timers
+        t.start("neigh")
+        if self.bond_style is not None and not from_hold:
+            # a pending bond without a distance limit may outgrow the static estimate: widen the ghosts
+            b = self.bonds
+            longest = self.par.max(float(b.rlen[:b.n].max()) if b.n else 0.0)
+            self.cutghost = max(self.cutghost, longest * self.bond_style.max_stretch() + self.neighbor.skin)
+        kneigh.clear_tag_map(p.tag, p.nall, self.tagmap)
+        if from_hold:
+            p.x, p.xhold = p.xhold, p.x
+        else:
+            self._apply_boundaries()
+        t.stop("neigh")
+        t.start("comm")
+        self.exchange.migrate(self.bonds)
+        t.stop("comm")
+        t.start("neigh")
+        p.sort_local_by_tag()
+        if not from_hold:
+            self.bonds.sort()
+        t.stop("neigh")
+        t.start("comm")
+        self.exchange.borders(self.cutghost)
+        t.stop("comm")
+        t.start("neigh")
+        if len(self.tagmap) < self.maxtag + 1:
+            self.tagmap = np.full(self.maxtag + 1 + 1024, -1, dtype=np.int64)
+        if len(self.sametag) < p.capacity:
+            self.sametag = np.zeros(p.capacity, dtype=np.int64)
+        kneigh.build_tag_map(p.tag, p.nall, self.tagmap, self.sametag)
+        self._resolve_bonds()
+        self._build_neighbor_list()
+        if from_hold:
+            p.x, p.xhold = p.xhold, p.x
+            t.stop("neigh")
+            t.start("comm")
+            self.exchange.forward("x")
+            t.stop("comm")
+            t.start("neigh")
+        else:
+            p.xhold[:p.nlocal] = p.x[:p.nlocal]
+        self.last_build = self.step
+        self.nbuilds += 1
+        self.needs_rebuild = False
+        self.restore_from_hold = False
+        t.stop("neigh")
+
+    def _apply_boundaries(self):
+        """Shrink-wrap the box, wrap periodic positions (updating image flags), and stop with the
+        particle's tag if one left through a fixed boundary."""
+        p, box = self.particles, self.box
+        n = p.nlocal
+        x = p.x[:n]
+        if box.shrink_wrapped():
+            lo = self.par.min(x.min(axis=0) if n else np.full(3, np.inf))
+            hi = self.par.max(x.max(axis=0) if n else np.full(3, -np.inf))
+            small = 1.0e-4 * box.prd
+            for d in range(box.dimension):
+                lower, upper = box.boundary[d]
+                if lower in "sm" and np.isfinite(lo[d]):
+                    box.lo[d] = lo[d] - small[d] if lower == "s" else min(lo[d] - small[d], box.initial_lo[d])
+                if upper in "sm" and np.isfinite(hi[d]):
+                    box.hi[d] = hi[d] + small[d] if upper == "s" else max(hi[d] + small[d], box.initial_hi[d])
+        message = None
+        names = "xyz"
+        for d in range(box.dimension):
+            col = x[:, d]
+            if box.periodic[d]:
+                L = box.prd[d]
+                shift = np.floor((col - box.lo[d]) / L)
+                moved = shift != 0
+                if np.any(moved):
+                    col[moved] -= shift[moved] * L
+                    np.maximum(col, box.lo[d], out=col)
+                    p.image[:n, d] += shift.astype(np.int32)
+                    over = col >= box.hi[d]
+                    col[over] = box.lo[d]
+            else:
+                out_lo = col < box.lo[d]
+                out_hi = col > box.hi[d]
+                if message is None and (np.any(out_lo) or np.any(out_hi)):
+                    i = int(np.flatnonzero(out_lo | out_hi)[0])
+                    side = f"{names[d]}lo" if out_lo[i] else f"{names[d]}hi"
+                    bound = box.lo[d] if out_lo[i] else box.hi[d]
+                    message = (f"particle {int(p.tag[i])} left the box through the fixed boundary {side} "
+                               f"({names[d]} = {col[i]:.10g}, bound {bound:.10g}) at step {self.step}")
+        if not np.all(np.isfinite(x)):
+            i = int(np.flatnonzero(~np.all(np.isfinite(x), axis=1))[0])
+            message = f"particle {int(p.tag[i])} has a non-finite position at step {self.step}"
+        self.par.check(message)
+
+    def _resolve_bonds(self):
+        p, b = self.particles, self.bonds
+        missing = np.zeros(8, dtype=np.int64)
+        nmiss = kneigh.resolve_bonds(p.x, self.tagmap, self.sametag, b.tag1, b.n, b.tag2, b.i1, b.i2,
+                                     missing, p.nlocal)
+        if not self.par.any(nmiss > 0):
+            return
+        # describe the first missing bond: find the partner's position wherever it is owned
+        pairs = [(int(b.tag1[m]), int(b.tag2[m])) for m in missing[:min(nmiss, 8)]]
+        allpairs = sorted(set(pr for lst in self.par.allgather(pairs) for pr in lst))
+        t1, t2 = allpairs[0]
+        pos = np.zeros((2, 3))
+        found = np.zeros(2)
+        for k, tg in enumerate((t1, t2)):
+            row = self.tagmap[tg] if tg < len(self.tagmap) else -1
+            if 0 <= row < p.nlocal:
+                pos[k] = p.x[row]
+                found[k] = 1
+        pos = self.par.sum(pos)
+        found = self.par.sum(found)
+        if found[0] and found[1]:
+            dist = float(np.linalg.norm(self.box.minimum_image(pos[0] - pos[1])))
+            what = (f"atoms {t1} and {t2} are {dist:.6g} apart, beyond the ghost cutoff "
+                    f"{self.cutghost:.6g}")
+        else:
+            gone = t1 if not found[0] else t2
+            what = f"atom {gone} does not exist"
+        raise RunError(f"bond {t1}-{t2} cannot be computed at step {self.step}: {what}")
+
+    def _build_neighbor_list(self):
+        p = self.particles
+        nlocal, nall = p.nlocal, p.nall
+        if len(self.nbr_start) < nlocal + 1:
+            self.nbr_start = np.zeros(nlocal + 1 + 256, dtype=np.int64)
+        if nall:
+            lo = p.x[:nall].min(axis=0)
+            hi = p.x[:nall].max(axis=0)
+        else:
+            lo = hi = np.zeros(3)
+        cut = max(self.cutneigh, 1e-12)
+        ext = np.maximum(hi - lo, 0.0)
+        nb = np.maximum(1, (ext / cut).astype(np.int64))
+        if self.dimension == 2:
+            nb[2] = 1
+        limit = 4 * nall + 1000
+        total = int(np.prod(nb))
+        if total > limit:
+            nb = np.maximum(1, (nb / (total / limit) ** (1.0 / self.dimension)).astype(np.int64))
+        while True:
+            npair = kneigh.build_half_list(p.x, p.tag, nlocal, nall, self.cutneigh, self.dimension, lo, hi, nb,
+                                           self.nbr_start, self.nbr)
+            if npair <= len(self.nbr):
+                break
+            self.nbr = np.zeros(int(npair * 1.2) + 1024, dtype=np.int32)
+
+    def neighbor_pairs(self):
+        """(start, nbr) CSR half list of the owned rows (rank-local; see kernels.neighbor)."""
+        return self.nbr_start, self.nbr
+
+    def _rebuild_due(self):
+        """Apply the ``neigh_modify`` criterion (collective): True if the lists must be rebuilt now."""
+        s = self.neighbor
+        since = self.step - self.last_build
+        p = self.particles
+        disp = kneigh.max_displacement_sq(p.x, p.xhold, p.nlocal)
+        if not np.isfinite(disp):
+            disp = np.inf
+        if since < s.delay or (since % s.every) != 0 or s.once:
+            flag = 0
+        elif not s.check:
+            flag = 1
+        else:
+            flag = 1 if disp > 0.25 * s.skin * s.skin else 0
+        worst = self.par.max(np.array([flag, 0 if np.isfinite(disp) else 1], dtype=np.int64))
+        if worst[1]:
+            self._raise_nonfinite()
+        return bool(worst[0])
+
+    def _raise_nonfinite(self):
+        p = self.particles
+        i = kint.first_nonfinite(p.x, p.v, p.f, p.nlocal)
+        msg = None
+        if i >= 0:
+            msg = (f"particle {int(p.tag[i])} has a non-finite position, velocity or force at step "
+                   f"{self.step} (x = {p.x[i].tolist()}, v = {p.v[i].tolist()}, f = {p.f[i].tolist()}); "
+                   f"the timestep is probably too large for the stiffest interaction")
+        self.par.check(msg)
+        self.par.check("non-finite value detected on another rank")
+
+    # ---- forces --------------------------------------------------------------------------------------
+    def compute_forces(self, tick):
+        """Zero forces, apply the pair and bond styles, fold ghost forces back (phase 5)."""
+        p, t = self.particles, self.timers
+        p.f[:p.nall] = 0.0
+        self.tally[:] = 0.0
+        if self.pair is not None:
+            t.start("pair")
+            self.pair.compute(self)
+            t.stop("pair")
+        if self.bond_style is not None:
+            t.start("bond")
+            self.bond_style.compute(self, tick)
+            t.stop("bond")
+        t.start("comm")
+        self.exchange.reverse("f")
+        t.stop("comm")
+
+    # ---- run -----------------------------------------------------------------------------------------------
+    def setup(self):
+        """Prepare a run (collective): validate styles, size cutoffs, rebuild and compute forces only
+        if the state changed since they were last valid."""
+        self.require_box("run")
+        if self.natoms == 0:
+            self.update_natoms()
+        for m in range(1, self.ntypes + 1):
+            if not self.type_mass_set[m]:
+                raise DeckError(f"no mass set for atom type {m} (use the mass command)")
+        if self.pair is not None:
+            self.pair.init(self)
+        for f in self.fixes:
+            f.init(self)
+        if self.bond_style is not None:
+            self.bond_style.init(self)
+        self.hooks = {name: [f for f in self.fixes if f.implements(name)] for name in FIX_HOOKS}
+        self.ensure_lists()
+        if not self.forces_valid:
+            for f in self.hooks["pre_force"]:
+                f.pre_force(self)
+            self.compute_forces(tick=False)
+            for f in self.hooks["post_force"]:
+                f.post_force(self)
+            self.forces_valid = True
+        for f in self.fixes:
+            f.setup(self)
+
+    def step_once(self):
+        """One velocity-Verlet timestep in the order of the module docstring (collective)."""
+        t = self.timers
+        self.step += 1
+        self.time += self.dt
+        t.start("modify")
+        for f in self.hooks["initial_integrate"]:
+            f.initial_integrate(self)
+        t.stop("modify")
+        if self._rebuild_due():
+            self.rebuild()
+        else:
+            t.start("comm")
+            self.exchange.forward("x")
+            if self.comm_vel or self.bond_style is not None:
+                self.exchange.forward("v")
+            t.stop("comm")
+        t.start("modify")
+        for f in self.hooks["post_integrate"]:
+            f.post_integrate(self)
+        for f in self.hooks["pre_force"]:
+            f.pre_force(self)
+        t.stop("modify")
+        self.compute_forces(tick=True)
+        t.start("modify")
+        for f in self.hooks["post_force"]:
+            f.post_force(self)
+        t.stop("modify")
+        if self.bond_style is not None:
+            self.bond_style.end_of_force(self)
+        t.start("modify")
+        for f in self.hooks["final_integrate"]:
+            f.final_integrate(self)
+        for f in self.hooks["end_of_step"]:
+            f.end_of_step(self)
+        t.stop("modify")
+        self.end_of_step_checks()
+
+    def stability_probe(self, btypes, w, g):
+        """Record dt*sqrt(stiffness/mu) (``w``) and dt*gamma/mu (``g``) of bonds that enabled this
+        step, by bond type (rank-local; reduced in :meth:`end_of_step_checks`)."""
+        if self._stability is None:
+            self._stability = np.zeros((2, self.nbondtypes + 1))
+        np.maximum.at(self._stability[0], btypes, w)
+        np.maximum.at(self._stability[1], btypes, g)
+
+    def end_of_step_checks(self):
+        """Collective end-of-step checks in one reduction: an error raised by a style on any rank,
+        and the stability limits of newly enabled bonds (SPEC 10); then invariants (--check)."""
+        nt = self.nbondtypes
+        flags = np.zeros(1 + 2 * (nt + 1))
+        flags[0] = 1.0 if self.local_error else 0.0
+        if self._stability is not None:
+            flags[1:] = self._stability.ravel()
+            self._stability = None
+        flags = self.par.max(flags)
+        if flags[0]:
+            error, self.local_error = self.local_error, None
+            self.par.check(error)
+        stab = flags[1:].reshape(2, nt + 1)
+        for t in range(1, nt + 1):
+            w, g = stab[0, t], stab[1, t]
+            if w >= 2.0 and ("verlet", t) not in self.warned:
+                self.warn_once(("verlet", t),
+                               f"bond type {t}: dt*sqrt(k_eff/mu) = {w:.4g} >= 2 at step {self.step}: velocity "
+                               f"Verlet is unstable for this bond; use a timestep below {self.dt * 2.0 / w:.4g}")
+            if g >= 2.0 and ("damping", t) not in self.warned:
+                self.warn_once(("damping", t),
+                               f"bond type {t}: dt*gamma/mu = {g:.4g} >= 2 at step {self.step}: the explicit "
+                               f"damping is unstable; use a timestep below {self.dt * 2.0 / g:.4g}")
+        if self.checks is not None:
+            self.checks.check(self)
+

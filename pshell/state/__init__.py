@@ -1,0 +1,1 @@
+"""Particle store, bond table and box (rank-local state)."""

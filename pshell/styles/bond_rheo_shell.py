@@ -1,0 +1,233 @@
+"""``bond_style rheo/shell``: time-formed, breakable shell bonds (SPEC sections 1, 3, 4, 6, 10).
+
+Syntax::
+
+    bond_style rheo/shell t/form T [law soften|stiffen] [store/local FIXID N attr ...]
+                          [overlay/pair yes|no] [break yes|no]
+    bond_coeff T k eps_c gamma            (T a type or a range such as * or 2*)
+
+``k`` force/length, ``eps_c`` dimensionless (> 0), ``gamma`` force/velocity (>= 0).  The physics of
+one bond is in :func:`pshell.kernels.shell.shell_bonds`; this module holds the settings, calls the
+kernel, and turns its events into broken-bond records, warnings and errors.
+"""
+
+import numpy as np
+
+from ..deck.args import bounds, positive, to_float, yes_no
+from ..errors import DeckError
+from ..kernels import shell as kshell
+from .base import register
+from .broken_records import RECORD_ATTRS, BrokenBondRecords
+
+LAWS = ("soften", "stiffen")
+
+
+@register("bond", "rheo/shell")
+class BondRheoShell:
+    """Settings and coefficients of the shell bond style; per-bond state lives in the bond table."""
+
+    def __init__(self, sim, args):
+        self.tform = None
+        self.law = "soften"
+        self.store_id = None
+        self.store_every = 0
+        self.store_attrs = []
+        self.overlay_pair = True
+        self.breakable = True
+        i = 0
+        while i < len(args):
+            kw = args[i]
+            if kw == "t/form":
+                self.tform = _value(args, i, "t/form")
+                if self.tform < 0:
+                    raise DeckError(f"bond_style rheo/shell: t/form must be >= 0, got {self.tform:g}")
+                i += 2
+            elif kw == "law":
+                if i + 1 >= len(args) or args[i + 1] not in LAWS:
+                    raise DeckError("bond_style rheo/shell: law expects soften or stiffen")
+                self.law = args[i + 1]
+                i += 2
+            elif kw == "store/local":
+                if i + 3 >= len(args) + 1 or i + 2 >= len(args):
+                    raise DeckError("bond_style rheo/shell: store/local expects FIXID N and attributes")
+                self.store_id = args[i + 1]
+                n = _value(args, i + 1, "store/local N")
+                if n < 1 or not float(n).is_integer():
+                    raise DeckError(f"bond_style rheo/shell: store/local N must be a positive integer, got {args[i + 2]}")
+                self.store_every = int(n)
+                j = i + 3
+                attrs = []
+                while j < len(args) and args[j] in RECORD_ATTRS:
+                    attrs.append(args[j])
+                    j += 1
+                if not attrs:
+                    got = args[j] if j < len(args) else "nothing"
+                    raise DeckError(f"bond_style rheo/shell: store/local expects attributes from "
+                                    f"{' '.join(RECORD_ATTRS)}, got {got}")
+                self.store_attrs = attrs
+                i = j
+            elif kw == "overlay/pair":
+                self.overlay_pair = yes_no(args[i + 1] if i + 1 < len(args) else None, "overlay/pair")
+                i += 2
+            elif kw == "break":
+                self.breakable = yes_no(args[i + 1] if i + 1 < len(args) else None, "break")
+                i += 2
+            elif kw in ("smooth", "normalize", "r/max"):
+                raise DeckError(f"bond_style rheo/shell: keyword '{kw}' is not part of this style "
+                                f"(the pending-bond cutoff comes from fix rheo/oxidation)")
+            else:
+                raise DeckError(f"bond_style rheo/shell: unknown keyword '{kw}' (expected t/form, law, "
+                                f"store/local, overlay/pair, break)")
+        if self.tform is None:
+            raise DeckError("bond_style rheo/shell: t/form is required")
+        self.args = list(args)
+        n = sim.nbondtypes
+        self.k = np.zeros(n + 1)
+        self.ecrit = np.zeros(n + 1)
+        self.gamma = np.zeros(n + 1)
+        self.setflag = np.zeros(n + 1, dtype=bool)
+        self.records = BrokenBondRecords(self.store_attrs) if self.store_id else None
+        self._events = np.zeros(16, dtype=np.int64)
+        self._counts = np.zeros(3, dtype=np.int64)
+        self.cut_t = np.full(n + 1, -1.0)
+        self.rsurf_t = np.full(n + 1, -1.0)
+
+    # ---- settings -----------------------------------------------------------------------------------
+    def coeff(self, sim, args):
+        if len(args) != 4:
+            raise DeckError(f"bond_coeff for rheo/shell: expected T k eps_c gamma, got {len(args)} values")
+        lo, hi = bounds(args[0], sim.nbondtypes, "bond type")
+        k = positive(to_float(args[1], "k"), "k", allow_zero=True)
+        ec = to_float(args[2], "eps_c")
+        if not ec > 0:
+            raise DeckError(f"bond_coeff: eps_c must be > 0, got {ec:g}")
+        g = positive(to_float(args[3], "gamma"), "gamma", allow_zero=True)
+        changed = False
+        for t in range(lo, hi + 1):
+            new = (k, ec, g)
+            if not self.setflag[t] or (self.k[t], self.ecrit[t], self.gamma[t]) != new:
+                changed = True
+            self.k[t], self.ecrit[t], self.gamma[t] = new
+            self.setflag[t] = True
+        return changed
+
+    def same_settings(self, other):
+        return isinstance(other, BondRheoShell) and (self.tform, self.law, self.breakable) == \
+            (other.tform, other.law, other.breakable)
+
+    def adopt(self, old):
+        """Keep what a re-issued ``bond_style`` must not reset: coefficients and unpublished records."""
+        if isinstance(old, BondRheoShell):
+            self.k, self.ecrit, self.gamma, self.setflag = old.k, old.ecrit, old.gamma, old.setflag
+            if self.records is not None and old.records is not None:
+                self.records.adopt(old.records)
+
+    def state(self):
+        return {"style": "rheo/shell", "args": self.args, "k": self.k.tolist(), "ecrit": self.ecrit.tolist(),
+                "gamma": self.gamma.tolist(), "setflag": self.setflag.tolist()}
+
+    def load_state(self, s):
+        self.k = np.array(s["k"])
+        self.ecrit = np.array(s["ecrit"])
+        self.gamma = np.array(s["gamma"])
+        self.setflag = np.array(s["setflag"], dtype=bool)
+
+    # ---- run set-up ------------------------------------------------------------------------------------
+    def init(self, sim):
+        b = sim.bonds
+        used = np.unique(b.btype[:b.n][b.btype[:b.n] > 0]).astype(np.int64)
+        used = np.unique(sim.par.allgather_rows(used))
+        for t in used:
+            if not self.setflag[t]:
+                raise DeckError(f"bond type {int(t)} has bonds but no bond_coeff")
+        self.cut_t[:] = -1.0
+        self.rsurf_t[:] = -1.0
+        oxid = sim.fix_by_style("rheo/oxidation")
+        if oxid:
+            first = oxid[0]
+            self.cut_t[:] = first.cut
+            self.rsurf_t[:] = first.rsurf
+            for f in oxid:
+                self.cut_t[f.btype] = f.cut
+                self.rsurf_t[f.btype] = f.rsurf
+        if self.records is not None:
+            self.records.init(sim, self.store_id, self.store_every)
+
+    def max_stretch(self):
+        set_ec = self.ecrit[self.setflag]
+        return 1.0 + (float(set_ec.max()) if len(set_ec) else 0.0)
+
+    def reach(self, sim):
+        """Longest bond length possible before the next rebuild (length), for the ghost cutoff."""
+        b = sim.bonds
+        longest = sim.max_bond_created
+        for f in sim.fix_by_style("rheo/oxidation"):
+            longest = max(longest, f.cut)
+        if b.n and not sim.needs_rebuild:
+            longest = max(longest, float(b.rlen[:b.n].max()))
+        longest = sim.par.max(longest)
+        return longest * self.max_stretch()
+
+    def elastic_energy(self, b, rows, r):
+        """Elastic energy of the force law for table rows ``rows`` at lengths ``r`` (energy; 0 while
+        pending): k dr^2 -/+ k dr^4 / (2 r0^2 eps_c^2) for law soften/stiffen."""
+        t = b.btype[rows]
+        r0 = b.r0[rows]
+        on = b.enabled[rows] == 1
+        dr = np.where(on, r - r0, 0.0)
+        ec = self.ecrit[t]
+        sign = -1.0 if self.law == "soften" else 1.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            quart = np.where(on, dr ** 4 / (2.0 * r0 * r0 * ec * ec), 0.0)
+        return self.k[t] * (dr * dr + sign * quart)
+
+    # ---- the timestep -------------------------------------------------------------------------------------
+    def compute(self, sim, tick):
+        """Phase 5 for all bonds of this rank (rank-local); ``tick`` is False at run set-up."""
+        p, b = sim.particles, sim.bonds
+        nb = b.n
+        if len(self._events) < 2 * nb:
+            self._events = np.zeros(2 * nb + 64, dtype=np.int64)
+        ev, cnt = self._events, self._counts
+        law = 0 if self.law == "soften" else 1
+        kshell.shell_bonds(p.x, p.v, p.f, p.phase, p.rsurface, b.i1, b.i2, b.btype, b.r0, b.timer, b.enabled,
+                           b.fbond, b.rlen, nb, self.k, self.ecrit, self.gamma, sim.dt, self.tform,
+                           1 if tick else 0, law, self.cut_t, self.rsurf_t, ev, cnt, sim.tally)
+        nbroken, nenabled, ndeleted = (int(c) for c in cnt)
+        if nenabled:
+            self._check_stability(sim, ev[len(ev) - nenabled:])
+        if nbroken:
+            broken = ev[:nbroken].copy()
+            if not self.breakable:
+                n = int(broken[0])
+                sim.local_error = (f"bond {int(b.tag1[n])}-{int(b.tag2[n])} exceeded its critical strain at "
+                                   f"step {sim.step} (r = {b.rlen[n]:.10g}, r0 = {b.r0[n]:.10g}), and "
+                                   f"bond_style rheo/shell has 'break no'")
+            elif self.records is not None:
+                self.records.record(sim, broken)
+        if ndeleted:
+            b.keep(b.btype[:nb] >= 0)
+
+    def end_of_force(self, sim):
+        """Phase 6: publish the interval's broken-bond records when ``step % N == 0``."""
+        if self.records is not None and sim.step % self.store_every == 0:
+            self.records.publish(sim)
+
+    def _check_stability(self, sim, idx):
+        """Verlet and damping limits of newly enabled bonds (SPEC 10); worst values per type are
+        reduced at the end of the step and warned about once per type."""
+        p, b = sim.particles, sim.bonds
+        t = b.btype[idx]
+        m1, m2 = p.mass[b.i1[idx]], p.mass[b.i2[idx]]
+        mu = m1 * m2 / (m1 + m2)
+        stiffness = 2.0 * self.k[t] * (1.0 if self.law == "soften" else 4.0)
+        w = sim.dt * np.sqrt(stiffness / mu)
+        g = sim.dt * self.gamma[t] / mu
+        sim.stability_probe(t, w, g)
+
+
+def _value(args, i, what):
+    """The number after keyword ``args[i]``."""
+    if i + 1 >= len(args):
+        raise DeckError(f"bond_style rheo/shell: {what} needs a value")
+    return to_float(args[i + 1], what)

@@ -1,0 +1,112 @@
+"""Integrating and force-editing fixes: ``nve``, ``setforce``, ``enforce2d``."""
+
+import numpy as np
+
+from ..deck.context import SimContext
+from ..deck.expression import ExpressionError
+from ..errors import DeckError
+from ..kernels import integrate as kint
+from .base import Fix, register
+
+
+class VerletFix(Fix):
+    """Velocity Verlet over the fix group (owned particles), LAMMPS ``fix nve`` arithmetic."""
+
+    def initial_integrate(self, sim):
+        p = sim.particles
+        dtf = 0.5 * sim.dt * sim.units.ftm2v
+        kint.initial_integrate(p.x, p.v, p.f, p.mass, p.mask, self.groupbit, p.nlocal, dtf, sim.dt)
+
+    def final_integrate(self, sim):
+        p = sim.particles
+        dtf = 0.5 * sim.dt * sim.units.ftm2v
+        kint.final_integrate(p.v, p.f, p.mass, p.mask, self.groupbit, p.nlocal, dtf)
+
+
+@register("fix", "nve")
+class FixNVE(VerletFix):
+    """``fix ID group nve``."""
+
+    def __init__(self, sim, fid, group, args):
+        super().__init__(sim, fid, group, args)
+        if args:
+            raise DeckError(f"fix nve takes no arguments, got '{' '.join(args)}'")
+
+
+@register("fix", "setforce")
+class FixSetForce(Fix):
+    """``fix ID group setforce fx fy fz``: each value a number, NULL (leave alone), or ``v_name`` (an
+    equal- or atom-style variable).  ``f_ID[1..3]`` is the total force on the group before it was reset."""
+
+    changes_forces = True
+
+    def __init__(self, sim, fid, group, args):
+        super().__init__(sim, fid, group, args)
+        if len(args) != 3:
+            raise DeckError(f"fix setforce: expected fx fy fz (numbers, NULL or v_name), got {len(args)} values")
+        self.values = []
+        for a in args:
+            if a == "NULL":
+                self.values.append(None)
+            elif a.startswith("v_"):
+                self.values.append(a[2:])
+            else:
+                try:
+                    self.values.append(float(a))
+                except ValueError:
+                    raise DeckError(f"fix setforce: expected a number, NULL or v_name, got '{a}'") from None
+        self.original = np.zeros(3)
+
+    def init(self, sim):
+        for v in self.values:
+            if isinstance(v, str):
+                try:
+                    sim.variables.get(v)
+                except KeyError:
+                    raise DeckError(f"fix setforce: variable '{v}' does not exist") from None
+
+    def post_force(self, sim):
+        p = sim.particles
+        n = p.nlocal
+        sel = (p.mask[:n] & self.groupbit) != 0
+        f = p.f[:n]
+        self.original = sim.par.sum(f[sel].sum(axis=0))
+        ctx = None
+        for d, v in enumerate(self.values):
+            if v is None:
+                continue
+            if isinstance(v, str):
+                ctx = ctx or SimContext(sim)
+                try:
+                    val = sim.variables.evaluate(v, ctx)
+                except ExpressionError as e:
+                    raise DeckError(f"fix {self.id} setforce: {e}") from None
+                f[sel, d] = val[sel] if isinstance(val, np.ndarray) else val
+            else:
+                f[sel, d] = v
+
+    def value(self, sim, index):
+        if index is None or not 1 <= index <= 3:
+            raise DeckError(f"f_{self.id} needs an index 1..3 (the group force before reset)")
+        return float(self.original[index - 1])
+
+
+@register("fix", "enforce2d")
+class FixEnforce2D(Fix):
+    """``fix ID group enforce2d``: zero the z components of velocity and force."""
+
+    changes_forces = True
+
+    def __init__(self, sim, fid, group, args):
+        super().__init__(sim, fid, group, args)
+        if args:
+            raise DeckError("fix enforce2d takes no arguments")
+        if sim.dimension != 2:
+            raise DeckError("fix enforce2d needs dimension 2")
+
+    def post_force(self, sim):
+        p = sim.particles
+        n = p.nlocal
+        sel = (p.mask[:n] & self.groupbit) != 0
+        p.v[:n, 2][sel] = 0.0
+        p.f[:n, 2][sel] = 0.0
