@@ -238,7 +238,10 @@ class Simulation:
             b = self.bonds
             longest = self.par.max(float(b.rlen[:b.n].max()) if b.n else 0.0)
             self.cutghost = max(self.cutghost, longest * self.bond_style.max_stretch() + self.neighbor.skin)
-        kneigh.clear_tag_map(p.tag, p.nall, self.tagmap)
+        if len(self.tagmap) < self.maxtag + 1:
+            self.tagmap = np.full(self.maxtag + 1 + 1024, -1, dtype=np.int64)
+        else:
+            kneigh.clear_tag_map(p.tag, p.nall, self.tagmap)
         if from_hold:
             p.x, p.xhold = p.xhold, p.x
         else:
@@ -256,8 +259,6 @@ class Simulation:
         self.exchange.borders(self.cutghost)
         t.stop("comm")
         t.start("neigh")
-        if len(self.tagmap) < self.maxtag + 1:
-            self.tagmap = np.full(self.maxtag + 1 + 1024, -1, dtype=np.int64)
         if len(self.sametag) < p.capacity:
             self.sametag = np.zeros(p.capacity, dtype=np.int64)
         kneigh.build_tag_map(p.tag, p.nall, self.tagmap, self.sametag)
