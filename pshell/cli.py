@@ -92,8 +92,8 @@ def _load_kernels(par):
     numba's on-disk cache is not safe against several processes writing it at once."""
     if par.rank != 0:
         par.barrier()
-    from . import kernels  # noqa: F401
-    from .kernels import integrate, neighbor, pair, shell, surface  # noqa: F401
+    from .kernels import load_all
+    load_all()
     if par.rank == 0:
         par.barrier()
 

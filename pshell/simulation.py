@@ -236,7 +236,7 @@ class Simulation:
         if self.bond_style is not None and not from_hold:
             # a pending bond without a distance limit may outgrow the static estimate: widen the ghosts
             b = self.bonds
-            longest = self.par.max(float(b.rlen[:b.n].max()) if b.n else 0.0)
+            longest = self.par.max(float(b.lengths(p.x).max()) if b.n else 0.0)
             self.cutghost = max(self.cutghost, longest * self.bond_style.max_stretch() + self.neighbor.skin)
         if len(self.tagmap) < self.maxtag + 1:
             self.tagmap = np.full(self.maxtag + 1 + 1024, -1, dtype=np.int64)
@@ -471,9 +471,10 @@ class Simulation:
             self.rebuild()
         else:
             t.start("comm")
-            self.exchange.forward("x")
             if self.comm_vel or self.bond_style is not None:
-                self.exchange.forward("v")
+                self.exchange.forward_xv()
+            else:
+                self.exchange.forward("x")
             t.stop("comm")
         t.start("modify")
         for f in self.hooks["post_integrate"]:

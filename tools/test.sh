@@ -13,7 +13,7 @@ tools/setup.sh || exit 1
 py="$top/.venv/bin/python"
 export OMP_NUM_THREADS=1 NUMBA_NUM_THREADS=1 PYTHONDONTWRITEBYTECODE=1
 # compile the numba kernels once, before several processes want them
-"$py" -c "import pshell.kernels.neighbor, pshell.kernels.integrate, pshell.kernels.pair, pshell.kernels.shell, pshell.kernels.surface" || exit 1
+"$py" -c "import pshell.kernels; pshell.kernels.load_all()" || exit 1
 
 echo "=== serial suite ==="
 "$py" -m pytest -q -x -p no:cacheprovider "$@"

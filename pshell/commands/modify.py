@@ -89,6 +89,7 @@ def group(deck, args):
     elif style == "clear":
         bit = groups.create(gid)
         p.mask[:n] &= ~bit
+        sim.invalidate(rebuild=True, forces=False)
         return
     elif style in ("variable", "include", "dynamic", "static"):
         raise NotImplementedInPshell(f"group {style}")
@@ -97,6 +98,7 @@ def group(deck, args):
                         f"intersect, clear or delete)")
     bit = groups.create(gid)
     p.mask[:n][sel] |= bit
+    sim.invalidate(rebuild=True, forces=False)    # ghosts carry group bits
     count = int(sim.par.sum(int(np.count_nonzero(p.mask[:n] & bit))))
     deck.out.print(f"{count} atoms in group {gid}")
 
@@ -141,7 +143,6 @@ def set_(deck, args):
     sel = _select(sim, args[0], args[1])
     count = int(sim.par.sum(int(np.count_nonzero(sel))))
     i = 2
-    rebuild = False
     while i < len(args):
         kw = args[i]
         if i + 1 >= len(args):
@@ -151,7 +152,6 @@ def set_(deck, args):
         if kw in SET_FIELDS:
             name, col = SET_FIELDS[kw]
             getattr(p, name)[:n, col][sel] = _values(deck, val, sel, kw)
-            rebuild |= name == "x"
         elif kw == "type":
             t = to_int(val, "atom type")
             if not 1 <= t <= sim.ntypes:
@@ -176,7 +176,7 @@ def set_(deck, args):
             raise NotImplementedInPshell(f"set keyword {kw}", "supported: type mass x y z vx vy vz rheo/status")
         deck.out.print(f"Setting atom values ...\n  {count} settings made for {kw}")
         i += 2
-    sim.invalidate(rebuild=rebuild, forces=True)
+    sim.invalidate(rebuild=True, forces=True)     # ghosts carry positions, types, masses and phases
 
 
 @command("displace_atoms")

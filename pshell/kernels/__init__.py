@@ -10,3 +10,8 @@ Conventions: arrays are C-contiguous; ``x``, ``v``, ``f`` are (capacity, 3) floa
 allocates inside its hot loop.  Floating-point arithmetic is written in a fixed order (no fastmath)
 so results are reproducible bit for bit and match LAMMPS's operation order where stated.
 """
+
+
+def load_all():
+    """Import every kernel module (compiling or loading each kernel from the cache)."""
+    from . import comm, integrate, neighbor, pair, shell, surface  # noqa: F401

@@ -29,13 +29,13 @@ TIMER_TOLERANCE = 1e-6  # fraction of dt by which the timer may fall short of t/
 
 
 @kernel("int64(float64[:, ::1], float64[:, ::1], float64[:, ::1], int32[::1], float64[::1], "
-        "int64[::1], int64[::1], int32[::1], float64[::1], float64[::1], int8[::1], float64[::1], float64[::1], "
+        "int64[::1], int64[::1], int32[::1], float64[::1], float64[::1], int8[::1], float64[::1], "
         "int64, float64[::1], float64[::1], float64[::1], float64, float64, int64, int64, float64[::1], "
         "float64[::1], int64[::1], int64[::1], float64[::1])")
-def shell_bonds(x, v, f, phase, rsurface, i1, i2, btype, r0, timer, enabled, fbond, rlen,
+def shell_bonds(x, v, f, phase, rsurface, i1, i2, btype, r0, timer, enabled, fbond,
                 nb, k, ecrit, gamma, dt, tform, tick, law, cut, rsurf,
                 events, counts, tally):
-    """Process bonds [0, nb).  Writes ``fbond`` (scalar F) and ``rlen`` (r) per bond.
+    """Process bonds [0, nb).  Writes ``fbond`` (scalar F) per bond.
 
     ``events`` (>= 2 nb) receives bond indices: broken ones from the front, newly enabled ones from
     the back.  ``counts`` = [n broken, n enabled, n deleted].  ``tally`` (7,) accumulates
@@ -57,7 +57,6 @@ def shell_bonds(x, v, f, phase, rsurface, i1, i2, btype, r0, timer, enabled, fbo
         delz = x[a, 2] - x[b, 2]
         rsq = delx * delx + dely * dely + delz * delz
         r = math.sqrt(rsq)
-        rlen[n] = r
         fbond[n] = 0.0
         rr0 = r0[n]
         if enabled[n] == 0:

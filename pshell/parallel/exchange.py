@@ -14,6 +14,7 @@ A swap whose partner is this rank itself (one rank along a periodic dimension) i
 import numpy as np
 from mpi4py import MPI
 
+from ..kernels import comm as kcomm
 from ..state.bonds import BOND_DTYPE
 from ..state.particles import BORDER_DTYPE, MIGRATE_DTYPE
 
@@ -42,6 +43,7 @@ class Exchange:
         self.decomp = decomp
         self.p = particles
         self.swaps = []
+        self._segs = None
         self.cutghost = 0.0
 
     # ---- migration ------------------------------------------------------------------------------------
@@ -120,6 +122,7 @@ class Exchange:
         p, dec, box = self.p, self.decomp, self.decomp.box
         p.clear_ghosts()
         self.swaps = []
+        self._segs = None
         self.cutghost = cutghost
         sublo, subhi = dec.sublo, dec.subhi
         width = dec.brick_width()
@@ -169,42 +172,108 @@ class Exchange:
         return len(recv)
 
     # ---- forward / reverse ----------------------------------------------------------------------------------
+    def _segments(self):
+        """The swaps grouped for communication: runs of self-copies become one :class:`SelfRun`
+        (one kernel call), MPI swaps stay single.  Cached until the next :meth:`borders`."""
+        if self._segs is None:
+            segs, run = [], []
+            for s in self.swaps:
+                if s.self_copy:
+                    run.append(s)
+                    continue
+                if run:
+                    segs.append(SelfRun(run))
+                    run = []
+                segs.append(s)
+            if run:
+                segs.append(SelfRun(run))
+            self._segs = segs
+        return self._segs
+
     def forward(self, name):
         """Copy field ``name`` (or an array of per-row values) of the owners onto their ghosts;
         positions (``"x"``) get the periodic shift."""
         arr = getattr(self.p, name) if isinstance(name, str) else name
         is_x = isinstance(name, str) and name == "x"
         comm = self.par.comm
-        for s in self.swaps:
-            if s.self_copy:
-                if is_x:
-                    arr[s.first:s.first + s.nrecv] = arr[s.sendlist] + s.shift
-                else:
-                    arr[s.first:s.first + s.nrecv] = arr[s.sendlist]
+        for s in self._segments():
+            if isinstance(s, SelfRun):
+                s.forward(arr, is_x)
                 continue
             buf = arr[s.sendlist]
             if is_x:
                 buf += s.shift
             comm.Sendrecv(buf, dest=s.send_rank, recvbuf=arr[s.first:s.first + s.nrecv], source=s.recv_rank)
 
+    def forward_xv(self):
+        """Positions and velocities to the ghosts in one message per MPI swap."""
+        p, comm = self.p, self.par.comm
+        x, v = p.x, p.v
+        for s in self._segments():
+            if isinstance(s, SelfRun):
+                s.forward(x, True)
+                s.forward(v, False)
+                continue
+            n = len(s.sendlist)
+            buf = np.empty((n, 6))
+            buf[:, :3] = x[s.sendlist]
+            buf[:, :3] += s.shift
+            buf[:, 3:] = v[s.sendlist]
+            recv = np.empty((s.nrecv, 6))
+            comm.Sendrecv(buf, dest=s.send_rank, recvbuf=recv, source=s.recv_rank)
+            x[s.first:s.first + s.nrecv] = recv[:, :3]
+            v[s.first:s.first + s.nrecv] = recv[:, 3:]
+
     def reverse(self, name, op="sum"):
         """Fold ghost values of field ``name`` (or an array) back into their owners: ``sum``
         (forces, counts), ``min`` (distances) or ``max`` (flags), walking the swaps in reverse."""
         arr = getattr(self.p, name) if isinstance(name, str) else name
         comm = self.par.comm
-        for s in reversed(self.swaps):
+        for s in reversed(self._segments()):
+            if isinstance(s, SelfRun):
+                s.reverse(arr, op)
+                continue
             ghost = arr[s.first:s.first + s.nrecv]
-            if s.self_copy:
-                buf = ghost.copy()
-            else:
-                buf = np.empty((len(s.sendlist),) + arr.shape[1:], dtype=arr.dtype)
-                comm.Sendrecv(np.ascontiguousarray(ghost), dest=s.recv_rank, recvbuf=buf, source=s.send_rank)
+            buf = np.empty((len(s.sendlist),) + arr.shape[1:], dtype=arr.dtype)
+            comm.Sendrecv(np.ascontiguousarray(ghost), dest=s.recv_rank, recvbuf=buf, source=s.send_rank)
             if op == "sum":
                 arr[s.sendlist] += buf
             elif op == "min":
                 arr[s.sendlist] = np.minimum(arr[s.sendlist], buf)
             else:
                 arr[s.sendlist] = np.maximum(arr[s.sendlist], buf)
+
+
+OPS = {"sum": 0, "min": 1, "max": 2}
+
+
+class SelfRun:
+    """Consecutive self-copy swaps, communicated by one kernel call (see :mod:`pshell.kernels.comm`)."""
+
+    def __init__(self, swaps):
+        self.idx = np.ascontiguousarray(np.concatenate([s.sendlist for s in swaps]).astype(np.int64))
+        self.offsets = np.concatenate(([0], np.cumsum([len(s.sendlist) for s in swaps]))).astype(np.int64)
+        self.first = np.array([s.first for s in swaps], dtype=np.int64)
+        self.shift = np.ascontiguousarray(np.array([s.shift for s in swaps], dtype=np.float64))
+        self.noshift = np.zeros((len(swaps), 1))
+
+    @staticmethod
+    def _view(arr):
+        return arr.reshape(len(arr), -1) if arr.dtype == np.float64 else arr
+
+    def forward(self, arr, shifted):
+        if arr.dtype == np.int32:
+            kcomm.forward_i32(arr, self.idx, self.offsets, self.first)
+        else:
+            a = self._view(arr)
+            kcomm.forward_f64(a, self.idx, self.offsets, self.first, self.shift if shifted else self.noshift,
+                              1 if shifted else 0)
+
+    def reverse(self, arr, op):
+        if arr.dtype == np.int32:
+            kcomm.reverse_i32(arr, self.idx, self.offsets, self.first, OPS[op])
+        else:
+            kcomm.reverse_f64(self._view(arr), self.idx, self.offsets, self.first, OPS[op])
 
 
 def _owned_row_of_tags(owned_tags, tags):

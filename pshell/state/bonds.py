@@ -16,7 +16,6 @@ Derived columns, rebuilt by the engine and not saved:
 
 ========= ========================================================================================
 i1, i2    local row of tag1 (always owned) and of the nearest copy of tag2 (owned or ghost)
-rlen      bond length at the last force evaluation (length)
 ========= ========================================================================================
 
 Row order is part of the state: the order in which bond forces are added to a particle decides the
@@ -35,7 +34,7 @@ PERSISTENT = {
     "enabled": np.int8,
     "fbond": np.float64,
 }
-DERIVED = {"i1": np.int64, "i2": np.int64, "rlen": np.float64}
+DERIVED = {"i1": np.int64, "i2": np.int64}
 
 BOND_DTYPE = np.dtype([(k, v) for k, v in PERSISTENT.items()])
 
@@ -77,7 +76,6 @@ class BondTable:
             getattr(self, name)[n0:n0 + n] = rows[name]
         self.i1[n0:n0 + n] = -1 if i1 is None else i1
         self.i2[n0:n0 + n] = -1 if i2 is None else i2
-        self.rlen[n0:n0 + n] = 0.0
         self.n = n0 + n
 
     def keep(self, keep):
@@ -90,6 +88,17 @@ class BondTable:
             arr = getattr(self, name)
             arr[:m] = arr[idx]
         self.n = m
+
+    def lengths(self, x, index=None):
+        """Current length of each bond (or of rows ``index``) from positions ``x`` (length); the
+        partners must be resolved (rank-local).  Unresolved rows give 0."""
+        rows = np.arange(self.n) if index is None else np.asarray(index)
+        a, b = self.i1[rows], self.i2[rows]
+        ok = (a >= 0) & (b >= 0)
+        out = np.zeros(len(rows))
+        d = x[a[ok]] - x[b[ok]]
+        out[ok] = np.sqrt((d * d).sum(axis=1))
+        return out
 
     def sort(self):
         """Sort rows by (tag1, tag2): the canonical order."""

@@ -158,13 +158,11 @@ class BondRheoShell:
         return 1.0 + (float(set_ec.max()) if len(set_ec) else 0.0)
 
     def reach(self, sim):
-        """Longest bond length possible before the next rebuild (length), for the ghost cutoff."""
-        b = sim.bonds
+        """Longest bond possible (length): the longest creation distance (create_bonds, data files,
+        the oxidation cut) stretched by 1 + max eps_c; the ghost cutoff covers it."""
         longest = sim.max_bond_created
         for f in sim.fix_by_style("rheo/oxidation"):
             longest = max(longest, f.cut)
-        if b.n and not sim.needs_rebuild:
-            longest = max(longest, float(b.rlen[:b.n].max()))
         longest = sim.par.max(longest)
         return longest * self.max_stretch()
 
@@ -191,7 +189,7 @@ class BondRheoShell:
         ev, cnt = self._events, self._counts
         law = 0 if self.law == "soften" else 1
         kshell.shell_bonds(p.x, p.v, p.f, p.phase, p.rsurface, b.i1, b.i2, b.btype, b.r0, b.timer, b.enabled,
-                           b.fbond, b.rlen, nb, self.k, self.ecrit, self.gamma, sim.dt, self.tform,
+                           b.fbond, nb, self.k, self.ecrit, self.gamma, sim.dt, self.tform,
                            1 if tick else 0, law, self.cut_t, self.rsurf_t, ev, cnt, sim.tally)
         nbroken, nenabled, ndeleted = (int(c) for c in cnt)
         if nenabled:
@@ -201,7 +199,7 @@ class BondRheoShell:
             if not self.breakable:
                 n = int(broken[0])
                 sim.local_error = (f"bond {int(b.tag1[n])}-{int(b.tag2[n])} exceeded its critical strain at "
-                                   f"step {sim.step} (r = {b.rlen[n]:.10g}, r0 = {b.r0[n]:.10g}), and "
+                                   f"step {sim.step} (r = {b.lengths(p.x, [n])[0]:.10g}, r0 = {b.r0[n]:.10g}), and "
                                    f"bond_style rheo/shell has 'break no'")
             elif self.records is not None:
                 self.records.record(sim, broken)

@@ -137,8 +137,7 @@ class ComputeBondLocal(Compute):
         _require_lists(sim, f"compute {self.id} bond/local")
         p, b = sim.particles, sim.bonds
         rows = bond_rows(sim)
-        d = p.x[b.i1[rows]] - p.x[b.i2[rows]]
-        r = np.sqrt((d * d).sum(axis=1))
+        r = b.lengths(p.x, rows)
         cols = []
         for a in self.values:
             if a == "dist":

@@ -81,7 +81,10 @@ class FixRheo(VerletFix):
                        p.status, p.rsurface)
         ex.forward("status")
         ex.forward("rsurface")
-        ksurf.surface_distance(p.x, p.nlocal, start, nbr, self.h, p.phase, p.status, p.rsurface)
+        nall = p.nall
+        if np.any((p.status[:nall] & (ksurf.BULK | ksurf.LAYER)) & (p.phase[:nall] == 0)) and \
+                np.any(p.status[:nall] & ksurf.SURFACE):
+            ksurf.surface_distance(p.x, p.nlocal, start, nbr, self.h, p.phase, p.status, p.rsurface)
         ex.reverse("status", "max")
         ex.reverse("rsurface", "min")
         ex.forward("status")
@@ -128,6 +131,8 @@ class FixRheoOxidation(Fix):
         self._b = np.zeros(256, dtype=np.int64)
         self.created = 0
         self.rheo = None
+        self._members_at_build = -1
+        self._has_members = True
 
     def init(self, sim):
         fixes = sim.fix_by_style("rheo")
@@ -150,6 +155,11 @@ class FixRheoOxidation(Fix):
     def post_integrate(self, sim):
         """Phase 2: create pending bonds from the previous step's classification (rank-local)."""
         p, b = sim.particles, sim.bonds
+        if self._members_at_build != sim.nbuilds:
+            self._members_at_build = sim.nbuilds
+            self._has_members = bool(np.any(p.mask[:p.nall] & self.groupbit))
+        if not self._has_members:
+            return
         start, nbr = sim.neighbor_pairs()
         while True:
             m = kshell.oxidation_candidates(p.x, p.tag, p.mask, p.phase, p.rsurface, p.nlocal, start, nbr,
