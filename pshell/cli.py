@@ -1,7 +1,7 @@
 """Command line: ``python -m pshell [DECK] [-var NAME VALUE ...] [-log FILE] [-echo screen|log|both|none]
 [-screen none] [--check] [--debug] [--help]``.
 
-Without DECK the built-in default scene (``pshell/scenes/default.in``) runs.  Works the same under
+Without DECK the built-in default scene (``pshell/scenes/oxidize_tear.in``) runs.  Works the same under
 ``mpirun -n N`` and ``python -m mpi4py -m pshell``.  Errors print one line (``ERROR: file:line:
 command: what was expected``) and every rank exits with status 1; an unexpected exception on one rank
 prints its traceback and aborts the MPI job, so nothing hangs.
@@ -25,6 +25,9 @@ options:
   --debug               show Python tracebacks for deck errors
   -h, --help            this help
 """
+
+
+DEFAULT_SCENE = "oxidize_tear.in"
 
 
 def parse_args(argv):
@@ -117,9 +120,10 @@ def main(argv=None):
                       variables={k: v for k, v in opts["vars"].items()}, check=opts["check"])
     try:
         if opts["deck"] is None:
-            with resources.as_file(resources.files("pshell") / "scenes" / "default.in") as path:
-                session.out.print(f"pshell: no deck given, running the built-in default scene ({path})")
-                session.run_file(str(path), label="default.in")
+            with resources.as_file(resources.files("pshell") / "scenes" / DEFAULT_SCENE) as path:
+                session.out.print(f"pshell: no deck given, running the built-in default scene {DEFAULT_SCENE} "
+                                  f"({path})")
+                session.run_file(str(path), label=DEFAULT_SCENE)
         else:
             session.run_file(opts["deck"])
     except PshellError as e:

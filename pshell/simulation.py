@@ -138,6 +138,8 @@ class Simulation:
         self.max_bond_created = 0.0           # longest distance at which a bond was created (length)
         self.saved_fix_states = {}            # fix ID -> (style, state) from a restart file
         self._stability = None                # per bond type: worst dt*omega and dt*gamma/mu this step
+        self._pending = None                  # end-of-step flags awaiting the next reduction
+        self._pending_step = 0
         self.checks = None                    # invariant checker (--check)
 
     # ---- set-up helpers ------------------------------------------------------------------------------
@@ -383,23 +385,29 @@ class Simulation:
         return self.nbr_start, self.nbr
 
     def _rebuild_due(self):
-        """Apply the ``neigh_modify`` criterion (collective): True if the lists must be rebuilt now."""
+        """Apply the ``neigh_modify`` criterion (collective): True if the lists must be rebuilt now.
+
+        The same reduction carries the previous step's end-of-step flags (see
+        :meth:`end_of_step_checks`), so a step costs one collective."""
         s = self.neighbor
         since = self.step - self.last_build
         p = self.particles
         disp = kneigh.max_displacement_sq(p.x, p.xhold, p.nlocal)
-        if not np.isfinite(disp):
-            disp = np.inf
+        finite = np.isfinite(disp)
         if since < s.delay or (since % s.every) != 0 or s.once:
             flag = 0
         elif not s.check:
             flag = 1
         else:
             flag = 1 if disp > 0.25 * s.skin * s.skin else 0
-        worst = self.par.max(np.array([flag, 0 if np.isfinite(disp) else 1], dtype=np.int64))
-        if worst[1]:
+        head = np.array([flag, 0 if finite else 1], dtype=np.float64)
+        pending, self._pending = self._pending, None
+        red = self.par.max(head if pending is None else np.concatenate([head, pending]))
+        if pending is not None:
+            self._handle_step_flags(red[2:])
+        if red[1]:
             self._raise_nonfinite()
-        return bool(worst[0])
+        return bool(red[0])
 
     def _raise_nonfinite(self):
         p = self.particles
@@ -506,29 +514,42 @@ class Simulation:
         np.maximum.at(self._stability[1], btypes, g)
 
     def end_of_step_checks(self):
-        """Collective end-of-step checks in one reduction: an error raised by a style on any rank,
-        and the stability limits of newly enabled bonds (SPEC 10); then invariants (--check)."""
+        """End-of-step checks: an error raised by a style on any rank, and the stability limits of
+        newly enabled bonds (SPEC 10).  The flags are reduced with the next step's neighbour check
+        (or by :meth:`flush_checks` after the last step), so they cost no extra collective; then
+        invariants (--check)."""
         nt = self.nbondtypes
         flags = np.zeros(1 + 2 * (nt + 1))
         flags[0] = 1.0 if self.local_error else 0.0
         if self._stability is not None:
             flags[1:] = self._stability.ravel()
             self._stability = None
-        flags = self.par.max(flags)
+        self._pending = flags
+        self._pending_step = self.step
+        if self.checks is not None:
+            self.checks.check(self)
+
+    def flush_checks(self):
+        """Reduce and act on end-of-step flags still pending (collective; after a run's last step)."""
+        pending, self._pending = self._pending, None
+        if pending is not None:
+            self._handle_step_flags(self.par.max(pending))
+
+    def _handle_step_flags(self, flags):
+        nt = self.nbondtypes
+        step = self._pending_step
         if flags[0]:
             error, self.local_error = self.local_error, None
             self.par.check(error)
         stab = flags[1:].reshape(2, nt + 1)
         for t in range(1, nt + 1):
             w, g = stab[0, t], stab[1, t]
-            if w >= 2.0 and ("verlet", t) not in self.warned:
+            if w >= 2.0:
                 self.warn_once(("verlet", t),
-                               f"bond type {t}: dt*sqrt(k_eff/mu) = {w:.4g} >= 2 at step {self.step}: velocity "
+                               f"bond type {t}: dt*sqrt(k_eff/mu) = {w:.4g} >= 2 at step {step}: velocity "
                                f"Verlet is unstable for this bond; use a timestep below {self.dt * 2.0 / w:.4g}")
-            if g >= 2.0 and ("damping", t) not in self.warned:
+            if g >= 2.0:
                 self.warn_once(("damping", t),
-                               f"bond type {t}: dt*gamma/mu = {g:.4g} >= 2 at step {self.step}: the explicit "
+                               f"bond type {t}: dt*gamma/mu = {g:.4g} >= 2 at step {step}: the explicit "
                                f"damping is unstable; use a timestep below {self.dt * 2.0 / g:.4g}")
-        if self.checks is not None:
-            self.checks.check(self)
 

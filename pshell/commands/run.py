@@ -66,6 +66,7 @@ def run_steps(sim, nsteps, post=True):
             elif time.perf_counter() - last_print > PROGRESS_SECONDS:
                 last_print = time.perf_counter()
                 _progress(sim)
+        sim.flush_checks()
         loop = time.perf_counter() - sim.run_wall_start
     finally:
         sim.running = False

@@ -4,7 +4,8 @@ One call processes every bond of this rank in table order.  For a bond between r
 owned) and ``b`` (nearest copy of tag2): ``d = x[a] - x[b]``, ``r = |d|``, ``dv = v[a] - v[b]``.
 
 Pending bond (``enabled == 0``), in a timestep (``tick``): deleted (``btype = -1``) if ``r > cut``
-(when ``cut[type] >= 0``) or a fluid end has ``rsurface > rsurf`` (when ``rsurf[type] >= 0``); otherwise
+or a fluid end has ``rsurface > rsurf``, where ``cut[type]`` and ``rsurf[type]`` come from the
+``fix rheo/oxidation`` that makes bonds of that type (-1: no such fix, no test); otherwise
 ``timer += dt`` and, once ``timer >= tform`` (within 1e-6 dt, so ten ticks of 0.1 reach 1.0),
 enabled with ``r0 = r``, its force applied in the same step.
 

@@ -5,10 +5,15 @@ here is *collective*: all ranks of the world must call it, in the same order, wi
 arguments where the docstring says "same on all ranks".
 """
 
+import os
+import time
+
 import numpy as np
 from mpi4py import MPI
 
 from ..errors import RunError
+
+POLL_SLEEP = 2e-5   # seconds between tests of a pending request when ranks outnumber cores
 
 
 class Parallel:
@@ -19,6 +24,38 @@ class Parallel:
         self.rank = self.comm.Get_rank()
         self.size = self.comm.Get_size()
         self.is_root = self.rank == 0
+        self.polite = self._oversubscribed()
+
+    def _oversubscribed(self):
+        """True when more ranks share this node than it has cores.  Blocking MPI calls then spin and
+        a waiting rank steals the core of the rank it waits for (measured here: 8-10 ms per collective
+        at 3-4 ranks on 2 cores); pshell then waits with non-blocking calls and short sleeps instead
+        (0.2-0.6 ms).  ``PSHELL_POLITE_WAIT=1/0`` forces the choice."""
+        forced = os.environ.get("PSHELL_POLITE_WAIT")
+        if forced in ("0", "1"):
+            return forced == "1"
+        if self.size == 1:
+            return False
+        local = self.comm.Split_type(MPI.COMM_TYPE_SHARED)
+        nlocal = local.Get_size()
+        local.Free()
+        return nlocal > (os.cpu_count() or 1)
+
+    def wait(self, requests):
+        """Complete ``requests`` (a list), sleeping between tests when oversubscribed."""
+        if not self.polite:
+            MPI.Request.Waitall(requests)
+            return
+        while not MPI.Request.Testall(requests):
+            time.sleep(POLL_SLEEP)
+
+    def sendrecv(self, sendbuf, dest, recvbuf, source):
+        """Point-to-point exchange (numpy buffers); PROC_NULL partners send/receive nothing."""
+        if not self.polite:
+            self.comm.Sendrecv(sendbuf, dest=dest, recvbuf=recvbuf, source=source)
+            return
+        reqs = [self.comm.Irecv(recvbuf, source=source), self.comm.Isend(sendbuf, dest=dest)]
+        self.wait(reqs)
 
     # ---- reductions ----------------------------------------------------------------------------
     def sum(self, value):
@@ -38,12 +75,18 @@ class Parallel:
             return value.copy() if isinstance(value, np.ndarray) else value
         if isinstance(value, np.ndarray):
             out = np.empty_like(value)
-            self.comm.Allreduce(np.ascontiguousarray(value), out, op=op)
+            self._allreduce(np.ascontiguousarray(value), out, op)
             return out
         arr = np.array([value])
         out = np.empty_like(arr)
-        self.comm.Allreduce(arr, out, op=op)
+        self._allreduce(arr, out, op)
         return out[0].item()
+
+    def _allreduce(self, send, recv, op):
+        if self.polite:
+            self.wait([self.comm.Iallreduce(send, recv, op=op)])
+        else:
+            self.comm.Allreduce(send, recv, op=op)
 
     def any(self, flag):
         """True on every rank if ``flag`` is true on any rank."""
@@ -70,7 +113,7 @@ class Parallel:
 
     def barrier(self):
         if self.size > 1:
-            self.comm.Barrier()
+            self.wait([self.comm.Ibarrier()])
 
     # ---- structured-array gathers ------------------------------------------------------------------
     def gather_rows(self, rows, root=0):

@@ -162,12 +162,12 @@ class Exchange:
         if send_rank == self.par.rank:
             p.append_ghosts(rows)
             return len(rows)
-        comm = self.par.comm
+        par = self.par
         cnt = np.array([len(rows)], dtype=np.int64)
         rcnt = np.zeros(1, dtype=np.int64)
-        comm.Sendrecv(cnt, dest=send_rank, recvbuf=rcnt, source=recv_rank)
+        par.sendrecv(cnt, send_rank, rcnt, recv_rank)
         recv = np.empty(int(rcnt[0]), dtype=BORDER_DTYPE)
-        comm.Sendrecv(rows.view(np.uint8), dest=send_rank, recvbuf=recv.view(np.uint8), source=recv_rank)
+        par.sendrecv(rows.view(np.uint8), send_rank, recv.view(np.uint8), recv_rank)
         p.append_ghosts(recv)
         return len(recv)
 
@@ -195,7 +195,7 @@ class Exchange:
         positions (``"x"``) get the periodic shift."""
         arr = getattr(self.p, name) if isinstance(name, str) else name
         is_x = isinstance(name, str) and name == "x"
-        comm = self.par.comm
+        par = self.par
         for s in self._segments():
             if isinstance(s, SelfRun):
                 s.forward(arr, is_x)
@@ -203,11 +203,11 @@ class Exchange:
             buf = arr[s.sendlist]
             if is_x:
                 buf += s.shift
-            comm.Sendrecv(buf, dest=s.send_rank, recvbuf=arr[s.first:s.first + s.nrecv], source=s.recv_rank)
+            par.sendrecv(buf, s.send_rank, arr[s.first:s.first + s.nrecv], s.recv_rank)
 
     def forward_xv(self):
         """Positions and velocities to the ghosts in one message per MPI swap."""
-        p, comm = self.p, self.par.comm
+        p, par = self.p, self.par
         x, v = p.x, p.v
         for s in self._segments():
             if isinstance(s, SelfRun):
@@ -220,22 +220,56 @@ class Exchange:
             buf[:, :3] += s.shift
             buf[:, 3:] = v[s.sendlist]
             recv = np.empty((s.nrecv, 6))
-            comm.Sendrecv(buf, dest=s.send_rank, recvbuf=recv, source=s.recv_rank)
+            par.sendrecv(buf, s.send_rank, recv, s.recv_rank)
             x[s.first:s.first + s.nrecv] = recv[:, :3]
             v[s.first:s.first + s.nrecv] = recv[:, 3:]
+
+    def forward_status(self):
+        """Surface status (int32) and rsurface (float64) to the ghosts, one message per MPI swap."""
+        p, par = self.p, self.par
+        for s in self._segments():
+            if isinstance(s, SelfRun):
+                s.forward(p.status, False)
+                s.forward(p.rsurface, False)
+                continue
+            buf = np.empty((len(s.sendlist), 2))
+            buf[:, 0] = p.status[s.sendlist]
+            buf[:, 1] = p.rsurface[s.sendlist]
+            recv = np.empty((s.nrecv, 2))
+            par.sendrecv(buf, s.send_rank, recv, s.recv_rank)
+            p.status[s.first:s.first + s.nrecv] = recv[:, 0]
+            p.rsurface[s.first:s.first + s.nrecv] = recv[:, 1]
+
+    def reverse_status(self):
+        """Fold ghost status (max: LAYER beats BULK) and rsurface (min) into the owners, one message
+        per MPI swap."""
+        p, par = self.p, self.par
+        for s in reversed(self._segments()):
+            if isinstance(s, SelfRun):
+                s.reverse(p.status, "max")
+                s.reverse(p.rsurface, "min")
+                continue
+            g = slice(s.first, s.first + s.nrecv)
+            buf = np.empty((s.nrecv, 2))
+            buf[:, 0] = p.status[g]
+            buf[:, 1] = p.rsurface[g]
+            recv = np.empty((len(s.sendlist), 2))
+            par.sendrecv(buf, s.recv_rank, recv, s.send_rank)
+            p.status[s.sendlist] = np.maximum(p.status[s.sendlist], recv[:, 0].astype(np.int32))
+            p.rsurface[s.sendlist] = np.minimum(p.rsurface[s.sendlist], recv[:, 1])
 
     def reverse(self, name, op="sum"):
         """Fold ghost values of field ``name`` (or an array) back into their owners: ``sum``
         (forces, counts), ``min`` (distances) or ``max`` (flags), walking the swaps in reverse."""
         arr = getattr(self.p, name) if isinstance(name, str) else name
-        comm = self.par.comm
+        par = self.par
         for s in reversed(self._segments()):
             if isinstance(s, SelfRun):
                 s.reverse(arr, op)
                 continue
             ghost = arr[s.first:s.first + s.nrecv]
             buf = np.empty((len(s.sendlist),) + arr.shape[1:], dtype=arr.dtype)
-            comm.Sendrecv(np.ascontiguousarray(ghost), dest=s.recv_rank, recvbuf=buf, source=s.send_rank)
+            par.sendrecv(np.ascontiguousarray(ghost), s.recv_rank, buf, s.send_rank)
             if op == "sum":
                 arr[s.sendlist] += buf
             elif op == "min":

@@ -142,14 +142,9 @@ class BondRheoShell:
                 raise DeckError(f"bond type {int(t)} has bonds but no bond_coeff")
         self.cut_t[:] = -1.0
         self.rsurf_t[:] = -1.0
-        oxid = sim.fix_by_style("rheo/oxidation")
-        if oxid:
-            first = oxid[0]
-            self.cut_t[:] = first.cut
-            self.rsurf_t[:] = first.rsurf
-            for f in oxid:
-                self.cut_t[f.btype] = f.cut
-                self.rsurf_t[f.btype] = f.rsurf
+        for f in sim.fix_by_style("rheo/oxidation"):
+            self.cut_t[f.btype] = f.cut
+            self.rsurf_t[f.btype] = f.rsurf
         if self.records is not None:
             self.records.init(sim, self.store_id, self.store_every)
 

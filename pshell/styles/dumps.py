@@ -129,9 +129,8 @@ class Dump:
                 for d in range(3):
                     fh.write(f"{box.lo[d]:-1.16e} {box.hi[d]:-1.16e}\n")
                 fh.write(f"ITEM: {self.rows_label} {' '.join(self.fields)}\n")
-            lines = [" ".join(_fmt(f, v) for f, v in zip(fmts, row)) + self.row_trailer for row in data]
-            if lines:
-                fh.write("\n".join(lines) + "\n")
+            if len(data):
+                fh.write(format_rows(fmts, data, self.row_trailer))
 
 
 def expand_wildcards(sim, fields, local):
@@ -154,10 +153,24 @@ def expand_wildcards(sim, fields, local):
     return out
 
 
-def _fmt(fmt, v):
-    if re.search(r"%[-+ 0#]*\d*[di]$", fmt):
-        return fmt % int(round(v))
-    return fmt % v
+INT_FORMAT = re.compile(r"%[-+ 0#]*\d*[di]$")
+
+
+def format_rows(fmts, data, trailer=""):
+    """Text of ``data`` (rows, ncol floats) with one C format per column, one line per row.
+
+    Integer formats get the values as ints.  Formatting goes through one ``%`` per row over Python
+    lists, several times faster than formatting value by value."""
+    line = " ".join(fmts) + trailer + "\n"
+    int_cols = [k for k, f in enumerate(fmts) if INT_FORMAT.search(f)]
+    if int_cols:
+        obj = data.astype(object)
+        for k in int_cols:
+            obj[:, k] = np.rint(data[:, k]).astype(np.int64).tolist()
+        rows = obj.tolist()
+    else:
+        rows = data.tolist()
+    return "".join(line % tuple(r) for r in rows)
 
 
 def _gather_matrix(sim, mat):

@@ -79,16 +79,13 @@ class FixRheo(VerletFix):
         ex.reverse("coord", "sum")
         ksurf.classify(p.coord, p.phase, p.mask, self.groupbit, p.nlocal, self.zsurf, self.zsplash, self.h,
                        p.status, p.rsurface)
-        ex.forward("status")
-        ex.forward("rsurface")
+        ex.forward_status()
         nall = p.nall
         if np.any((p.status[:nall] & (ksurf.BULK | ksurf.LAYER)) & (p.phase[:nall] == 0)) and \
                 np.any(p.status[:nall] & ksurf.SURFACE):
             ksurf.surface_distance(p.x, p.nlocal, start, nbr, self.h, p.phase, p.status, p.rsurface)
-        ex.reverse("status", "max")
-        ex.reverse("rsurface", "min")
-        ex.forward("status")
-        ex.forward("rsurface")
+        ex.reverse_status()
+        ex.forward_status()
 
 
 class _Inert(Fix):
