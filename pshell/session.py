@@ -33,6 +33,9 @@ class Session:
         self.deck.run_text(text, name)
 
     def finish(self):
+        """Normal end of the deck (collective): log unpublished broken-bond records, close files."""
+        if self.sim.bond_style is not None:
+            self.sim.bond_style.finish(self.sim)
         self.out.flush()
         self.close()
 

@@ -135,6 +135,7 @@ class Simulation:
         self.run_last = 0
         self.warned = set()
         self.local_error = None
+        self.from_restart = False             # state came from read_restart (logs append)
         self.max_bond_created = 0.0           # longest distance at which a bond was created (length)
         self.saved_fix_states = {}            # fix ID -> (style, state) from a restart file
         self._stability = None                # per bond type: worst dt*omega and dt*gamma/mu this step

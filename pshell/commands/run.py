@@ -140,3 +140,4 @@ def summary(sim, nsteps, loop, nbuilds):
     live = int(par.sum(int(np.count_nonzero(b.btype[:b.n] > 0))))
     if sim.bond_style is not None:
         out.print(f"Bonds of type > 0 = {live}")
+        out.print(sim.bond_style.records.summary(sim))

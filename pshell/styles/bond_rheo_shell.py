@@ -3,7 +3,7 @@
 Syntax::
 
     bond_style rheo/shell t/form T [law soften|stiffen] [store/local FIXID N attr ...]
-                          [overlay/pair yes|no] [break yes|no]
+                          [overlay/pair yes|no] [break yes|no] [log FILE|none]
     bond_coeff T k eps_c gamma            (T a type or a range such as * or 2*)
 
 ``k`` force/length, ``eps_c`` dimensionless (> 0), ``gamma`` force/velocity (>= 0).  The physics of
@@ -17,7 +17,7 @@ from ..deck.args import bounds, positive, to_float, yes_no
 from ..errors import DeckError
 from ..kernels import shell as kshell
 from .base import register
-from .broken_records import RECORD_ATTRS, BrokenBondRecords
+from .broken_records import DEFAULT_EVERY, DEFAULT_LOG, RECORD_ATTRS, BrokenBondRecords
 
 LAWS = ("soften", "stiffen")
 
@@ -34,6 +34,7 @@ class BondRheoShell:
         self.store_attrs = []
         self.overlay_pair = True
         self.breakable = True
+        self.log = DEFAULT_LOG
         i = 0
         while i < len(args):
             kw = args[i]
@@ -72,6 +73,13 @@ class BondRheoShell:
             elif kw == "break":
                 self.breakable = yes_no(args[i + 1] if i + 1 < len(args) else None, "break")
                 i += 2
+            elif kw == "log":
+                if i + 1 >= len(args):
+                    raise DeckError("bond_style rheo/shell: log expects a file name (.h5 or .csv) or none")
+                self.log = args[i + 1]
+                if self.log != "none" and not self.log.lower().endswith((".h5", ".hdf5", ".csv")):
+                    raise DeckError(f"bond_style rheo/shell: log file '{self.log}' must end in .h5, .hdf5 or .csv")
+                i += 2
             elif kw in ("smooth", "normalize", "r/max"):
                 raise DeckError(f"bond_style rheo/shell: keyword '{kw}' is not part of this style "
                                 f"(the pending-bond cutoff comes from fix rheo/oxidation)")
@@ -86,7 +94,8 @@ class BondRheoShell:
         self.ecrit = np.zeros(n + 1)
         self.gamma = np.zeros(n + 1)
         self.setflag = np.zeros(n + 1, dtype=bool)
-        self.records = BrokenBondRecords(self.store_attrs) if self.store_id else None
+        self.records = BrokenBondRecords(self.store_attrs or list(RECORD_ATTRS),
+                                         self.store_every or DEFAULT_EVERY, self.log)
         self._events = np.zeros(16, dtype=np.int64)
         self._counts = np.zeros(3, dtype=np.int64)
         self.cut_t = np.full(n + 1, -1.0)
@@ -119,8 +128,7 @@ class BondRheoShell:
         """Keep what a re-issued ``bond_style`` must not reset: coefficients and unpublished records."""
         if isinstance(old, BondRheoShell):
             self.k, self.ecrit, self.gamma, self.setflag = old.k, old.ecrit, old.gamma, old.setflag
-            if self.records is not None and old.records is not None:
-                self.records.adopt(old.records)
+            self.records.adopt(old.records)
 
     def state(self):
         return {"style": "rheo/shell", "args": self.args, "k": self.k.tolist(), "ecrit": self.ecrit.tolist(),
@@ -145,8 +153,7 @@ class BondRheoShell:
         for f in sim.fix_by_style("rheo/oxidation"):
             self.cut_t[f.btype] = f.cut
             self.rsurf_t[f.btype] = f.rsurf
-        if self.records is not None:
-            self.records.init(sim, self.store_id, self.store_every)
+        self.records.init(sim, self.store_id)
 
     def max_stretch(self):
         set_ec = self.ecrit[self.setflag]
@@ -196,15 +203,19 @@ class BondRheoShell:
                 sim.local_error = (f"bond {int(b.tag1[n])}-{int(b.tag2[n])} exceeded its critical strain at "
                                    f"step {sim.step} (r = {b.lengths(p.x, [n])[0]:.10g}, r0 = {b.r0[n]:.10g}), and "
                                    f"bond_style rheo/shell has 'break no'")
-            elif self.records is not None:
+            else:
                 self.records.record(sim, broken)
         if ndeleted:
             b.keep(b.btype[:nb] >= 0)
 
     def end_of_force(self, sim):
         """Phase 6: publish the interval's broken-bond records when ``step % N == 0``."""
-        if self.records is not None and sim.step % self.store_every == 0:
+        if sim.step % self.records.every == 0:
             self.records.publish(sim)
+
+    def finish(self, sim):
+        """End of the deck: records never published go to the log (collective)."""
+        self.records.publish(sim, visible=False)
 
     def _check_stability(self, sim, idx):
         """Verlet and damping limits of newly enabled bonds (SPEC 10); worst values per type are

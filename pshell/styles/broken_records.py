@@ -1,11 +1,14 @@
-"""Broken-bond records of ``bond_style rheo/shell ... store/local FIXID N attrs`` (SPEC 6).
+"""Broken-bond records of ``bond_style rheo/shell`` (SPEC 6).
 
-A record is made once, by the rank owning the bond, in the step the bond breaks.  Records gather in
-a rank-local buffer; at every step that is a multiple of N one Gatherv brings the interval's records
-to rank 0, which sorts them by (time, id1, id2) and publishes them as that interval's block: the
-block is what ``f_FIXID`` gives to ``dump local`` and ``compute reduce`` *on that step* (on other
-steps the fix has no rows), and it is appended to the run's broken-bond log.  Buffers grow as
-needed; unpublished records travel in restarts.
+A record is made once, by the rank owning the bond, in the step the bond breaks (never for a deleted
+pending bond).  Records gather in a rank-local buffer; at every step that is a multiple of N one
+Gatherv brings the interval's records to rank 0, which sorts them by (time, id1, id2) and publishes
+them as that interval's block: the block is what ``f_FIXID`` gives to ``dump local`` and
+``compute reduce`` *on that step* (on other steps the fix has no rows), and it is appended to the
+run's broken-bond log (:mod:`pshell.output.broken_log`).  N and FIXID come from
+``store/local FIXID N attrs``; without store/local records are still made and logged, every
+``DEFAULT_EVERY`` steps.  Records not yet published travel in restarts; those still unpublished when
+the deck ends are written to the log then.  Buffers grow as needed.
 
 Record columns (all kept; the attributes chosen in the deck select what ``f_FIXID`` shows):
 ``id1 < id2`` (tags), ``time`` (the timestep number of the break), ``x y z`` (midpoint of the pair at
@@ -16,7 +19,11 @@ reference positions, minimum image; length).
 import numpy as np
 
 from ..errors import DeckError
+from ..output.broken_log import BrokenBondLog
 from .base import Fix
+
+DEFAULT_EVERY = 1000
+DEFAULT_LOG = "broken_bonds.h5"
 
 RECORD_ATTRS = ("id1", "id2", "time", "x", "y", "z", "x/ref", "y/ref", "z/ref")
 RECORD_DTYPE = np.dtype([("id1", np.int64), ("id2", np.int64), ("time", np.int64),
@@ -25,35 +32,43 @@ RECORD_DTYPE = np.dtype([("id1", np.int64), ("id2", np.int64), ("time", np.int64
 
 
 class BrokenBondRecords:
-    """The record buffer of one bond style (rank-local), its publication and the fix exposing it."""
+    """The record buffer of the bond style (rank-local), its publication, log and summary counts."""
 
-    def __init__(self, attrs):
+    def __init__(self, attrs, every, log_path):
         self.attrs = list(attrs)
+        self.every = every
+        self.log_path = log_path
+        self.log = None
         self.buffer = np.zeros(64, dtype=RECORD_DTYPE)
         self.n = 0
         self.block = np.zeros(0, dtype=RECORD_DTYPE)   # last published block (rank 0 only)
         self.block_step = -1
         self.total_published = 0                      # global count, all ranks
+        self.made_this_run = 0                        # rank-local count, for the run summary
         self.fix = None
-        self.sinks = []
 
     def adopt(self, old):
-        """Take over the unpublished records of a previous definition (re-issued bond_style)."""
+        """Take over the unpublished records and counts of a previous definition (re-issued bond_style)."""
         self.append(old.buffer[:old.n])
         self.total_published = old.total_published
-        self.sinks = old.sinks
+        self.made_this_run = old.made_this_run
+        if old.log_path == self.log_path:
+            self.log = old.log
 
-    def init(self, sim, fid, every):
-        """Install (or refresh) the STORE/LOCAL fix that exposes the published block."""
-        existing = sim.fix_by_id(fid)
-        if existing is not None and not isinstance(existing, StoreLocalFix):
-            raise DeckError(f"store/local fix ID '{fid}' is already used by fix {existing.style}")
-        if existing is None:
-            existing = StoreLocalFix(sim, fid, "all", [])
-            sim.fixes.append(existing)
-        existing.records = self
-        self.fix = existing
-        self.every = every
+    def init(self, sim, fid):
+        """At run set-up: install (or refresh) the STORE/LOCAL fix ``fid`` and the log."""
+        if fid is not None:
+            existing = sim.fix_by_id(fid)
+            if existing is not None and not isinstance(existing, StoreLocalFix):
+                raise DeckError(f"store/local fix ID '{fid}' is already used by fix {existing.style}")
+            if existing is None:
+                existing = StoreLocalFix(sim, fid, "all", [])
+                sim.fixes.append(existing)
+            existing.records = self
+            self.fix = existing
+        if self.log is None and self.log_path != "none" and sim.par.is_root:
+            self.log = BrokenBondLog(self.log_path, sim.units.style, continuing=sim.from_restart)
+        self.made_this_run = 0
 
     def append(self, rows):
         need = self.n + len(rows)
@@ -78,19 +93,24 @@ class BrokenBondRecords:
             rows[name] = mid[:, k]
             rows[name + "/ref"] = ref[:, k]
         self.append(rows)
+        self.made_this_run += len(rows)
 
-    def publish(self, sim):
-        """Gather the interval's records to rank 0 as one sorted block; clear every buffer (collective)."""
+    def publish(self, sim, visible=True):
+        """Gather the interval's records to rank 0 as one sorted block, append it to the log and
+        clear every buffer (collective).  ``visible=False`` (the end of the deck) logs them without
+        showing them through ``f_FIXID``."""
         rows = sim.par.gather_rows(self.buffer[:self.n])
         self.n = 0
         if rows is not None:
             rows = rows[np.lexsort((rows["id2"], rows["id1"], rows["time"]))]
-            self.block = rows
+            if visible:
+                self.block = rows
+            if self.log is not None:
+                self.log.write(rows, sim.step)
         count = sim.par.bcast(len(rows) if rows is not None else 0)
-        self.block_step = sim.step
+        if visible:
+            self.block_step = sim.step
         self.total_published += count
-        for sink in self.sinks:
-            sink.write(sim, self.block if sim.par.is_root else None)
 
     def current_block(self, sim):
         """Rows visible through ``f_FIXID`` now: the block if published this step (rank 0), else none."""
@@ -100,6 +120,14 @@ class BrokenBondRecords:
 
     def unpublished(self):
         return self.buffer[:self.n]
+
+    def summary(self, sim):
+        """One line for the end of a run (collective)."""
+        made = int(sim.par.sum(self.made_this_run))
+        waiting = int(sim.par.sum(self.n))
+        where = f"; log {self.log_path}" if self.log_path != "none" else ""
+        return (f"Broken bonds: {made} this run, {self.total_published + waiting} in total "
+                f"({waiting} awaiting publication at step % {self.every} == 0){where}")
 
 
 class StoreLocalFix(Fix):
