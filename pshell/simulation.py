@@ -137,7 +137,7 @@ class Simulation:
         self.local_error = None
         self.from_restart = False             # state came from read_restart (logs append)
         self.max_bond_created = 0.0           # longest distance at which a bond was created (length)
-        self.saved_fix_states = {}            # fix ID -> (style, state) from a restart file
+        self.saved_fix_states = {}            # fix ID -> (style, group, args, state) from a restart file
         self._stability = None                # per bond type: worst dt*omega and dt*gamma/mu this step
         self._pending = None                  # end-of-step flags awaiting the next reduction
         self._pending_step = 0

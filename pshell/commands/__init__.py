@@ -9,13 +9,13 @@ COMMANDS = {}
 # LAMMPS commands pshell knows of but does not implement: named as such when a deck uses them.
 KNOWN_LAMMPS = {
     "angle_coeff", "angle_style", "atom_modify", "balance", "bond_write", "box", "change_box", "clear",
-    "compute_modify", "create_atoms_mol", "delete_atoms", "dielectric", "dihedral_coeff", "dihedral_style",
+    "compute_modify", "delete_atoms", "dielectric", "dihedral_coeff", "dihedral_style",
     "fix_modify", "group2ndx", "improper_coeff", "improper_style", "info", "jump", "kim", "kspace_modify",
     "kspace_style", "label", "mass_scale", "min_modify", "min_style", "minimize", "molecule", "neb", "next",
     "package", "pair_modify", "pair_write", "partition", "plugin", "prd", "python", "quit", "read_dump",
-    "region2vmd", "replicate", "rerun", "reset_atoms", "reset_timestep", "restart", "run_style", "shell",
-    "suffix", "tad", "temper", "thermo_modify_line", "timer", "uncompute_all", "units_box", "write_coeff",
-    "write_data", "write_restart", "read_data", "read_restart", "displace_box", "fitpod", "labelmap",
+    "region2vmd", "replicate", "rerun", "reset_atoms", "reset_timestep", "run_style", "shell",
+    "suffix", "tad", "temper", "timer", "write_coeff",
+    "displace_box", "fitpod", "labelmap",
 }
 
 
@@ -28,4 +28,4 @@ def command(*names):
     return deco
 
 
-from . import deckcmds, setup, modify, styles, bonds, run  # noqa: E402,F401
+from . import deckcmds, setup, modify, styles, bonds, run, datafile, restart  # noqa: E402,F401

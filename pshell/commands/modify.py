@@ -88,8 +88,9 @@ def group(deck, args):
                 sel &= (m & b) == 0
     elif style == "clear":
         bit = groups.create(gid)
-        p.mask[:n] &= ~bit
-        sim.invalidate(rebuild=True, forces=False)
+        if sim.par.any(np.any(p.mask[:n] & bit)):
+            p.mask[:n] &= ~bit
+            sim.invalidate(rebuild=True, forces=False)
         return
     elif style in ("variable", "include", "dynamic", "static"):
         raise NotImplementedInPshell(f"group {style}")
@@ -97,8 +98,10 @@ def group(deck, args):
         raise DeckError(f"group: unknown style '{style}' (expected region, type, id, empty, union, subtract, "
                         f"intersect, clear or delete)")
     bit = groups.create(gid)
+    before = p.mask[:n].copy()
     p.mask[:n][sel] |= bit
-    sim.invalidate(rebuild=True, forces=False)    # ghosts carry group bits
+    if sim.par.any(np.any(p.mask[:n] != before)):
+        sim.invalidate(rebuild=True, forces=False)    # ghosts carry group bits
     count = int(sim.par.sum(int(np.count_nonzero(p.mask[:n] & bit))))
     deck.out.print(f"{count} atoms in group {gid}")
 

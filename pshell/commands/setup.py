@@ -277,12 +277,14 @@ def mass(deck, args):
     sim.require_box("mass")
     lo, hi = bounds(args[0], sim.ntypes, "atom type")
     m = positive(to_float(args[1], "mass"), "mass")
+    changed = bool(np.any(sim.type_mass[lo:hi + 1] != m) or not np.all(sim.type_mass_set[lo:hi + 1]))
     sim.type_mass[lo:hi + 1] = m
     sim.type_mass_set[lo:hi + 1] = True
     p = sim.particles
     sel = (p.type[:p.nlocal] >= lo) & (p.type[:p.nlocal] <= hi)
     p.mass[:p.nlocal][sel] = m
-    sim.invalidate(rebuild=True, forces=True)
+    if changed:
+        sim.invalidate(rebuild=True, forces=True)    # ghosts carry masses
 
 
 @command("timestep")

@@ -77,19 +77,23 @@ def fix(deck, args):
     cls = lookup("fix", style)
     new = cls(sim, fid, group, args[3:])
     old = sim.fix_by_id(fid)
+    same = False
     if old is not None:
         if old.style != style:
             raise DeckError(f"fix ID '{fid}' is in use by a fix {old.style}; unfix it first")
         state = old.state()
         if state is not None:
             new.load_state(state)
+        same = old.args == new.args and old.group == new.group
         sim.fixes[sim.fixes.index(old)] = new
     else:
-        saved = sim.saved_fix_states.pop(fid, None)
+        saved = sim.saved_fix_states.pop(fid, None)     # from read_restart: (style, group, args, state)
         if saved is not None and saved[0] == style:
-            new.load_state(saved[1])
+            if saved[3] is not None:
+                new.load_state(saved[3])
+            same = (saved[1], saved[2]) == (new.group, new.args)
         sim.fixes.append(new)
-    if new.changes_forces:
+    if new.changes_forces and not same:
         sim.invalidate(rebuild=False, forces=True)
 
 

@@ -84,15 +84,17 @@ class Exchange:
         if len(bin_):
             bonds.append(bin_)
 
-    def distribute(self, rows, brows):
-        """Place structured particle ``rows`` and bond ``brows`` held anywhere onto their owners.
+    def distribute(self, rows, brows, where=None):
+        """Place structured particle ``rows`` and bond ``brows`` held anywhere onto their owners
+        (the ranks owning positions ``where``, default ``rows["x"]``).
 
         Used by ``read_restart`` / ``read_data``: each rank passes the slab it read; the rows go to
         the rank owning their position, the bonds to the owner of their tag1 (found by an exchange of
         tag owners).  Appends the particles to the local store and returns this rank's bonds.
         """
         par = self.par
-        dest = self.decomp.owner_rank(rows["x"]) if len(rows) else np.zeros(0, dtype=np.int64)
+        where = rows["x"] if where is None else where
+        dest = self.decomp.owner_rank(where) if len(rows) else np.zeros(0, dtype=np.int64)
         mine = par.alltoall_rows(rows, dest)
         self.p.append_local(mine)
         if par.size == 1:

@@ -1,0 +1,66 @@
+"""Restart commands: write_restart, restart, read_restart (SPEC 8; file layout in
+:mod:`pshell.io.restart` and docs/restart-format.md)."""
+
+from ..deck.args import to_int
+from ..errors import DeckError
+from ..io import restart as rio
+from . import command
+
+
+def _name(template, step):
+    return template.replace("*", str(step))
+
+
+@command("write_restart")
+def write_restart(deck, args):
+    if len(args) != 1:
+        raise DeckError("write_restart: expected one file name (a * becomes the step)")
+    sim = deck.sim
+    path = _name(args[0], sim.step)
+    sec = rio.write_restart(sim, path)
+    deck.out.print(f"Wrote restart file {path} at step {sim.step} ({sim.natoms} atoms, {sec:.3g} s)")
+
+
+class RestartWriter:
+    """``restart N FILE [FILE2]``: a restart every N steps during runs (not on a run's first step),
+    alternating between two files if two are given; a * in a name becomes the step."""
+
+    def __init__(self, every, files):
+        self.every = every
+        self.files = files
+        self.next_file = 0
+
+    def maybe_write(self, sim):
+        if sim.step == sim.run_first or sim.step % self.every:
+            return
+        path = _name(self.files[self.next_file], sim.step)
+        sec = rio.write_restart(sim, path)
+        self.next_file = (self.next_file + 1) % len(self.files)
+        sim.out.print(f"Wrote restart file {path} at step {sim.step} ({sec:.3g} s)")
+
+
+@command("restart")
+def restart(deck, args):
+    if not args:
+        raise DeckError("restart: expected N FILE [FILE2] (or restart 0)")
+    n = to_int(args[0], "restart interval")
+    sim = deck.sim
+    if n == 0:
+        if len(args) != 1:
+            raise DeckError("restart 0 takes no file names")
+        sim.restart_writer = None
+        return
+    if n < 0 or len(args) not in (2, 3):
+        raise DeckError("restart: expected a positive interval N and one or two file names")
+    sim.restart_writer = RestartWriter(n, args[1:])
+
+
+@command("read_restart")
+def read_restart(deck, args):
+    if len(args) != 1:
+        raise DeckError("read_restart: expected one file name")
+    sim = deck.sim
+    sec, same = rio.read_restart(sim, args[0])
+    how = "exact continuation" if same else "redistributed over a different rank count"
+    deck.out.print(f"Reading restart file {args[0]}: step {sim.step}, {sim.natoms} atoms, "
+                   f"{int(sim.par.sum(sim.bonds.n))} bonds ({how}, {sec:.3g} s)")

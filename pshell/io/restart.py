@@ -1,0 +1,270 @@
+"""Restart files: one HDF5 file written collectively by all ranks (parallel HDF5, h5py ``mpio``).
+
+Layout (version 1, documented for other readers in ``docs/restart-format.md``):
+
+* root attributes ``format = "pshell-restart"``, ``version``, ``pshell_version``, ``step``, ``time``,
+  ``dt``, ``units``, ``dimension``, ``atom_style``, ``natoms``, ``nbonds``, ``nprocs`` (ranks that
+  wrote it), and ``state`` (JSON: box, types and masses, groups, styles and coefficients, fix states,
+  neighbour settings, cutoffs of the last neighbour build, energy/virial of the last force call);
+* ``/particles``: every particle, sorted by tag, one compound row each (fields of
+  :data:`pshell.state.particles.MIGRATE_DTYPE`: tag type mask x v f image mass phase status coord
+  rsurface xref xhold);
+* ``/bonds``: every bond, sorted by (tag1, tag2): tag1 tag2 btype r0 timer enabled fbond, plus
+  ``slot``, the bond's row in its owner's table (so the same rank count restores the same order);
+* ``/broken_records``: broken-bond records not yet published.
+
+Writing: rows are redistributed so that rank r holds the r-th range of tags, sorted; datasets and
+attributes are created collectively; each rank writes its slab at the offset of an exclusive scan.
+The file is written under a temporary name and renamed by rank 0 after every rank closed it, so a
+crash or kill mid-write leaves the previous file intact.  Writing changes nothing in the run.
+
+Reading works on any number of ranks: rank 0 first checks the file with the serial driver (so a
+damaged, foreign or newer file gives one clear error on every rank, never a hang), then every rank
+reads a slab and rows travel to their owners.  On the rank count that wrote the file the state is
+rebuilt from the positions of the last neighbour build, which reproduces ghosts, lists and bond
+order exactly: the continuation is bitwise identical to the uninterrupted run.
+"""
+
+import json
+import os
+import time
+
+import h5py
+import numpy as np
+
+from .. import __version__
+from ..errors import DeckError
+from ..state.bonds import BOND_DTYPE
+from ..state.box import Box
+from ..state.particles import MIGRATE_DTYPE
+from ..styles.broken_records import RECORD_DTYPE
+
+FORMAT = "pshell-restart"
+VERSION = 1
+BOND_FILE_DTYPE = np.dtype(BOND_DTYPE.descr + [("slot", np.int64)])
+
+
+# ---- writing ---------------------------------------------------------------------------------------------
+def _by_tag_range(par, rows, key, maxkey):
+    """Send rows to the rank owning their key's range (keys 1..maxkey split in equal ranges); sorted."""
+    if par.size > 1:
+        width = max(1, -(-maxkey // par.size))
+        dest = np.minimum((rows[key] - 1) // width, par.size - 1).astype(np.int64)
+        rows = par.alltoall_rows(rows, dest)
+    return rows
+
+
+def _write_slab(par, f, name, rows, dtype):
+    """Collective dataset creation, then this rank's rows at its exclusive-scan offset."""
+    total = int(par.sum(len(rows)))
+    offset = par.exscan(len(rows))
+    ds = f.create_dataset(name, shape=(total,), dtype=dtype)
+    if len(rows):
+        ds[offset:offset + len(rows)] = rows
+    return ds
+
+
+def simulation_state(sim):
+    """Everything besides the per-particle and per-bond rows, as plain data (same on all ranks)."""
+    bs = sim.bond_style
+    fixes = {f.id: {"style": f.style, "group": f.group, "args": f.args, "state": f.state()} for f in sim.fixes
+             if f.style != "STORE/LOCAL"}
+    fixes.update({fid: {"style": st, "group": g, "args": a, "state": s}
+                  for fid, (st, g, a, s) in sim.saved_fix_states.items() if fid not in fixes})
+    return {
+        "box": sim.box.state(),
+        "ntypes": sim.ntypes, "nbondtypes": sim.nbondtypes,
+        "type_mass": sim.type_mass.tolist(), "type_mass_set": sim.type_mass_set.tolist(),
+        "groups": sim.groups.bits,
+        "maxtag": sim.maxtag,
+        "pair": sim.pair.state() if sim.pair is not None else None,
+        "bond": bs.state() if bs is not None else None,
+        "records": ({"total_published": bs.records.total_published} if bs is not None else None),
+        "fixes": fixes,
+        "neighbor": {"skin": sim.neighbor.skin, "every": sim.neighbor.every, "delay": sim.neighbor.delay,
+                     "check": sim.neighbor.check, "once": sim.neighbor.once},
+        "comm": {"vel": sim.comm_vel, "cutoff": sim.comm_cutoff, "newton": sim.newton},
+        "lists": {"cutneigh": sim.cutneigh, "cutghost": sim.cutghost, "last_build": sim.last_build,
+                  "nbuilds": sim.nbuilds, "valid": not sim.needs_rebuild},
+        "forces_valid": sim.forces_valid,
+        "tally": sim.par.sum(sim.tally).tolist(),
+        "max_bond_created": sim.max_bond_created,
+        "user_grid": sim.user_grid,
+    }
+
+
+def write_restart(sim, path):
+    """Write ``path`` collectively (temporary name, then rename).  Returns the seconds taken."""
+    t0 = time.perf_counter()
+    par = sim.par
+    sim.require_box("write_restart")
+    p, b = sim.particles, sim.bonds
+    prows = _by_tag_range(par, p.pack(np.arange(p.nlocal), MIGRATE_DTYPE), "tag", max(sim.maxtag, 1))
+    prows = prows[np.argsort(prows["tag"], kind="stable")]
+    brows = np.zeros(b.n, dtype=BOND_FILE_DTYPE)
+    for name in BOND_DTYPE.names:
+        brows[name] = getattr(b, name)[:b.n]
+    brows["slot"] = np.arange(b.n)
+    brows = _by_tag_range(par, brows, "tag1", max(sim.maxtag, 1))
+    brows = brows[np.lexsort((brows["tag2"], brows["tag1"]))]
+    records = (sim.bond_style.records.unpublished() if sim.bond_style is not None
+               else np.zeros(0, dtype=RECORD_DTYPE))
+    state = json.dumps(simulation_state(sim))
+    tmp = par.bcast(f"{path}.tmp{os.getpid()}" if par.is_root else None)
+    error = None
+    try:
+        kw = {"driver": "mpio", "comm": par.comm} if par.size > 1 else {}
+        with h5py.File(tmp, "w", **kw) as f:
+            f.attrs["format"] = FORMAT
+            f.attrs["version"] = VERSION
+            f.attrs["pshell_version"] = __version__
+            f.attrs["step"] = sim.step
+            f.attrs["time"] = sim.time
+            f.attrs["dt"] = sim.dt
+            f.attrs["units"] = sim.units.style
+            f.attrs["dimension"] = sim.dimension
+            f.attrs["atom_style"] = sim.atom_style or "atomic"
+            f.attrs["natoms"] = int(par.sum(len(prows)))
+            f.attrs["nbonds"] = int(par.sum(len(brows)))
+            f.attrs["nprocs"] = par.size
+            f.attrs["state"] = state
+            _write_slab(par, f, "particles", prows, MIGRATE_DTYPE)
+            _write_slab(par, f, "bonds", brows, BOND_FILE_DTYPE)
+            _write_slab(par, f, "broken_records", records, RECORD_DTYPE)
+    except OSError as e:
+        error = f"write_restart {path}: cannot write the file ({e})"
+    par.check(error, DeckError)
+    par.barrier()
+    if par.is_root:
+        _commit(tmp, path)
+    par.barrier()
+    return time.perf_counter() - t0
+
+
+def _commit(tmp, path):
+    """Replace ``path`` by the complete temporary file (atomic on POSIX file systems)."""
+    os.replace(tmp, path)
+
+
+# ---- reading -------------------------------------------------------------------------------------------------
+def check_file(path):
+    """Serial validation on one rank: None if ``path`` is a pshell restart we can read, else the
+    one-line reason."""
+    if not os.path.exists(path):
+        return f"read_restart: file '{path}' does not exist"
+    if os.path.getsize(path) == 0:
+        return f"read_restart: file '{path}' is empty (0 bytes)"
+    try:
+        with h5py.File(path, "r") as f:
+            fmt = f.attrs.get("format")
+            if fmt is None or (fmt.decode() if isinstance(fmt, bytes) else fmt) != FORMAT:
+                return f"read_restart: '{path}' is an HDF5 file but not a pshell restart (no format attribute '{FORMAT}')"
+            version = int(f.attrs.get("version", -1))
+            if version > VERSION:
+                return (f"read_restart: '{path}' has layout version {version}, newer than this pshell reads "
+                        f"({VERSION}); use a newer pshell")
+            if version < 1:
+                return f"read_restart: '{path}' has an invalid layout version {version}"
+            for name in ("particles", "bonds", "broken_records"):
+                if name not in f:
+                    return f"read_restart: '{path}' is incomplete: dataset '/{name}' is missing"
+            n = f["particles"].shape[0]
+            if n != int(f.attrs["natoms"]):
+                return f"read_restart: '{path}' is inconsistent: {n} particle rows for {int(f.attrs['natoms'])} atoms"
+            if n:
+                f["particles"][n - 1]
+            nb = f["bonds"].shape[0]
+            if nb:
+                f["bonds"][nb - 1]
+            json.loads(f.attrs["state"])
+    except (OSError, KeyError, ValueError) as e:
+        reason = str(e).split("(")[0].strip() or type(e).__name__
+        return f"read_restart: '{path}' is not a readable HDF5 file ({reason}); it may be truncated or damaged"
+    return None
+
+
+def _read_slab(par, ds):
+    n = ds.shape[0]
+    lo = n * par.rank // par.size
+    hi = n * (par.rank + 1) // par.size
+    return ds[lo:hi] if hi > lo else np.zeros(0, dtype=ds.dtype)
+
+
+def read_restart(sim, path):
+    """Replace the simulation's state by the file's (collective).  Returns (seconds, same_ranks)."""
+    t0 = time.perf_counter()
+    par = sim.par
+    reason = check_file(path) if par.is_root else None
+    reason = par.bcast(reason)
+    if reason:
+        raise DeckError(reason)
+    if sim.box is not None:
+        raise DeckError("read_restart must come before the simulation box is defined")
+    kw = {"driver": "mpio", "comm": par.comm} if par.size > 1 else {}
+    with h5py.File(path, "r", **kw) as f:
+        attrs = {k: f.attrs[k] for k in f.attrs}
+        state = json.loads(attrs["state"])
+        prows = _read_slab(par, f["particles"])
+        brows = _read_slab(par, f["bonds"])
+        recs = _read_slab(par, f["broken_records"])
+    same = int(attrs["nprocs"]) == par.size and state["lists"]["valid"]
+    _apply_state(sim, attrs, state)
+    # particles go where they were at the last neighbour build; bonds follow their tag1 particle
+    mine = sim.exchange.distribute(prows, brows, where=prows["xhold"])
+    if same:
+        mine = mine[np.argsort(mine["slot"], kind="stable")]
+    plain = np.zeros(len(mine), dtype=BOND_DTYPE)
+    for name in BOND_DTYPE.names:
+        plain[name] = mine[name]
+    sim.bonds.append(plain)
+    if sim.bond_style is not None:
+        sim.bond_style.records.append(recs)
+    sim.update_natoms()
+    sim.maxtag = max(sim.maxtag, int(state["maxtag"]))
+    sim.needs_rebuild = True
+    sim.restore_from_hold = same
+    sim.forces_valid = bool(state["forces_valid"])
+    sim.from_restart = True
+    return time.perf_counter() - t0, same
+
+
+def _apply_state(sim, attrs, state):
+    """Box, units, types, groups, styles and settings from the file (same on all ranks)."""
+    from ..styles.base import lookup
+    from ..units import get_units
+    sim.units = get_units(str(attrs["units"]))
+    sim.dimension = int(attrs["dimension"])
+    sim.atom_style = str(attrs["atom_style"])
+    sim.step = int(attrs["step"])
+    sim.time = float(attrs["time"])
+    sim.dt = float(attrs["dt"])
+    sim.user_grid = state.get("user_grid")
+    sim.set_ntypes(int(state["ntypes"]), int(state["nbondtypes"]))
+    sim.type_mass = np.array(state["type_mass"])
+    sim.type_mass_set = np.array(state["type_mass_set"], dtype=bool)
+    box = Box.from_state(state["box"])
+    sim.boundary = box.boundary
+    sim.groups.bits = {k: int(v) for k, v in state["groups"].items()}
+    sim.set_box(box)
+    nb = state["neighbor"]
+    s = sim.neighbor
+    s.skin, s.every, s.delay, s.check, s.once = nb["skin"], nb["every"], nb["delay"], nb["check"], nb["once"]
+    sim.comm_vel = state["comm"]["vel"]
+    sim.comm_cutoff = state["comm"]["cutoff"]
+    sim.newton = state["comm"]["newton"]
+    lists = state["lists"]
+    sim.cutneigh, sim.cutghost = lists["cutneigh"], lists["cutghost"]
+    sim.last_build, sim.nbuilds = lists["last_build"], lists["nbuilds"]
+    sim.max_bond_created = state["max_bond_created"]
+    if sim.par.is_root:
+        sim.tally[:] = state["tally"]
+    if state["pair"] is not None:
+        ps = state["pair"]
+        sim.pair = lookup("pair", ps["style"])(sim, ps["args"])
+        sim.pair.load_coeffs(ps["coeffs"])
+    if state["bond"] is not None:
+        bs = state["bond"]
+        sim.bond_style = lookup("bond", bs["style"])(sim, bs["args"])
+        sim.bond_style.load_state(bs)
+        sim.bond_style.records.total_published = int(state["records"]["total_published"])
+    sim.saved_fix_states = {fid: (v["style"], v["group"], v["args"], v["state"]) for fid, v in state["fixes"].items()}
