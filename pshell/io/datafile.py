@@ -40,6 +40,7 @@ import re
 import numpy as np
 
 from ..errors import DeckError, NotImplementedInPshell
+from ..state.atom_style import has_bonds
 
 # ---- format tables -------------------------------------------------------------------------------------
 ATOM_COLUMNS = {
@@ -47,11 +48,12 @@ ATOM_COLUMNS = {
     "bond": ("id", "mol", "type", "x", "y", "z"),
     "rheo": ("id", "type", "status", "rho", "x", "y", "z"),
     "rheo/bond": ("id", "type", "x", "y", "z", "status", "rho", "mol"),
+    "bond/rheo": ("id", "type", "x", "y", "z", "mol", "status", "rho"),
 }
-HYBRID_BOND_RHEO = ("id", "type", "x", "y", "z", "mol", "status", "rho")
 INT_COLUMNS = ("id", "mol", "type", "status", "ix", "iy", "iz", "atom1", "atom2")
-ATOMS_COMMENT = {"atomic": "atomic", "bond": "bond", "rheo": "rheo", "rheo/bond": "hybrid"}
-LAMMPS_STYLE = {"atomic": "atomic", "bond": "bond", "rheo": "rheo", "rheo/bond": "hybrid rheo bond"}
+ATOMS_COMMENT = {"atomic": "atomic", "bond": "bond", "rheo": "rheo", "rheo/bond": "hybrid", "bond/rheo": "hybrid"}
+LAMMPS_STYLE = {"atomic": "atomic", "bond": "bond", "rheo": "rheo", "rheo/bond": "hybrid rheo bond",
+                "bond/rheo": "hybrid bond rheo"}
 
 # status bits pshell knows (kernels/surface.py, the same values as LAMMPS's fix_rheo.h)
 SOLID = 1
@@ -440,9 +442,9 @@ def _convert(df, sections, atom_style, dimension, boundary):
         df.nvelocities = len(arr)
     # Bonds
     if "Bonds" in sections:
-        if atom_style == "atomic":
-            raise DeckError(f"{name}:{sections['Bonds'][0]}: Bonds: atom_style atomic has no bonds (use atom_style "
-                            f"bond or hybrid rheo bond before read_data)")
+        if not has_bonds(atom_style):
+            raise DeckError(f"{name}:{sections['Bonds'][0]}: Bonds: atom_style {atom_style} has no bonds (use "
+                            f"atom_style bond or hybrid rheo bond before read_data)")
         body = sections["Bonds"][2]
         arr, _ = _table(body, ("id", "type", "atom1", "atom2"), "Bonds", name)
         lines = _lines(body)
@@ -480,12 +482,14 @@ def _atom_columns(atom_style, comment, name, ln):
     words = comment.split()
     if not words:
         return ATOM_COLUMNS[atom_style]
-    if atom_style == "rheo/bond" and words[0] == "hybrid":
+    if atom_style in ("rheo/bond", "bond/rheo") and words[0] == "hybrid":
         subs = words[1:]
-        if not subs or subs == ["rheo", "bond"]:
+        if not subs:
             return ATOM_COLUMNS[atom_style]
+        if subs == ["rheo", "bond"]:
+            return ATOM_COLUMNS["rheo/bond"]
         if subs == ["bond", "rheo"]:
-            return HYBRID_BOND_RHEO
+            return ATOM_COLUMNS["bond/rheo"]
     elif words == [ATOMS_COMMENT[atom_style]]:
         return ATOM_COLUMNS[atom_style]
     raise DeckError(f"{name}:{ln}: Atoms: the section is for atom_style {comment} but the deck's atom_style is "
@@ -572,14 +576,15 @@ def write(path, info, atoms, bonds, bond_coeffs=None, masses=None):
     ``info``: dict with ``title``, ``atom_style`` (pshell name), ``ntypes``, ``nbondtypes``, ``lo``,
     ``hi``, ``dimension``.  ``atoms``: structured array sorted by tag with fields tag, type, x, v,
     image, phase, status (positions wrapped).  ``bonds``: (m, 3) int array of (type, tag1, tag2) sorted
-    by (tag1, tag2).  ``bond_coeffs``: list of (type, k, eps_c, gamma) or None; ``masses``: list of
-    (type, mass) or None.
+    by (tag1, tag2).  ``bond_coeffs``: list of (type, k, eps_c, gamma) or None, written as comment lines
+    ``# bond_coeff T k eps_c gamma``; ``masses``: list of (type, mass) or None.
     """
     style = info["atom_style"]
     out = [info["title"], ""]
     out.append(f"{len(atoms)} atoms")
     out.append(f"{info['ntypes']} atom types")
-    if style != "atomic":
+    with_bonds = has_bonds(style)
+    if with_bonds:             # (LAMMPS's atom_style rheo has no bonds; pshell's may have some)
         out.append(f"{len(bonds)} bonds")
         out.append(f"{info['nbondtypes']} bond types")
     out.append("")
@@ -589,8 +594,11 @@ def write(path, info, atoms, bonds, bond_coeffs=None, masses=None):
         out += ["", "Masses", ""]
         out += [f"{t} {format_float(m)}" for t, m in masses]
     if bond_coeffs:
-        out += ["", "Bond Coeffs # rheo/shell", ""]
-        out += [f"{t} {format_float(k)} {format_float(e)} {format_float(g)}" for t, k, e, g in bond_coeffs]
+        # as comments, not a Bond Coeffs section: LAMMPS reads that section only with the bond style defined,
+        # and bond_style rheo/shell cannot be defined before the box exists (nor can pshell's styles)
+        out += ["", "# bond_style rheo/shell coefficients (comments: give them as bond_coeff after read_data)"]
+        out += [f"# bond_coeff {t} {format_float(k)} {format_float(e)} {format_float(g)}"
+                for t, k, e, g in bond_coeffs]
     out += ["", f"Atoms # {ATOMS_COMMENT[style]}", ""]
     tag = atoms["tag"].tolist()
     typ = atoms["type"].tolist()
@@ -614,7 +622,7 @@ def write(path, info, atoms, bonds, bond_coeffs=None, masses=None):
     if len(atoms):
         out += ["", "Velocities", ""]
         out.extend(f"{t} {f(v[0])} {f(v[1])} {f(v[2])}" for t, v in zip(tag, atoms["v"].tolist()))
-    if style != "atomic" and len(bonds):
+    if len(bonds):
         out += ["", "Bonds", ""]
         out.extend(f"{n} {b[0]} {b[1]} {b[2]}" for n, b in enumerate(bonds.tolist(), 1))
     text = "\n".join(out) + "\n"
