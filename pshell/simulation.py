@@ -310,8 +310,11 @@ class Simulation:
                     col[moved] -= shift[moved] * L
                     np.maximum(col, box.lo[d], out=col)
                     p.image[:n, d] += shift.astype(np.int32)
-                    over = col >= box.hi[d]
-                    col[over] = box.lo[d]
+                    over = col >= box.hi[d]          # x just below lo rounds to hi when shifted up
+                    if np.any(over):
+                        col[over] -= L
+                        np.maximum(col, box.lo[d], out=col)
+                        p.image[:n, d][over] += 1
             else:
                 out_lo = col < box.lo[d]
                 out_hi = col > box.hi[d]

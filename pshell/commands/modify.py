@@ -6,6 +6,7 @@ from ..deck.args import need, to_float, to_int, yes_no
 from ..deck.context import SimContext
 from ..deck.expression import ExpressionError
 from ..errors import DeckError, NotImplementedInPshell
+from ..state.atom_style import has_phase
 from . import command
 from .setup import get_region
 
@@ -170,7 +171,7 @@ def set_(deck, args):
             s = to_int(val, "rheo/status")
             if s not in (0, 1):
                 raise DeckError(f"set rheo/status: expected 0 (fluid) or 1 (solid), got {s}")
-            if sim.atom_style not in ("rheo", "rheo/bond"):
+            if not has_phase(sim.atom_style):
                 raise DeckError("set rheo/status needs atom_style rheo or hybrid rheo bond")
             p.phase[:n][sel] = s
         elif kw in ("image",):

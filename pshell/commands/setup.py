@@ -7,13 +7,12 @@ from ..deck.args import bounds, exactly, need, positive, to_float, to_int, yes_n
 from ..errors import DeckError, NotImplementedInPshell
 from ..geometry.lattice import Lattice
 from ..geometry.region import Region
+from ..state.atom_style import ATOM_STYLES, has_bonds
 from ..state.box import Box
 from ..state.particles import MIGRATE_DTYPE
 from ..units import get_units
 from . import command
 
-ATOM_STYLES = {"atomic": "atomic", "bond": "bond", "rheo": "rheo", "hybrid rheo bond": "rheo/bond",
-               "hybrid bond rheo": "rheo/bond"}
 
 
 def _before_box(sim, what):
@@ -60,7 +59,7 @@ def atom_style(deck, args):
         if args and args[0] in ("molecular", "full", "angle", "charge", "sphere", "bpm/sphere", "ellipsoid",
                                 "body", "line", "tri", "dipole", "peri", "template", "hybrid"):
             raise NotImplementedInPshell(f"atom_style {key}", "supported: atomic, bond, rheo, hybrid rheo bond")
-        raise DeckError(f"expected atomic, bond, rheo or hybrid rheo bond, got '{key}'")
+        raise DeckError(f"expected atomic, bond, rheo, hybrid rheo bond or hybrid bond rheo, got '{key}'")
     sim.atom_style = ATOM_STYLES[key]
 
 
@@ -128,8 +127,9 @@ def create_box(deck, args):
         if kw == "bond/types":
             nbondtypes = to_int(args[i + 1], "bond/types")
             positive(nbondtypes, "bond/types", allow_zero=True)
-            if sim.atom_style == "atomic" and nbondtypes:
-                raise DeckError("create_box bond/types needs an atom style with bonds (bond, rheo, hybrid rheo bond)")
+            if nbondtypes and not has_bonds(sim.atom_style):
+                raise DeckError(f"create_box bond/types: atom_style {sim.atom_style} has no bonds "
+                                f"(use bond or hybrid rheo bond)")
         elif kw.startswith("extra/") or kw in ("angle/types", "dihedral/types", "improper/types"):
             if kw in ("angle/types", "dihedral/types", "improper/types") and to_int(args[i + 1], kw) > 0:
                 raise NotImplementedInPshell(f"create_box {kw}", "pshell has bonds only")

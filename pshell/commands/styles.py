@@ -3,6 +3,7 @@ uncompute, dump, dump_modify, undump, write_dump."""
 
 from ..deck.args import need
 from ..errors import DeckError, NotImplementedInPshell
+from ..state.atom_style import has_bonds
 from ..styles.base import lookup
 from . import command
 
@@ -41,8 +42,8 @@ def bond_style(deck, args):
     need(args, 1, "a bond style")
     sim = deck.sim
     sim.require_box("bond_style")
-    if sim.atom_style == "atomic":
-        raise DeckError("bond_style needs an atom style with bonds (bond, rheo or hybrid rheo bond)")
+    if not has_bonds(sim.atom_style):
+        raise DeckError(f"bond_style: atom_style {sim.atom_style} has no bonds (use bond or hybrid rheo bond)")
     if args[0] in LAMMPS_BOND_STYLES:
         raise NotImplementedInPshell(f"bond_style {args[0]}", "pshell implements rheo/shell")
     cls = lookup("bond", args[0])

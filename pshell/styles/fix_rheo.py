@@ -18,6 +18,7 @@ from ..deck.args import to_float, to_int
 from ..errors import DeckError, NotImplementedInPshell
 from ..kernels import shell as kshell
 from ..kernels import surface as ksurf
+from ..state.atom_style import has_phase
 from ..state.bonds import BOND_DTYPE
 from .base import Fix, register
 from .fix_integrate import VerletFix
@@ -62,7 +63,7 @@ class FixRheo(VerletFix):
                                              "integration and surface detection that shell bonds need")
             else:
                 raise DeckError(f"fix rheo: unknown keyword '{kw}'")
-        if sim.atom_style not in ("rheo", "rheo/bond"):
+        if not has_phase(sim.atom_style):
             raise DeckError("fix rheo needs atom_style rheo or hybrid rheo bond")
         self._coord = None
 
