@@ -45,6 +45,12 @@ def shell_bonds(x, v, f, phase, rsurface, i1, i2, btype, r0, timer, enabled, fbo
     nbroken = 0
     nenabled = 0
     ndeleted = 0
+    vxx = 0.0
+    vyy = 0.0
+    vzz = 0.0
+    vxy = 0.0
+    vxz = 0.0
+    vyz = 0.0
     cap = events.shape[0]
     for n in range(nb):
         t = btype[n]
@@ -105,12 +111,18 @@ def shell_bonds(x, v, f, phase, rsurface, i1, i2, btype, r0, timer, enabled, fbo
         f[b, 0] -= delx * fb
         f[b, 1] -= dely * fb
         f[b, 2] -= delz * fb
-        tally[1] += delx * delx * fb
-        tally[2] += dely * dely * fb
-        tally[3] += delz * delz * fb
-        tally[4] += delx * dely * fb
-        tally[5] += delx * delz * fb
-        tally[6] += dely * delz * fb
+        vxx += delx * delx * fb
+        vyy += dely * dely * fb
+        vzz += delz * delz * fb
+        vxy += delx * dely * fb
+        vxz += delx * delz * fb
+        vyz += dely * delz * fb
+    tally[1] += vxx
+    tally[2] += vyy
+    tally[3] += vzz
+    tally[4] += vxy
+    tally[5] += vxz
+    tally[6] += vyz
     counts[0] = nbroken
     counts[1] = nenabled
     counts[2] = ndeleted
