@@ -143,6 +143,8 @@ class Deck:
             if not text.strip():
                 return
             self.out.echo_line(line.rstrip())
+            first = text.split(None, 1)[0]
+            command = first if "$" not in first else None
             subst = self.substitute(text)
             if subst != text:
                 self.out.echo_line(subst.rstrip())

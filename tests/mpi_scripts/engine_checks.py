@@ -37,33 +37,38 @@ OWNED_DTYPE = np.dtype([("tag", np.int64), ("x", np.float64, (3,)), ("v", np.flo
 POS_TOL = 1e-9
 
 
-def gas_deck(lo, hi, natoms, cut, skin=0.3, seed=12345, temp=1.0e6, nsteps=0, dt=0.005, grid=None):
-    """A periodic ideal gas (``pair_style zero``: no forces, so every particle moves on a straight
-    line) with huge velocities: at ``temp`` 1e6 the r.m.s. speed is sqrt(3e6) ~ 1700, i.e. ~9 length
-    units per step of 0.005, more than a box length, so particles cross several bricks and periodic
-    boundaries per step.  Lists are rebuilt (and particles migrated) every step."""
-    lines = [
-        "units lj",
-        "atom_style atomic",
-        "boundary p p p",
-    ]
-    if grid:
-        lines.append("processors " + " ".join(map(str, grid)))
-    lines += [
-        f"region box block {lo[0]} {hi[0]} {lo[1]} {hi[1]} {lo[2]} {hi[2]} units box",
-        "create_box 1 box",
-        f"create_atoms 1 random {natoms} {seed} box",
-        "mass 1 1.0",
-        f"pair_style zero {cut}",
-        "pair_coeff * *",
-        f"neighbor {skin} bin",
-        "neigh_modify every 1 delay 0 check no",
-        f"velocity all create {temp} {seed + 1} loop geom",
-        f"timestep {dt}",
-        "fix 1 all nve",
-        "thermo 0",
-        f"run {nsteps}",
-    ]
+def scenario_deck(sc, nsteps=0, dt=0.005):
+    """Deck of scenario ``sc`` (a dict of :data:`SCENARIOS`), ending with ``run nsteps``.
+
+    Default: a periodic ideal gas (``pair_style zero``: no forces, so every particle moves on a
+    straight line) of ``natoms`` random particles with huge velocities: at ``temp`` 1e6 the r.m.s.
+    speed is sqrt(3e6) ~ 1700, i.e. ~9 length units per step of 0.005, more than a box length, so
+    particles cross several bricks and periodic boundaries per step.  ``lattice`` replaces the random
+    particles by an fcc crystal at rest (positions exactly on brick and box faces).  Lists are rebuilt
+    (and particles migrated) every step."""
+    lo, hi = sc["lo"], sc["hi"]
+    dim = sc.get("dimension", 3)
+    seed = sc.get("seed", 12345)
+    lines = ["units lj", f"dimension {dim}", "atom_style atomic", f"boundary {sc.get('boundary', 'p p p')}"]
+    if sc.get("lattice"):
+        lines += [f"lattice fcc {sc['lattice']}",
+                  f"region box block {lo[0]} {hi[0]} {lo[1]} {hi[1]} {lo[2]} {hi[2]}",
+                  "create_box 1 box", "create_atoms 1 box"]
+    else:
+        inner = sc.get("margin", 0.0)
+        lines += [f"region box block {lo[0]} {hi[0]} {lo[1]} {hi[1]} {lo[2]} {hi[2]} units box",
+                  f"region inner block {lo[0] + inner} {hi[0] - inner} {lo[1] + inner} {hi[1] - inner} "
+                  f"{lo[2] + inner} {hi[2] - inner} units box",
+                  "create_box 1 box", f"create_atoms 1 random {sc['natoms']} {seed} inner"]
+    lines += ["mass 1 1.0", f"pair_style zero {sc['cut']}", "pair_coeff * *",
+              f"neighbor {sc.get('skin', 0.3)} bin", "neigh_modify every 1 delay 0 check no"]
+    temp = sc.get("temp", 1.0e6)
+    if temp:
+        lines.append(f"velocity all create {temp} {seed + 1} loop geom")
+    lines += [f"timestep {dt}", "fix 1 all nve"]
+    if dim == 2:
+        lines.append("fix 2 all enforce2d")
+    lines += ["thermo 0", f"run {nsteps}"]
     return "\n".join(lines) + "\n"
 
 
@@ -153,11 +158,12 @@ def check_migration(sim, before, elapsed):
 
 
 # ---- ghosts and half lists -----------------------------------------------------------------------------
-def image_range(cut, prd, periodic):
-    """Integer image offsets (k, 3) that can bring a particle within ``cut`` of any point in the box."""
+def image_range(cut, prd, periodic, dimension=3):
+    """Integer image offsets (k, 3) that can bring a particle within ``cut`` of any point in the box
+    (no images along z in 2d)."""
     ranges = []
     for d in range(3):
-        if periodic[d]:
+        if periodic[d] and d < dimension:
             m = int(np.ceil(cut / prd[d])) + 1
             ranges.append(range(-m, m + 1))
         else:
@@ -196,7 +202,7 @@ def check_ghosts(sim, cut=None):
     g = gather_owned(sim)
     gx, gtag = g["x"], g["tag"]
     index_of = {int(t): k for k, t in enumerate(gtag)}
-    images = image_range(cut, prd, box.periodic)
+    images = image_range(cut, prd, box.periodic, box.dimension)
     problems = []
     n, nall = p.nlocal, p.nall
     X = p.x[:nall]
@@ -259,10 +265,11 @@ def brute_pairs(gx, gtag, cut, prd, images):
     return keys
 
 
-def check_half_list(sim):
+def check_half_list(sim, expect_per_atom=None):
     """Problems (same on all ranks) with the union of all ranks' half neighbour lists: every pair
     closer than the neighbour cutoff (brute force, all periodic images) appears exactly once, and
-    no other pair appears."""
+    no other pair appears.  ``expect_per_atom`` (a perfect lattice): the brute force itself must find
+    that many neighbours per particle."""
     par, box = sim.par, sim.box
     p = sim.particles
     cut = sim.cutneigh
@@ -278,7 +285,7 @@ def check_half_list(sim):
             img = local_image(p.x[j], gx[k], prd)
             mine.append(_canonical(int(p.tag[i]), int(p.tag[j]), img))
     listed = Counter(k for lst in par.allgather(mine) for k in lst)
-    want = Counter(brute_pairs(gx, gtag, cut, prd, image_range(cut, prd, box.periodic)))
+    want = Counter(brute_pairs(gx, gtag, cut, prd, image_range(cut, prd, box.periodic, box.dimension)))
     problems = []
     twice = sorted(k for k, c in listed.items() if c > 1)
     if twice:
@@ -291,53 +298,66 @@ def check_half_list(sim):
         problems.append(f"{len(extra)} listed pairs not within {cut:.6g} (or duplicated), e.g. {extra[:5]}")
     if sum(want.values()) == 0:
         problems.append("scenario has no pairs at all: the check is vacuous")
+    if expect_per_atom is not None and 2 * sum(want.values()) != expect_per_atom * len(gtag):
+        problems.append(f"brute force found {2 * sum(want.values()) / len(gtag)} neighbours per particle, "
+                        f"the lattice has {expect_per_atom}")
     return problems
 
 
 # ---- scenarios -----------------------------------------------------------------------------------------
-# name: (lo, hi, natoms, pair cutoff, skin); neighbour cutoff = pair cutoff + skin
+# neighbour (and ghost) cutoff = pair cutoff ``cut`` + ``skin`` (0.3)
 SCENARIOS = {
-    # ordinary box: cutoff well below half the box and below the brick width at 2 ranks
-    "gas": ((-3.0, -2.5, 0.0), (9.0, 5.5, 7.0), 150, 1.2, 0.3),
+    # ordinary box, not starting at 0: cutoff 1.5 well below half the box and the brick widths
+    "gas": dict(lo=(-3.0, -2.5, 0.0), hi=(9.0, 5.5, 7.0), natoms=150, cut=1.2),
     # cutoff 2.8 > half box (1.5 .. 1.7): a particle sees several images of its neighbours
-    "tiny_half": ((0.0, 0.0, 0.0), (3.0, 3.2, 3.4), 25, 2.5, 0.3),
-    # cutoff 2.6 > box length 2.0: images of images, and of the particle itself
-    "tiny_whole": ((0.5, 0.5, 0.5), (2.5, 2.6, 2.7), 8, 2.3, 0.3),
-    # long box: brick width 16/N is below the cutoff 4.5 at 4 ranks and 2.4 > ... multi-hop ghosts
-    "long": ((0.0, 0.0, 0.0), (16.0, 4.0, 4.2), 60, 4.2, 0.3),
+    "tiny_half": dict(lo=(0.0, 0.0, 0.0), hi=(3.0, 3.2, 3.4), natoms=25, cut=2.5),
+    # cutoff 2.6 > box length 2.0 .. 2.2: images of images, and of the particle itself
+    "tiny_whole": dict(lo=(0.5, 0.5, 0.5), hi=(2.5, 2.6, 2.7), natoms=8, cut=2.3),
+    # long box: at 4 ranks (grid 4x1x1) the brick width 4 is below the ghost cutoff 4.5, so ghosts
+    # come from two bricks away (multi-hop), while the cutoff stays below half the box in x (8)
+    "long": dict(lo=(0.0, 0.0, 0.0), hi=(16.0, 4.0, 4.2), natoms=60, cut=4.2),
+    # fcc crystal at rest, 4x4x3 cells: lattice planes lie exactly on the box faces and, at 2 and 4
+    # ranks (grids 2x1x1, 2x2x1), on the brick faces; neighbour cutoff 1.3 between the first (1.19)
+    # and second (1.68) neighbour shells, so each particle has exactly 12 neighbours
+    "lattice": dict(lo=(0, 0, 0), hi=(4, 4, 3), lattice=0.8442, cut=1.2, skin=0.1, temp=0),
+    # non-periodic y (fixed) and shrink-wrapped z; particles start 0.5 from the walls and move
+    # ~0.03 in the 3 steps (temp 1), so none leaves
+    "walls": dict(lo=(0.0, 0.0, 0.0), hi=(6.0, 7.0, 5.0), natoms=80, cut=2.0, boundary="p f s",
+                  margin=0.5, temp=1.0),
+    # 2d, periodic x y, cutoff 2.8 close to the y length 3
+    "flat": dict(lo=(0.0, 0.0, -0.5), hi=(6.0, 3.0, 0.5), natoms=40, cut=2.5, dimension=2),
 }
 
 
-def run_migration(name, nsteps=4, comm=None):
-    lo, hi, natoms, cut, skin = SCENARIOS[name]
+def run_scenario(name, nsteps=3, comm=None):
+    """Run scenario ``name`` (``nsteps`` steps, lists rebuilt and particles migrated every step)
+    and check it; returns {"migrate": problems, "ghosts": problems, "half_list": problems}.
+
+    The state at the end of the run is the one of the last rebuild (it happens after the drift, and
+    no force moves the particles afterwards), so ghosts and lists can be checked against the current
+    positions."""
+    sc = SCENARIOS[name]
     s = make_session(comm)
-    s.run_text(gas_deck(lo, hi, natoms, cut, skin, nsteps=0), f"{name}_setup")
+    s.run_text(scenario_deck(sc, nsteps=0), f"{name}_setup")
     sim = s.sim
     before = gather_owned(sim)
     s.run_text(f"run {nsteps}\n", f"{name}_run")
-    problems = check_migration(sim, before, nsteps * sim.dt)
+    out = {"migrate": check_migration(sim, before, nsteps * sim.dt)}
+    if sim.last_build != sim.step:
+        out["ghosts"] = ["the last step did not rebuild the lists (neigh_modify every 1 check no)"]
+    else:
+        out["ghosts"] = check_ghosts(sim)
+    out["half_list"] = check_half_list(sim, expect_per_atom=12 if sc.get("lattice") else None)
     s.close()
-    return problems
-
-
-def run_ghosts(name, nsteps=2, comm=None):
-    """Ghost and half-list checks after a run whose every step rebuilt the lists (the state at the
-    end of the run is the one of the last rebuild: forces do not move particles)."""
-    lo, hi, natoms, cut, skin = SCENARIOS[name]
-    s = make_session(comm)
-    s.run_text(gas_deck(lo, hi, natoms, cut, skin, nsteps=nsteps), f"{name}_ghosts")
-    sim = s.sim
-    problems = check_ghosts(sim) + check_half_list(sim)
-    s.close()
-    return problems
+    return out
 
 
 def main():
     comm = MPI.COMM_WORLD
-    results = {}
-    for name in SCENARIOS:
-        results[f"migrate_{name}"] = run_migration(name)
-        results[f"ghosts_{name}"] = run_ghosts(name)
+    from pshell.cli import _load_kernels   # rank 0 compiles/loads the numba cache first
+    _load_kernels(Parallel(comm))
+    names = sys.argv[1:] or list(SCENARIOS)
+    results = {name: run_scenario(name) for name in names}
     if comm.Get_rank() == 0:
         print(json.dumps({"nprocs": comm.Get_size(), "results": results}))
         sys.stdout.flush()
