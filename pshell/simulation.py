@@ -441,6 +441,8 @@ class Simulation:
         t.start("comm")
         self.exchange.reverse("f")
         t.stop("comm")
+        if tick and self.checks is not None:
+            self.checks.after_forces(self)
 
     # ---- run -----------------------------------------------------------------------------------------------
     def setup(self):

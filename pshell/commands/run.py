@@ -49,6 +49,8 @@ def run_steps(sim, nsteps, post=True):
     for c in sim.computes.values():
         c.init(sim)
     sim.thermo.validate()
+    if sim.checks is not None:
+        sim.checks.start_run(sim)
     sim.timers.reset()
     builds0 = sim.nbuilds
     out.print(f"Setting up Verlet run ...\n  Unit style    : {sim.units.style}\n  Current step  : {sim.step}\n"

@@ -194,6 +194,9 @@ class BondRheoShell:
                            b.fbond, nb, self.k, self.ecrit, self.gamma, sim.dt, self.tform,
                            1 if tick else 0, law, self.cut_t, self.rsurf_t, ev, cnt, sim.tally)
         nbroken, nenabled, ndeleted = (int(c) for c in cnt)
+        if sim.checks is not None:
+            sim.checks.bonds_broken(nbroken if self.breakable else 0)
+            sim.checks.bonds_deleted(ndeleted)
         if nenabled:
             self._check_stability(sim, ev[len(ev) - nenabled:])
         if nbroken:

@@ -181,6 +181,8 @@ class FixRheoOxidation(Fix):
         rows["btype"] = self.btype
         b.append(rows, a, c)
         self.created += len(rows)
+        if sim.checks is not None:
+            sim.checks.bonds_created(len(rows))
 
     def state(self):
         return {"created": self.created}

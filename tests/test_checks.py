@@ -1,0 +1,73 @@
+"""Invariant mode (--check, issue 6): passes on real scenes and catches each kind of corruption."""
+
+import os
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from pshell.checks import InvariantChecker
+from pshell.errors import RunError
+from pshell.parallel.comm import Parallel
+from pshell.session import Session
+
+SCENE = os.path.join(os.path.dirname(__file__), "..", "examples", "oxidize_tear_3d", "in.oxidize_tear")
+SMALL = dict(nx=10, ny=5, nz=5, tform=0.25, nform=60, npull=200, vpull=0.5, nthermo=100, ndump=100)
+
+
+def checked_session(rundir):
+    s = Session(Parallel(MPI.COMM_WORLD), logfile="none", echo="none", screen=False, check=True,
+                variables={k: [str(v)] for k, v in SMALL.items()})
+    s.run_file(SCENE)
+    return s
+
+
+def test_scene_passes_every_check(rundir):
+    s = checked_session(rundir)
+    assert s.sim.checks.steps_checked == SMALL["nform"] + SMALL["npull"]
+    c = s.sim.checks
+    events = s.sim.par.sum(np.array([c.created, c.broken]))
+    assert events[1] > 0     # the pulling stage breaks bonds, so the bond balance was exercised
+
+
+def test_duplicate_live_bond_is_caught(rundir):
+    s = checked_session(rundir)
+    sim = s.sim
+    b = sim.bonds
+    live = np.flatnonzero(b.btype[:b.n] > 0)
+    has = sim.par.sum(len(live))
+    assert has > 0
+    if len(live):
+        k = live[0]
+        b.append(b.rows([k]), [b.i1[k]], [b.i2[k]])
+    with pytest.raises(RunError, match="same pair|live bonds"):
+        sim.checks.check(sim)
+
+
+def test_particle_owned_twice_is_caught(rundir):
+    s = checked_session(rundir)
+    sim = s.sim
+    p = sim.particles
+    if sim.par.rank == sim.par.size - 1 and p.nlocal > 1:
+        p.tag[1] = p.tag[0]
+    with pytest.raises(RunError, match="owned by more than one rank"):
+        sim.checks.check(sim)
+
+
+def test_unbalanced_forces_are_caught(rundir):
+    s = checked_session(rundir)
+    sim = s.sim
+    if sim.par.rank == 0 and sim.particles.nlocal:
+        sim.particles.f[0, 1] += 1.0
+    with pytest.raises(RunError, match="momentum is not conserved"):
+        sim.checks.after_forces(sim)
+
+
+def test_bond_balance_is_caught(rundir):
+    s = checked_session(rundir)
+    sim = s.sim
+    checker = InvariantChecker(sim)
+    checker.start_run(sim)
+    checker.bonds_broken(1 if sim.par.rank == 0 else 0)
+    with pytest.raises(RunError, match="live bonds"):
+        checker.check(sim)
