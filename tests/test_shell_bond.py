@@ -27,7 +27,7 @@ def one_bond(d, dv=(0.0, 0.0, 0.0), r0=1.0, enabled=1, timer=0.0, k=K, ec=EC, ga
     en = np.array([enabled], dtype=np.int8)
     fb = np.zeros(1)
     events = np.zeros(4, dtype=np.int64)
-    counts = np.zeros(3, dtype=np.int64)
+    counts = np.zeros(5, dtype=np.int64)
     tally = np.zeros(7)
     ks.shell_bonds(x, v, f, np.array(phase, dtype=np.int32), np.array(rsurface, dtype=np.float64),
                    np.array([0]), np.array([1]), btype, r0a, timera, en, fb, 1,
@@ -164,6 +164,16 @@ def test_setup_pass_changes_no_state():
     assert st == dict(btype=1, r0=1.0, timer=0.0, enabled=0) and fb == 0.0
     f, fb, st, c, _ = one_bond((1.3, 0, 0), tick=0)
     assert st["btype"] == 1 and not f.any() and c[0] == 0
+
+
+def test_coincident_atoms_are_reported_not_enabled():
+    """SPEC 10: r = 0 when a bond would enable (or while enabled) is an error: no force, no enabling."""
+    f, fb, st, c, _ = one_bond((0.0, 0, 0), r0=0.0, enabled=0, timer=0.0, tform=0.0)
+    assert c[3] == 1 and c[4] == 0 and st["enabled"] == 0 and not f.any()
+    f, fb, st, c, _ = one_bond((0.0, 0, 0), r0=1.0, ec=10.0)
+    assert c[3] == 1 and not f.any() and np.isfinite(fb)
+    f, fb, st, c, _ = one_bond((1e-9, 0, 0), r0=0.0, enabled=0, timer=0.0, tform=0.0)
+    assert c[3] == 0 and st["enabled"] == 1 and st["r0"] == 1e-9 and np.isfinite(f).all()
 
 
 def test_virial_tally():

@@ -39,12 +39,16 @@ def shell_bonds(x, v, f, phase, rsurface, i1, i2, btype, r0, timer, enabled, fbo
     """Process bonds [0, nb).  Writes ``fbond`` (scalar F) per bond.
 
     ``events`` (>= 2 nb) receives bond indices: broken ones from the front, newly enabled ones from
-    the back.  ``counts`` = [n broken, n enabled, n deleted].  ``tally`` (7,) accumulates
+    the back.  ``counts`` = [n broken, n enabled, n deleted, n coincident, first coincident bond]: a
+    bond whose atoms coincide (r = 0) when it would enable, or while enabled, applies no force and
+    is reported (the caller stops the run: the direction of the force is undefined).  ``tally`` (7,) accumulates
     [0, virial xx, yy, zz, xy, xz, yz] (the bond reports no energy).  Returns 0.
     """
     nbroken = 0
     nenabled = 0
     ndeleted = 0
+    ncoincident = 0
+    first_coincident = -1
     vxx = 0.0
     vyy = 0.0
     vzz = 0.0
@@ -79,11 +83,21 @@ def shell_bonds(x, v, f, phase, rsurface, i1, i2, btype, r0, timer, enabled, fbo
             timer[n] += dt
             if timer[n] < tform - TIMER_TOLERANCE * dt:
                 continue
+            if r == 0.0:
+                if ncoincident == 0:
+                    first_coincident = n
+                ncoincident += 1
+                continue
             enabled[n] = 1
             r0[n] = r
             rr0 = r
             nenabled += 1
             events[cap - nenabled] = n
+        if r == 0.0:
+            if ncoincident == 0:
+                first_coincident = n
+            ncoincident += 1
+            continue
         ec = ecrit[t]
         e = (r - rr0) / rr0
         if abs(e) > ec:
@@ -126,6 +140,8 @@ def shell_bonds(x, v, f, phase, rsurface, i1, i2, btype, r0, timer, enabled, fbo
     counts[0] = nbroken
     counts[1] = nenabled
     counts[2] = ndeleted
+    counts[3] = ncoincident
+    counts[4] = first_coincident
     return 0
 
 

@@ -97,7 +97,7 @@ class BondRheoShell:
         self.records = BrokenBondRecords(self.store_attrs or list(RECORD_ATTRS),
                                          self.store_every or DEFAULT_EVERY, self.log)
         self._events = np.zeros(16, dtype=np.int64)
-        self._counts = np.zeros(3, dtype=np.int64)
+        self._counts = np.zeros(5, dtype=np.int64)
         self.cut_t = np.full(n + 1, -1.0)
         self.rsurf_t = np.full(n + 1, -1.0)
 
@@ -193,7 +193,12 @@ class BondRheoShell:
         kshell.shell_bonds(p.x, p.v, p.f, p.phase, p.rsurface, b.i1, b.i2, b.btype, b.r0, b.timer, b.enabled,
                            b.fbond, nb, self.k, self.ecrit, self.gamma, sim.dt, self.tform,
                            1 if tick else 0, law, self.cut_t, self.rsurf_t, ev, cnt, sim.tally)
-        nbroken, nenabled, ndeleted = (int(c) for c in cnt)
+        nbroken, nenabled, ndeleted, ncoincident = (int(c) for c in cnt[:4])
+        if ncoincident and tick:
+            n = int(cnt[4])
+            sim.local_error = (f"bond {int(b.tag1[n])}-{int(b.tag2[n])}: the two atoms coincide (r = 0) at step "
+                               f"{sim.step}{' as the bond enables' if not b.enabled[n] else ''}; the bond force has "
+                               f"no direction (separate the atoms or delete the bond)")
         if sim.checks is not None:
             sim.checks.bonds_broken(nbroken if self.breakable else 0)
             sim.checks.bonds_deleted(ndeleted)
