@@ -10,7 +10,8 @@ Written by rank 0 only.  Two formats, chosen by the file name:
   ``h5py.File("broken_bonds.h5")["broken_bonds"][:]``.
 * ``*.csv``: a header line with the column names and units, then one line per record.
 
-The file is opened, appended to and closed at every publication (and ``fsync``-ed), so a run killed
+The file is created at the first publication that holds a record, then opened, appended to and
+closed at every publication (and ``fsync``-ed), so a run killed
 at any moment leaves every block published before the kill readable.  A fresh run starts a new file;
 a run continued from a restart appends to the existing one, skipping records up to the file's
 ``complete_through_step`` (so records published, then carried by a restart, are not logged twice).
@@ -90,11 +91,13 @@ class BrokenBondLog:
     def write(self, block, through_step):
         """Append ``block`` (records with the fields of RECORD_DTYPE, sorted) and mark the file
         complete through ``through_step``."""
-        if not self.started:
-            self._start()
         rows = np.zeros(len(block), dtype=LOG_DTYPE)
         for c in COLUMNS:
             rows[c] = block[c.replace("_ref", "/ref")]
+        if not self.started:
+            if not len(rows):      # no file until the first break
+                return
+            self._start()
         rows = rows[rows["time"] > self.complete_through]
         if self.csv:
             with open(self.path, "a") as fh:

@@ -1,0 +1,203 @@
+"""pshell's benchmarks (not tests): speed on LAMMPS's perf lattice, an LJ melt, and restart I/O.
+
+    .venv/bin/python benchmarks/run_benchmarks.py [--lammps /path/to/lammps-venv] [--quick] [--out FILE]
+
+Runs every case in a scratch directory with ``mpirun -n 1`` and ``-n 2``, parses the "Loop time"
+line of each log (pshell prints it like LAMMPS) and prints markdown tables with atom-steps per
+second.  With ``--lammps`` the same decks also run in the real LAMMPS
+(``pip install lammps==2025.7.22.4.0 mpich`` in a separate venv, see SPEC.md) on the same machine in
+the same session, so the ratios compare like with like.  The perf decks are
+``shared/ref/lammps/perf/in.perf_rheo`` and ``in.perf_bpm``, unchanged.
+"""
+
+import argparse
+import os
+import platform
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+PERF = os.path.normpath(os.path.join(ROOT, "..", "shared", "ref", "lammps", "perf"))
+PY = sys.executable
+LOOP = re.compile(r"Loop time of ([\d.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms")
+SIZES = [(20, 20, 10, 2000), (40, 40, 20, 400), (80, 80, 40, 60)]   # 4,000 / 32,000 / 256,000 atoms
+
+
+def machine():
+    cpu = "unknown CPU"
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, Python {platform.python_version()}"
+
+
+def run(cmd, cwd, env=None):
+    e = dict(os.environ, OMP_NUM_THREADS="1", NUMBA_NUM_THREADS="1")
+    e.update(env or {})
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, env=e)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed:\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
+    return proc.stdout + proc.stderr, wall
+
+
+def loop_rate(text, which=-1):
+    """(loop seconds, steps, atoms, atom-steps/s) of the last (or given) run in a log."""
+    found = LOOP.findall(text)
+    sec, _, steps, atoms = found[which]
+    sec, steps, atoms = float(sec), int(steps), int(atoms)
+    return sec, steps, atoms, steps * atoms / sec
+
+
+def pshell_cmd(n, deck, vars_):
+    cmd = [PY, "-m", "pshell", deck, "-echo", "none", "-screen", "none", "-log", "log.bench"]
+    for k, v in vars_.items():
+        cmd += ["-var", k, str(v)]
+    return (["mpirun", "-n", str(n)] if n > 1 else []) + cmd
+
+
+def lammps_cmd(lmp, n, deck, vars_):
+    cmd = [os.path.join(lmp, "bin", "lmp"), "-in", deck, "-screen", "none", "-log", "log.bench"]
+    for k, v in vars_.items():
+        cmd += ["-var", k, str(v)]
+    return ([os.path.join(lmp, "bin", "mpiexec"), "-n", str(n)] if n > 1 else []) + cmd
+
+
+def perf_table(args, work):
+    rows = []
+    sizes = SIZES[:2] if args.quick else SIZES
+    for nx, ny, nz, nstep in sizes:
+        v = dict(nx=nx, ny=ny, nz=nz, nstep=nstep)
+        for n in (1, 2):
+            d = tempfile.mkdtemp(dir=work)
+            text, _ = run(pshell_cmd(n, os.path.join(PERF, "in.perf_rheo"), v), d)
+            text = open(os.path.join(d, "log.bench")).read()
+            sec, steps, atoms, rate = loop_rate(text)
+            row = {"atoms": atoms, "ranks": n, "steps": steps, "pshell": rate}
+            if args.lammps:
+                env = {"LD_LIBRARY_PATH": os.path.join(args.lammps, "lib")}
+                for style, deck, lsteps in (("rheo", "in.perf_rheo", max(20, steps // 8)), ("bpm", "in.perf_bpm", steps)):
+                    dd = tempfile.mkdtemp(dir=work)
+                    run(lammps_cmd(args.lammps, n, os.path.join(PERF, deck), dict(v, nstep=lsteps)), dd, env)
+                    row[f"lammps_{style}"] = loop_rate(open(os.path.join(dd, "log.bench")).read())[3]
+            rows.append(row)
+            print(f"  perf_rheo {atoms} atoms, {n} ranks: {rate / 1e6:.2f} M atom-steps/s", flush=True)
+    return rows
+
+
+def lj_table(args, work):
+    rows = []
+    for n in (1, 2):
+        d = tempfile.mkdtemp(dir=work)
+        run(pshell_cmd(n, os.path.join(HERE, "in.lj"), dict(nstep=100 if args.quick else 200)), d)
+        sec, steps, atoms, rate = loop_rate(open(os.path.join(d, "log.bench")).read())
+        rows.append({"ranks": n, "atoms": atoms, "steps": steps, "rate": rate, "sps": steps / sec})
+        print(f"  lj {atoms} atoms, {n} ranks: {rate / 1e6:.2f} M atom-steps/s", flush=True)
+    return rows
+
+
+RESTART_DECK = """
+units lj
+atom_style bond
+boundary p p p
+lattice sc 1.0
+region box block 0 {n} 0 {n} 0 {n}
+create_box 1 box bond/types 1
+create_atoms 1 box
+mass 1 1.0
+pair_style zero 1.2
+pair_coeff * *
+bond_style rheo/shell t/form 1.0
+bond_coeff 1 1.0 0.1 0.0
+create_bonds many all all 1 0.9 1.1
+fix 1 all nve
+run 0
+write_restart big.h5
+"""
+READ_DECK = """
+read_restart big.h5
+bond_coeff 1 1.0 0.1 0.0
+fix 1 all nve
+run 0
+"""
+SECS = re.compile(r"([\d.]+) s\)")
+
+
+def restart_io(args, work):
+    n = 50 if args.quick else 100
+    d = tempfile.mkdtemp(dir=work)
+    open(os.path.join(d, "w.in"), "w").write(RESTART_DECK.format(n=n))
+    open(os.path.join(d, "r.in"), "w").write(READ_DECK)
+    out, _ = run(pshell_cmd(2, "w.in", {}), d)
+    log = open(os.path.join(d, "log.bench")).read()
+    write = float(SECS.findall([ln for ln in log.splitlines() if ln.startswith("Wrote restart")][0])[0])
+    size = os.path.getsize(os.path.join(d, "big.h5"))
+    run(pshell_cmd(2, "r.in", {}), d)
+    log = open(os.path.join(d, "log.bench")).read()
+    line = [ln for ln in log.splitlines() if ln.startswith("Reading restart")][0]
+    read = float(SECS.findall(line)[0])
+    res = {"particles": n ** 3, "bonds": 3 * n ** 3, "write_s": write, "read_s": read, "mb": size / 1e6}
+    print(f"  restart {n ** 3} particles, {3 * n ** 3} bonds at 2 ranks: write {write:.2f} s, read {read:.2f} s",
+          flush=True)
+    return res
+
+
+def markdown(perf, lj, rst, args, elapsed):
+    out = [f"Machine: {machine()}.  Date: {time.strftime('%Y-%m-%d %H:%M')}.  "
+           f"Benchmark wall time {elapsed:.0f} s.", ""]
+    head = "| atoms | ranks | steps | pshell atom-steps/s |"
+    sep = "|---|---|---|---|"
+    if args.lammps:
+        head += " LAMMPS rheo/shell | pshell / LAMMPS rheo | LAMMPS bpm/spring |"
+        sep += "---|---|---|"
+    out += ["### perf_rheo lattice (all bonds enabled, surface detection on)", "", head, sep]
+    for r in perf:
+        line = f"| {r['atoms']:,} | {r['ranks']} | {r['steps']} | {r['pshell'] / 1e6:.2f} M |"
+        if args.lammps:
+            line += (f" {r['lammps_rheo'] / 1e6:.2f} M | {r['pshell'] / r['lammps_rheo']:.1f}x |"
+                     f" {r['lammps_bpm'] / 1e6:.1f} M |")
+        out.append(line)
+    out += ["", "### LJ melt (benchmarks/in.lj, 32,000 atoms, lj/cut 2.5)", "",
+            "| ranks | steps/s | atom-steps/s |", "|---|---|---|"]
+    for r in lj:
+        out.append(f"| {r['ranks']} | {r['sps']:.1f} | {r['rate'] / 1e6:.2f} M |")
+    out += ["", "### Restart I/O at 2 ranks", "",
+            "| particles | bonds | file size | write_restart | read_restart |", "|---|---|---|---|---|",
+            f"| {rst['particles']:,} | {rst['bonds']:,} | {rst['mb']:.0f} MB | {rst['write_s']:.2f} s | "
+            f"{rst['read_s']:.2f} s |"]
+    return "\n".join(out) + "\n"
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--lammps", help="venv holding the lammps wheel (bin/lmp, lib/)")
+    ap.add_argument("--quick", action="store_true", help="smaller sizes (a check that the script works)")
+    ap.add_argument("--out", help="also write the tables to this file")
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    work = tempfile.mkdtemp(prefix="pshell-bench-")
+    try:
+        print("pshell benchmarks:", machine(), flush=True)
+        perf = perf_table(args, work)
+        lj = lj_table(args, work)
+        rst = restart_io(args, work)
+        text = markdown(perf, lj, rst, args, time.perf_counter() - t0)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    print(text)
+    if args.out:
+        open(args.out, "w").write(text)
+
+
+if __name__ == "__main__":
+    main()
