@@ -1,4 +1,4 @@
-"""The oxidize-and-tear example at 1, 2, 3 and 4 ranks (issue 3 acceptance; SPEC 9).
+"""Every example deck at 1, 2, 3 and 4 ranks (issue 3 and 6 acceptance; SPEC 9).
 
 Each rank count runs in its own ``mpirun`` (3 and 4 ranks oversubscribe this 2-core machine).  The
 runs must agree: the bond count and shell-bond count at every step exactly; the final positions
@@ -63,3 +63,29 @@ def test_example_agrees_on_1_to_4_ranks(tmp_path):
         assert a.shape == b.shape
         assert np.array_equal(a[:, 1:4], b[:, 1:4]), f"{n} ranks: broken-bond records differ"
         assert np.allclose(a[:, 4:], b[:, 4:], rtol=0, atol=1e-12)
+
+
+SHEET = os.path.join(os.path.dirname(__file__), "..", "examples", "sheet_tear_2d", "in.sheet_tear")
+SHEET_SMALL = ["-var", "nx", "24", "-var", "ny", "10", "-var", "vpull", "0.1", "-var", "nsteps", "600",
+               "-var", "ndump", "600", "-echo", "none", "-screen", "none"]
+
+
+@serial_only()
+def test_sheet_example_agrees_on_1_to_4_ranks(tmp_path):
+    """The 2D sheet (bonds only, fix nve): same broken-bond records and final positions within 1e-12."""
+    results = {}
+    for n in (1, 2, 3, 4):
+        d = tmp_path / f"n{n}"
+        d.mkdir()
+        proc = run_pshell([os.path.abspath(SHEET)] + SHEET_SMALL, nprocs=n, cwd=d, timeout=240)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        step, cols, rows = read_dump(d / "sheet.atoms.dump")[-1]
+        recs = np.concatenate([r for _, _, r in read_dump(d / "sheet.broken.dump")])
+        results[n] = (rows, recs)
+    rows1, recs1 = results[1]
+    assert len(recs1) > 0, "the sheet must tear for this test to mean anything"
+    for n in (2, 3, 4):
+        rows, recs = results[n]
+        assert np.array_equal(rows[:, 0], rows1[:, 0])
+        assert np.allclose(rows[:, 1:5], rows1[:, 1:5], rtol=0, atol=1e-12), f"{n} ranks: positions differ"
+        assert np.array_equal(recs[:, 1:4], recs1[:, 1:4]), f"{n} ranks: broken-bond records differ"
