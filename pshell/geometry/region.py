@@ -17,20 +17,12 @@ import math
 
 import numpy as np
 
-from pshell.geometry.lattice import Lattice
+from .lattice import Lattice, _number
 
 _AXES = {"x": 0, "y": 1, "z": 2}
 _UNSUPPORTED_KEYWORDS = ("open", "move", "rotate")
 
 
-def _number(text: str, what: str, where: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise ValueError(f"{where}: expected a number for {what}, got {text!r}") from None
-    if not math.isfinite(value):
-        raise ValueError(f"{where}: expected a finite number for {what}, got {text!r}")
-    return value
 
 
 class Region:
