@@ -1,4 +1,4 @@
-"""Command line: ``python -m pshell [DECK] [-var NAME VALUE ...] [-log FILE] [-echo screen|log|both|none]
+"""Command line: ``python -m pshell [DECK] [-var NAME VALUE] ... [-log FILE] [-echo screen|log|both|none]
 [-screen none] [--check] [--debug] [--help]``.
 
 Without DECK the built-in default scene (``pshell/scenes/oxidize_tear.in``) runs.  Works the same under
@@ -17,7 +17,8 @@ Runs a LAMMPS-style input deck (rheo/shell bonds, fix rheo/oxidation, ...) on al
 Without DECK, runs the built-in default scene.
 
 options:
-  -var NAME VALUE ...   define an index variable (several values allowed), as LAMMPS -var
+  -var NAME VALUE       define an index variable (overrides the deck's index variable NAME)
+  -in DECK              the deck (same as giving DECK as the first argument)
   -log FILE             log file (default log.pshell; 'none' for no log)
   -echo MODE            echo deck lines to: screen, log, both or none (default log)
   -screen none          no screen output (the log is still written)
@@ -42,16 +43,13 @@ def parse_args(argv):
         elif a in ("-var", "-v"):
             if i + 2 >= len(argv):
                 raise SystemExit(f"pshell: {a} needs a name and a value\n\n{USAGE}")
-            name = argv[i + 1]
-            j = i + 2
-            values = []
-            while j < len(argv) and not (argv[j].startswith("-") and not _is_number(argv[j])):
-                values.append(argv[j])
-                j += 1
-            if not values:
-                raise SystemExit(f"pshell: -var {name} needs a value\n\n{USAGE}")
-            opts["vars"][name] = values
-            i = j
+            opts["vars"][argv[i + 1]] = [argv[i + 2]]
+            i += 3
+        elif a in ("-in", "-i"):
+            if i + 1 >= len(argv) or opts["deck"] is not None:
+                raise SystemExit(f"pshell: {a} needs one deck file (and only one deck may be given)\n\n{USAGE}")
+            opts["deck"] = argv[i + 1]
+            i += 2
         elif a in ("-log", "-l", "-echo", "-e", "-screen", "-sc"):
             if i + 1 >= len(argv):
                 raise SystemExit(f"pshell: {a} needs a value\n\n{USAGE}")
@@ -80,14 +78,6 @@ def parse_args(argv):
         else:
             raise SystemExit(f"pshell: unexpected argument '{a}'\n\n{USAGE}")
     return opts
-
-
-def _is_number(s):
-    try:
-        float(s)
-        return True
-    except ValueError:
-        return False
 
 
 def _load_kernels(par):

@@ -237,10 +237,7 @@ class Simulation:
         p, t = self.particles, self.timers
         t.start("neigh")
         if self.bond_style is not None and not from_hold:
-            # a pending bond without a distance limit may outgrow the static estimate: widen the ghosts
-            b = self.bonds
-            longest = self.par.max(float(b.lengths(p.x).max()) if b.n else 0.0)
-            self.cutghost = max(self.cutghost, longest * self.bond_style.max_stretch() + self.neighbor.skin)
+            self._widen_ghosts_for_bonds()
         if len(self.tagmap) < self.maxtag + 1:
             self.tagmap = np.full(self.maxtag + 1 + 1024, -1, dtype=np.int64)
         else:
@@ -282,6 +279,32 @@ class Simulation:
         self.restore_from_hold = False
         t.stop("neigh")
 
+    def _widen_ghosts_for_bonds(self):
+        """A pending bond of a type no oxidation fix limits can outgrow the static reach: widen the
+        ghost cutoff to cover it, or stop if it spans more than half a periodic box (or the whole
+        box), which no ghost layer can reach sensibly (collective)."""
+        p, b, box = self.particles, self.bonds, self.box
+        live = np.flatnonzero(b.btype[:b.n] > 0)
+        length = b.lengths(p.x, live, box)
+        k = int(np.argmax(length)) if len(live) else -1
+        longest = float(length[k]) if k >= 0 else 0.0
+        glob = self.par.max(longest)
+        need = glob * self.bond_style.max_stretch() + self.neighbor.skin
+        if need <= self.cutghost:
+            return
+        limit = min([0.5 * box.prd[d] for d in range(box.dimension) if box.periodic[d]] +
+                    [float(np.linalg.norm(box.prd[:box.dimension]))])
+        if glob > limit:
+            msg = None
+            if k >= 0 and longest == glob:
+                n = live[k]
+                msg = (f"bond {int(b.tag1[n])}-{int(b.tag2[n])} is {longest:.6g} long at step {self.step}, more "
+                       f"than the box allows ({limit:.6g}); a pending bond with no oxidation cutoff has no length "
+                       f"limit: give its type a fix rheo/oxidation, delete it, or check the dynamics")
+            self.par.check(msg)
+            self.par.check("a bond is too long (reported by another rank)")
+        self.cutghost = need
+
     def _apply_boundaries(self):
         """Shrink-wrap the box, wrap periodic positions (updating image flags), and stop with the
         particle's tag if one left through a fixed boundary."""
@@ -305,6 +328,13 @@ class Simulation:
             if box.periodic[d]:
                 L = box.prd[d]
                 shift = np.floor((col - box.lo[d]) / L)
+                far = np.abs(shift) > 2 ** 30
+                if message is None and np.any(far):
+                    i = int(np.flatnonzero(far)[0])
+                    message = (f"particle {int(p.tag[i])} moved {abs(shift[i]):.3g} box lengths along "
+                               f"{names[d]} since the last rebuild (step {self.step}); the dynamics has blown up")
+                    shift[far] = 0
+                shift[~np.isfinite(shift)] = 0              # reported below as non-finite
                 moved = shift != 0
                 if np.any(moved):
                     col[moved] -= shift[moved] * L

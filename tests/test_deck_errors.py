@@ -92,9 +92,10 @@ def check_error_output(stderr, deck, line, command, fragment):
     lines = [ln for ln in stderr.splitlines() if ln.strip()]
     assert len(lines) == 1, f"expected one line on stderr, got:\n{stderr}"
     msg = lines[0]
-    prefix = f"ERROR: {deck}:{line}: {command}: "
-    assert msg.startswith(prefix), f"{msg!r} does not start with {prefix!r}"
-    assert fragment in msg[len(prefix):], f"{fragment!r} not in {msg!r}"
+    # the command, then either ": " or its style words ("pair_style lj/cut: ...")
+    prefix = f"ERROR: {deck}:{line}: {command}"
+    assert msg.startswith(prefix) and msg[len(prefix)] in ": ", f"{msg!r} does not start with {prefix!r}"
+    assert ": " in msg[len(prefix):] and fragment in msg[len(prefix):], f"{fragment!r} not in {msg!r}"
 
 
 # ---- the command-line program, serially and at 2 ranks ---------------------------------------------------

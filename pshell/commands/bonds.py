@@ -9,6 +9,15 @@ from ..state.bonds import BOND_DTYPE
 from . import command
 
 
+def _strip_special(args, style):
+    """Accept LAMMPS's trailing ``special yes|no`` (shell bonds never change special lists)."""
+    if len(args) >= 2 and args[-2] == "special":
+        if args[-1] not in ("yes", "no"):
+            raise DeckError(f"create_bonds {style}: special expects yes or no, got '{args[-1]}'")
+        return args[:-2]
+    return args
+
+
 def _need_bonds(sim, what):
     sim.require_box(what)
     if sim.nbondtypes == 0:
@@ -22,8 +31,9 @@ def create_bonds(deck, args):
     sim = deck.sim
     _need_bonds(sim, "create_bonds")
     style = args[0]
+    args = _strip_special(args, style)
     if style == "single/bond":
-        if len(args) not in (4, 6):
+        if len(args) != 4:
             raise DeckError("create_bonds single/bond: expected T I J [special yes|no]")
         btype = to_int(args[1], "bond type")
         if not 1 <= btype <= sim.nbondtypes:

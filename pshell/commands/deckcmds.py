@@ -16,7 +16,7 @@ def variable(deck, args):
 
 @command("print")
 def print_(deck, args):
-    """``print "text" [file F] [append F] [screen yes|no] [universe ...]``"""
+    """``print "text" [file F] [append F] [screen yes|no]``"""
     if not args:
         raise DeckError("print: expected the text to print")
     text = deck.substitute_all(args[0])

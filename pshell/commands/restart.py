@@ -22,8 +22,8 @@ def write_restart(deck, args):
 
 
 class RestartWriter:
-    """``restart N FILE [FILE2]``: a restart every N steps during runs (not on a run's first step),
-    alternating between two files if two are given; a * in a name becomes the step."""
+    """``restart N FILE [FILE2]``: a restart every N steps during runs (not on a run's first step).
+    One name: a * becomes the step, or (as in LAMMPS) ``.STEP`` is appended; two names alternate."""
 
     def __init__(self, every, files):
         self.every = every
@@ -33,7 +33,10 @@ class RestartWriter:
     def maybe_write(self, sim):
         if sim.step == sim.run_first or sim.step % self.every:
             return
-        path = _name(self.files[self.next_file], sim.step)
+        name = self.files[self.next_file]
+        if len(self.files) == 1 and "*" not in name:
+            name = f"{name}.{sim.step}"
+        path = _name(name, sim.step)
         sec = rio.write_restart(sim, path)
         self.next_file = (self.next_file + 1) % len(self.files)
         sim.out.print(f"Wrote restart file {path} at step {sim.step} ({sec:.3g} s)")

@@ -36,7 +36,8 @@ def run(deck, args):
             raise DeckError(f"run: unexpected '{args[i]}'")
     nsteps = n - sim.step if upto else n
     if nsteps < 0:
-        raise DeckError(f"run {n} upto: the current step {sim.step} is already past {n}")
+        raise DeckError(f"run {n} upto: the current step {sim.step} is already past {n}" if upto else
+                        f"expected a number of steps >= 0, got {n}")
     run_steps(sim, nsteps, post)
 
 

@@ -378,9 +378,12 @@ def processors(deck, args):
         grid.append(None if a == "*" else int(positive(to_int(a, "processor count"), "processor count")))
     if len(args) > 3:
         raise NotImplementedInPshell(f"processors keyword {args[3]}")
-    prod = np.prod([g for g in grid if g is not None]) if any(g is not None for g in grid) else 1
-    if sim.par.size % prod:
-        raise DeckError(f"processors {' '.join(args[:3])} does not divide {sim.par.size} ranks")
+    prod = int(np.prod([g for g in grid if g is not None])) if any(g is not None for g in grid) else 1
+    if sim.par.size % prod or (None not in grid and prod != sim.par.size):
+        raise DeckError(f"processors {' '.join(args[:3])} does not fit {sim.par.size} ranks "
+                        f"(the product must equal the rank count)")
+    if sim.dimension == 2 and grid[2] not in (None, 1):
+        raise DeckError("processors: a 2d simulation cannot split z (use 1 or * for Pz)")
     sim.user_grid = grid
 
 

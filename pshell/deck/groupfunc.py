@@ -1,5 +1,6 @@
 """Group functions of formulas: ``count mass xcm vcm fcm bound gyration ke`` (collective; global
-values, with unwrapped coordinates for ``xcm``, ``bound`` and ``gyration`` as in LAMMPS)."""
+values; ``xcm`` and ``gyration`` use unwrapped coordinates and ``bound`` the stored (wrapped)
+ones, as LAMMPS's Group class does)."""
 
 import numpy as np
 
@@ -57,7 +58,7 @@ def evaluate(sim, fname, args):
         return float(acc[1 + DIMS[args[1]]] / acc[0]) if acc[0] > 0 else 0.0
     if fname == "bound":
         d = DIMS[args[1][0]]
-        xu = _unwrapped(sim, idx)[:, d]
+        xu = p.x[idx, d]
         if args[1].endswith("min"):
             return float(sim.par.min(float(xu.min()) if len(xu) else np.inf))
         return float(sim.par.max(float(xu.max()) if len(xu) else -np.inf))

@@ -160,7 +160,8 @@ class Deck:
             handler(self, args)
         except PshellError as e:
             if isinstance(e, DeckError) and e.where is None:
-                e.where = f"{where}: {command}" if command else where
+                named = command and not e.message.startswith(command)
+                e.where = f"{where}: {command}" if named else where
             raise
         finally:
             self.where = saved

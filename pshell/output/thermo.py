@@ -5,6 +5,7 @@ Values are computed collectively (every rank takes part in the reductions); rank
 """
 
 import re
+import time
 
 import numpy as np
 
@@ -41,6 +42,7 @@ class Thermo:
         self.format_float = None
         self.format_col = {}
         self.flush = False
+        self.last_row = None        # (wall time, step, time) of the previous row, for tpcpu/spcpu
 
     def set_style(self, args):
         if not args:
@@ -153,6 +155,7 @@ class Thermo:
         return kw in tk.INT_KEYWORDS
 
     def header(self):
+        self.last_row = None
         cols = []
         for kw in self.keywords:
             name = tk.HEADERS.get(kw, kw)
@@ -175,6 +178,7 @@ class Thermo:
             else:
                 parts.append(f"{v:<14.8g} ")
         self.sim.out.print("".join(parts).rstrip())
+        self.last_row = (time.perf_counter(), self.sim.step, self.sim.time)
         if self.flush:
             self.sim.out.flush()
 

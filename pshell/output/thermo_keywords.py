@@ -78,6 +78,18 @@ def _cpu(sim):
     return time.perf_counter() - sim.run_wall_start if sim.running else 0.0
 
 
+def _rate(sim, per):
+    """Simulated time (``per="time"``) or timesteps (``"step"``) per wall second since the previous
+    thermo row of this run (0 on the first row), as LAMMPS's tpcpu / spcpu."""
+    last = sim.thermo.last_row if sim.thermo is not None else None
+    if not sim.running or last is None:
+        return 0.0
+    wall = time.perf_counter() - last[0]
+    if wall <= 0:
+        return 0.0
+    return ((sim.time - last[2]) if per == "time" else (sim.step - last[1])) / wall
+
+
 KEYWORDS = {
     "step": lambda s: s.step,
     "elapsed": lambda s: s.step - s.run_first,
@@ -85,8 +97,8 @@ KEYWORDS = {
     "dt": lambda s: s.dt,
     "time": lambda s: s.time,
     "cpu": _cpu,
-    "tpcpu": lambda s: 0.0,
-    "spcpu": lambda s: 0.0,
+    "tpcpu": lambda s: _rate(s, "time"),
+    "spcpu": lambda s: _rate(s, "step"),
     "atoms": lambda s: s.natoms,
     "temp": temperature,
     "press": pressure,

@@ -85,7 +85,7 @@ class BondRheoShell:
                                 f"(the pending-bond cutoff comes from fix rheo/oxidation)")
             else:
                 raise DeckError(f"bond_style rheo/shell: unknown keyword '{kw}' (expected t/form, law, "
-                                f"store/local, overlay/pair, break)")
+                                f"store/local, overlay/pair, break, log)")
         if self.tform is None:
             raise DeckError("bond_style rheo/shell: t/form is required")
         self.args = list(args)

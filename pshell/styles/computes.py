@@ -24,10 +24,14 @@ def _require_lists(sim, what):
         sim.ensure_lists()
 
 
-def bond_rows(sim):
-    """Indices of the live bonds (type > 0) of this rank, in table order (rank-local)."""
-    b = sim.bonds
-    return np.flatnonzero(b.btype[:b.n] > 0)
+def bond_rows(sim, groupbit=1):
+    """Indices of the live bonds (type > 0) of this rank with both atoms in the group, in table
+    order (rank-local)."""
+    b, p = sim.bonds, sim.particles
+    live = b.btype[:b.n] > 0
+    if groupbit != 1:
+        live &= ((p.mask[b.i1[:b.n]] & groupbit) != 0) & ((p.mask[b.i2[:b.n]] & groupbit) != 0)
+    return np.flatnonzero(live)
 
 
 def bonds_per_atom(sim, weights):
@@ -115,7 +119,7 @@ BOND_LOCAL_LAMMPS = ("dx", "dy", "dz", "fx", "fy", "fz", "velvib", "omega", "eng
 
 @register("compute", "bond/local")
 class ComputeBondLocal(Compute):
-    """Per bond of type > 0: ``dist`` (length), ``force`` (the scalar force applied, positive =
+    """Per bond of type > 0 with both atoms in the group: ``dist`` (length), ``force`` (the scalar force applied, positive =
     repulsive; 0 while pending), ``engpot`` (0, as LAMMPS: the bond is dissipative), ``engelastic``
     (pshell: elastic energy of the force law), ``b1`` (r0; 0 while pending), ``b2`` (timer)."""
 
@@ -136,7 +140,7 @@ class ComputeBondLocal(Compute):
     def local(self, sim):
         _require_lists(sim, f"compute {self.id} bond/local")
         p, b = sim.particles, sim.bonds
-        rows = bond_rows(sim)
+        rows = bond_rows(sim, self.groupbit)
         r = b.lengths(p.x, rows)
         cols = []
         for a in self.values:
@@ -161,7 +165,7 @@ PROPERTY_LOCAL = ("btype", "batom1", "batom2")
 
 @register("compute", "property/local")
 class ComputePropertyLocal(Compute):
-    """Per bond of type > 0: ``btype``, ``batom1`` (tag1), ``batom2`` (tag2)."""
+    """Per bond of type > 0 with both atoms in the group: ``btype``, ``batom1`` (tag1), ``batom2`` (tag2)."""
 
     has_local = True
 
@@ -178,8 +182,9 @@ class ComputePropertyLocal(Compute):
         self.local_cols = 0 if len(args) == 1 else len(args)
 
     def local(self, sim):
+        _require_lists(sim, f"compute {self.id} property/local")
         b = sim.bonds
-        rows = bond_rows(sim)
+        rows = bond_rows(sim, self.groupbit)
         src = {"btype": b.btype, "batom1": b.tag1, "batom2": b.tag2}
         cols = [src[a][rows].astype(np.float64) for a in self.attrs]
         out = np.stack(cols, axis=1)

@@ -96,7 +96,8 @@ class Dump:
                 raise NotImplementedInPshell(f"dump_modify {kw}")
 
     def due(self, sim):
-        return sim.step % self.every == 0 and sim.step != self.last_step
+        on_grid = sim.step % self.every == 0 or (self.first and sim.step == sim.run_first)
+        return on_grid and sim.step != self.last_step
 
     def column_formats(self):
         fmts = []
