@@ -31,6 +31,10 @@ options:
 DEFAULT_SCENE = "oxidize_tear.in"
 
 
+class UsageError(Exception):
+    """A bad command line (printed once, by rank 0, with the usage)."""
+
+
 def parse_args(argv):
     opts = {"deck": None, "vars": {}, "log": "log.pshell", "echo": "log", "screen": True, "check": False,
             "debug": False, "help": False}
@@ -41,25 +45,25 @@ def parse_args(argv):
             opts["help"] = True
             i += 1
         elif a in ("-var", "-v"):
-            if i + 2 >= len(argv):
-                raise SystemExit(f"pshell: {a} needs a name and a value\n\n{USAGE}")
+            if i + 2 >= len(argv) or argv[i + 1] in OPTIONS or argv[i + 2] in OPTIONS:
+                raise UsageError(f"pshell: {a} needs a name and a value\n\n{USAGE}")
             opts["vars"][argv[i + 1]] = [argv[i + 2]]
             i += 3
         elif a in ("-in", "-i"):
             if i + 1 >= len(argv) or opts["deck"] is not None:
-                raise SystemExit(f"pshell: {a} needs one deck file (and only one deck may be given)\n\n{USAGE}")
+                raise UsageError(f"pshell: {a} needs one deck file (and only one deck may be given)\n\n{USAGE}")
             opts["deck"] = argv[i + 1]
             i += 2
         elif a in ("-log", "-l", "-echo", "-e", "-screen", "-sc"):
-            if i + 1 >= len(argv):
-                raise SystemExit(f"pshell: {a} needs a value\n\n{USAGE}")
+            if i + 1 >= len(argv) or argv[i + 1] in OPTIONS:
+                raise UsageError(f"pshell: {a} needs a value\n\n{USAGE}")
             key = {"-l": "-log", "-e": "-echo", "-sc": "-screen"}.get(a, a)[1:]
             val = argv[i + 1]
             if key == "echo" and val not in ("screen", "log", "both", "none"):
-                raise SystemExit(f"pshell: -echo expects screen, log, both or none, got '{val}'")
+                raise UsageError(f"pshell: -echo expects screen, log, both or none, got '{val}'")
             if key == "screen":
                 if val != "none":
-                    raise SystemExit("pshell: -screen supports only 'none'")
+                    raise UsageError("pshell: -screen supports only 'none'")
                 opts["screen"] = False
             else:
                 opts[key] = val
@@ -71,12 +75,12 @@ def parse_args(argv):
             opts["debug"] = True
             i += 1
         elif a.startswith("-") and opts["deck"] is None and a not in ("-",):
-            raise SystemExit(f"pshell: unknown option '{a}'\n\n{USAGE}")
+            raise UsageError(f"pshell: unknown option '{a}'\n\n{USAGE}")
         elif opts["deck"] is None:
             opts["deck"] = a
             i += 1
         else:
-            raise SystemExit(f"pshell: unexpected argument '{a}'\n\n{USAGE}")
+            raise UsageError(f"pshell: unexpected argument '{a}'\n\n{USAGE}")
     return opts
 
 
@@ -91,24 +95,38 @@ def _load_kernels(par):
         par.barrier()
 
 
+OPTIONS = ("-h", "--help", "-help", "-var", "-v", "-in", "-i", "-log", "-l", "-echo", "-e", "-screen", "-sc",
+           "--check", "--debug")
+
+
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
-    opts = parse_args(argv)
-    if opts["help"]:
-        print(USAGE)
-        return 0
+    try:
+        opts, usage_error = parse_args(argv), None
+    except UsageError as e:
+        opts, usage_error = None, str(e)
     from mpi4py import MPI
 
+    rank = MPI.COMM_WORLD.Get_rank()
+    if usage_error or opts["help"]:
+        if rank == 0:
+            if usage_error:
+                sys.stderr.write(usage_error + "\n")
+            else:
+                print(USAGE)
+        return 2 if usage_error else 0
+
+    from .errors import PshellError
     from .parallel.comm import Parallel
     par = Parallel(MPI.COMM_WORLD)
     _install_abort_hook(par)
     _load_kernels(par)
-    from .errors import PshellError
     from .session import Session
 
-    session = Session(par, logfile=opts["log"], echo=opts["echo"], screen=opts["screen"],
-                      variables={k: v for k, v in opts["vars"].items()}, check=opts["check"])
+    session = None
     try:
+        session = Session(par, logfile=opts["log"], echo=opts["echo"], screen=opts["screen"],
+                          variables=dict(opts["vars"]), check=opts["check"])
         if opts["deck"] is None:
             with resources.as_file(resources.files("pshell") / "scenes" / DEFAULT_SCENE) as path:
                 session.out.print(f"pshell: no deck given, running the built-in default scene {DEFAULT_SCENE} "
@@ -116,18 +134,21 @@ def main(argv=None):
                 session.run_file(str(path), label=DEFAULT_SCENE)
         else:
             session.run_file(opts["deck"])
+        session.finish()
     except PshellError as e:
         if opts["debug"]:
             import traceback
             traceback.print_exc()
-        session.out.error(str(e))
-        session.close()
+        if session is not None:
+            session.out.error(str(e))
+            session.close()
+        elif par.is_root:
+            sys.stderr.write(f"ERROR: {e}\n")
         _stop_together(par)
         return 1
     except KeyboardInterrupt:
-        session.out.error("interrupted")
+        sys.stderr.write("ERROR: interrupted\n")
         par.comm.Abort(130)
-    session.finish()
     return 0
 
 

@@ -16,11 +16,8 @@ traceback and aborts the MPI job so nothing hangs.
 
 
 class PshellError(Exception):
-    """Base class: an error pshell reports as one line and exits with status 1."""
-
-
-class DeckError(PshellError):
-    """Bad input.  ``where`` is filled in by the deck executor (``file:line: command``)."""
+    """Base class: an error pshell reports as one line and exits with status 1.  ``where`` is
+    filled in by the deck executor (``file:line: command``)."""
 
     def __init__(self, message, where=None):
         super().__init__(message)
@@ -29,6 +26,10 @@ class DeckError(PshellError):
 
     def __str__(self):
         return f"{self.where}: {self.message}" if self.where else self.message
+
+
+class DeckError(PshellError):
+    """Bad input."""
 
 
 class RunError(PshellError):

@@ -403,10 +403,10 @@ class Simulation:
         nb = np.maximum(1, (ext / cut).astype(np.int64))
         if self.dimension == 2:
             nb[2] = 1
-        limit = 4 * nall + 1000
-        total = int(np.prod(nb))
-        if total > limit:
-            nb = np.maximum(1, (nb / (total / limit) ** (1.0 / self.dimension)).astype(np.int64))
+        limit = 4 * nall + 1000          # bins cost memory: particles spread far apart share bins
+        while int(np.prod(nb)) > limit:
+            k = int(np.argmax(nb))
+            nb[k] = max(1, nb[k] // 2)
         while True:
             npair = kneigh.build_half_list(p.x, p.tag, nlocal, nall, self.cutneigh, self.dimension, lo, hi, nb,
                                            self.nbr_start, self.nbr)
@@ -583,9 +583,21 @@ class Simulation:
             if w >= 2.0:
                 self.warn_once(("verlet", t),
                                f"bond type {t}: dt*sqrt(k_eff/mu) = {w:.4g} >= 2 at step {step}: velocity "
-                               f"Verlet is unstable for this bond; use a timestep below {self.dt * 2.0 / w:.4g}")
+                               f"Verlet is unstable for this bond; use a timestep below "
+                               f"{_round_down(self.dt * 2.0 / w)}")
             if g >= 2.0:
                 self.warn_once(("damping", t),
                                f"bond type {t}: dt*gamma/mu = {g:.4g} >= 2 at step {step}: the explicit "
-                               f"damping is unstable; use a timestep below {self.dt * 2.0 / g:.4g}")
+                               f"damping is unstable; use a timestep below {_round_down(self.dt * 2.0 / g)}")
 
+
+def _round_down(x, digits=4):
+    """``x`` to ``digits`` significant digits, never above ``x`` (a suggested timestep must not round
+    up past the stability limit)."""
+    if x <= 0 or not np.isfinite(x):
+        return f"{x:.{digits}g}"
+    text = f"{x:.{digits}g}"
+    if float(text) <= x:
+        return text
+    unit = 10.0 ** (int(np.floor(np.log10(x))) - digits + 1)
+    return f"{float(text) - unit:.{digits}g}"

@@ -114,6 +114,7 @@ def delete_bonds(deck, args):
     style = args[1]
     rest = args[2:]
     if style == "stats":
+        sim.groups.bit(args[0])
         _stats(deck)
         return
     remove = "remove" in rest

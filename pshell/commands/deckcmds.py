@@ -31,9 +31,11 @@ def print_(deck, args):
         else:
             raise DeckError(f"print: unexpected '{args[i]}' (expected file, append or screen)")
     deck.out.print(text, screen=screen)
-    if fname and deck.par.is_root:
-        with open(fname, mode) as fh:
-            fh.write(text + "\n")
+    if fname:
+        def write():
+            with open(fname, mode) as fh:
+                fh.write(text + "\n")
+        deck.par.root_io(write, "print")
 
 
 def evaluate_condition(deck, text):

@@ -296,6 +296,8 @@ def velocity(deck, args):
         vd, cd = dims[pos[0]], "xyz".index(pos[3])
         vlo, vhi = to_float(pos[1], "vlo") * scale[vd], to_float(pos[2], "vhi") * scale[vd]
         clo, chi = to_float(pos[4], "clo") * scale[cd], to_float(pos[5], "chi") * scale[cd]
+        if chi == clo:
+            raise DeckError(f"velocity ramp: the coordinate range {pos[4]}..{pos[5]} is empty (expected clo < chi)")
         frac = np.clip((p.x[:n, cd] - clo) / (chi - clo), 0.0, 1.0)
         ramp = vlo + frac * (vhi - vlo)
         if o["sum"]:

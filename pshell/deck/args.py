@@ -1,14 +1,19 @@
 """Parsing of command arguments with messages that say what was expected."""
 
+import math
+
 from ..errors import DeckError
 
 
 def to_float(word, what):
-    """A float; ``what`` names the argument in the error ("timestep size")."""
+    """A finite float; ``what`` names the argument in the error ("timestep size")."""
     try:
-        return float(word)
+        value = float(word)
     except (TypeError, ValueError):
         raise DeckError(f"expected a number for {what}, got '{word}'") from None
+    if not math.isfinite(value):
+        raise DeckError(f"expected a finite number for {what}, got '{word}'")
+    return value
 
 
 def to_int(word, what):

@@ -107,18 +107,12 @@ class Deck:
 
     # ---- files ---------------------------------------------------------------------------------------
     def read_text(self, path):
-        """Text of ``path`` read on rank 0 and broadcast; a missing file is a DeckError on all ranks."""
-        text, err = None, None
-        if self.par.is_root:
-            try:
-                with open(path) as fh:
-                    text = fh.read()
-            except OSError as e:
-                err = f"cannot open '{path}': {e.strerror}"
-        text, err = self.par.bcast((text, err))
-        if err:
-            raise DeckError(err)
-        return text
+        """Text of ``path`` read on rank 0 and broadcast; a missing or unreadable file is a DeckError
+        on all ranks."""
+        def read():
+            with open(path, encoding="utf-8") as fh:
+                return fh.read()
+        return self.par.bcast(self.par.root_io(read, f"cannot open '{path}'"))
 
     def run_file(self, path, label=None):
         text = self.read_text(path)
@@ -159,7 +153,7 @@ class Deck:
                 raise DeckError(f"unknown command '{command}'")
             handler(self, args)
         except PshellError as e:
-            if isinstance(e, DeckError) and e.where is None:
+            if e.where is None:
                 named = command and not e.message.startswith(command)
                 e.where = f"{where}: {command}" if named else where
             raise

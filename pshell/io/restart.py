@@ -132,7 +132,7 @@ def write_restart(sim, path):
             _write_slab(par, f, "bonds", brows, BOND_FILE_DTYPE)
             _write_slab(par, f, "broken_records", records, RECORD_DTYPE)
     except OSError as e:
-        error = f"write_restart {path}: cannot write the file ({e})"
+        error = " ".join(f"write_restart {path}: cannot write the file ({e})".split())
     par.check(error, DeckError)
     par.barrier()
     if par.is_root:

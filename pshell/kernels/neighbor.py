@@ -114,13 +114,16 @@ def build_half_list(x, tag, nlocal, nall, cut, dimension, lo, hi, nbin_max, star
 
 @kernel("float64(float64[:, ::1], float64[:, ::1], int64)")
 def max_displacement_sq(x, xhold, n):
-    """Largest squared displacement of rows [0, n) since the last build (length^2)."""
+    """Largest squared displacement of rows [0, n) since the last build (length^2); NaN if any
+    position is NaN (so one pass per step also detects a blown-up run)."""
     m = 0.0
     for i in range(n):
         d0 = x[i, 0] - xhold[i, 0]
         d1 = x[i, 1] - xhold[i, 1]
         d2 = x[i, 2] - xhold[i, 2]
         r = d0 * d0 + d1 * d1 + d2 * d2
+        if r != r:
+            return r
         if r > m:
             m = r
     return m

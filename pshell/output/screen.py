@@ -25,8 +25,8 @@ class Output:
             self.logfh.close()
             self.logfh = None
         self.logname = None if path == "none" else path
-        if self.par.is_root and self.logname:
-            self.logfh = open(path, "a" if append else "w")
+        if self.logname:
+            self.logfh = self.par.root_io(lambda: open(path, "a" if append else "w"), "log")
 
     def print(self, text="", screen=True, log=True):
         """One or more lines (a trailing newline is added)."""

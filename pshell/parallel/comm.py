@@ -166,6 +166,30 @@ class Parallel:
                             [out.view(np.uint8), rcount, rdispl, MPI.BYTE])
         return out
 
+    def root_io(self, fn, what, cls=None):
+        """Run the file operation ``fn()`` on rank 0 only; its result is returned on rank 0 (None
+        elsewhere).  An OSError or decoding error there becomes ``cls`` (default DeckError) on every
+        rank, with a one-line message starting with ``what`` (collective: one broadcast)."""
+        from ..errors import DeckError
+        result, message = None, None
+        if self.is_root:
+            try:
+                result = fn()
+            except (OSError, UnicodeError) as e:
+                reason = e.strerror if isinstance(e, OSError) and e.strerror else str(e)
+                name = e.filename if isinstance(e, OSError) and e.filename else None
+                if isinstance(e, UnicodeError):
+                    reason = "not a text file (not UTF-8)"
+                if name and str(name) not in what:
+                    message = f"{what}: cannot open '{name}': {reason}"
+                else:
+                    message = f"{what}: {reason}"
+                message = " ".join(message.split())
+        message = self.bcast(message)
+        if message:
+            raise (cls or DeckError)(message)
+        return result
+
     # ---- collective errors -------------------------------------------------------------------------------
     def check(self, message=None, cls=RunError):
         """Collective error check.

@@ -32,11 +32,10 @@ class Box:
         if len(args) != 3:
             raise DeckError(f"boundary: expected 3 words (x y z), got {len(args)}")
         out = []
-        for word in args:
-            if len(word) == 1:
-                word = word * 2
+        for given in args:
+            word = given * 2 if len(given) == 1 else given
             if len(word) != 2 or any(c not in BOUNDARY_CODES for c in word):
-                raise DeckError(f"boundary: expected p, f, s or m (or a pair such as 'fs'), got '{word}'")
+                raise DeckError(f"boundary: expected p, f, s or m (or a pair such as 'fs'), got '{given}'")
             if ("p" in word) and word != "pp":
                 raise DeckError(f"boundary: a periodic dimension must be periodic on both sides, got '{word}'")
             out.append((word[0], word[1]))

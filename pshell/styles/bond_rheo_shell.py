@@ -11,6 +11,9 @@ one bond is in :func:`pshell.kernels.shell.shell_bonds`; this module holds the s
 kernel, and turns its events into broken-bond records, warnings and errors.
 """
 
+import errno
+import os
+
 import numpy as np
 
 from ..deck.args import bounds, positive, to_float, yes_no
@@ -88,6 +91,8 @@ class BondRheoShell:
                                 f"store/local, overlay/pair, break, log)")
         if self.tform is None:
             raise DeckError("bond_style rheo/shell: t/form is required")
+        if self.log != "none":
+            sim.par.root_io(lambda: _writable_directory(self.log), "bond_style rheo/shell log")
         self.args = list(args)
         n = sim.nbondtypes
         self.k = np.zeros(n + 1)
@@ -243,3 +248,12 @@ def _value(args, i, what):
     if i + 1 >= len(args):
         raise DeckError(f"bond_style rheo/shell: {what} needs a value")
     return to_float(args[i + 1], what)
+
+
+def _writable_directory(path):
+    """Raise OSError unless the directory that will hold ``path`` exists and is writable."""
+    folder = os.path.dirname(path) or "."
+    if not os.path.isdir(folder):
+        raise FileNotFoundError(errno.ENOENT, f"no directory '{folder}' for '{path}'")
+    if not os.access(folder, os.W_OK):
+        raise PermissionError(errno.EACCES, f"directory '{folder}' is not writable for '{path}'")

@@ -18,7 +18,7 @@ reference positions, minimum image; length).
 
 import numpy as np
 
-from ..errors import DeckError
+from ..errors import DeckError, RunError
 from ..output.broken_log import BrokenBondLog
 from .base import Fix
 
@@ -105,8 +105,8 @@ class BrokenBondRecords:
             rows = rows[np.lexsort((rows["id2"], rows["id1"], rows["time"]))]
             if visible:
                 self.block = rows
-            if self.log is not None:
-                self.log.write(rows, sim.step)
+        log = self.log
+        sim.par.root_io(lambda: log.write(rows, sim.step) if log is not None else None, "broken-bond log", RunError)
         count = sim.par.bcast(len(rows) if rows is not None else 0)
         if visible:
             self.block_step = sim.step

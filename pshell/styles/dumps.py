@@ -114,8 +114,10 @@ class Dump:
         """Gather and write one snapshot (collective)."""
         self.last_step = sim.step
         data = self.gather(sim)
-        if not sim.par.is_root:
-            return
+        sim.par.root_io(lambda: self._write_text(sim, data), f"dump {self.id}")
+
+    def _write_text(self, sim, data):
+        """Rank 0: append (or write) the snapshot ``data`` to the dump file."""
         fname = self.file.replace("*", str(sim.step))
         mode = "a" if (self._opened and "*" not in self.file) or (self.append and not self._opened) else "w"
         self._opened = True
