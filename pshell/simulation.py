@@ -298,9 +298,11 @@ class Simulation:
             msg = None
             if k >= 0 and longest == glob:
                 n = live[k]
+                why = ("a pending bond with no oxidation cutoff has no length limit: give its type a fix "
+                       "rheo/oxidation or delete it" if not b.enabled[n] else
+                       "an enabled bond this long means the dynamics blew up: check the timestep and the forces")
                 msg = (f"bond {int(b.tag1[n])}-{int(b.tag2[n])} is {longest:.6g} long at step {self.step}, more "
-                       f"than the box allows ({limit:.6g}); a pending bond with no oxidation cutoff has no length "
-                       f"limit: give its type a fix rheo/oxidation, delete it, or check the dynamics")
+                       f"than the box allows ({limit:.6g}); {why}")
             self.par.check(msg)
             self.par.check("a bond is too long (reported by another rank)")
         self.cutghost = need
@@ -314,7 +316,8 @@ class Simulation:
         if box.shrink_wrapped():
             lo = self.par.min(x.min(axis=0) if n else np.full(3, np.inf))
             hi = self.par.max(x.max(axis=0) if n else np.full(3, -np.inf))
-            small = 1.0e-4 * box.prd
+            small = 1.0e-4 * (box.initial_hi - box.initial_lo)   # not the current length: a flat
+            # dimension would otherwise shrink by 1e-4 at every rebuild
             for d in range(box.dimension):
                 lower, upper = box.boundary[d]
                 if lower in "sm" and np.isfinite(lo[d]):
@@ -493,6 +496,8 @@ class Simulation:
         self.hooks = {name: [f for f in self.fixes if f.implements(name)] for name in FIX_HOOKS}
         self.ensure_lists()
         if not self.forces_valid:
+            # a command such as velocity changed owned rows without a rebuild: refresh the ghosts
+            self.exchange.forward_xv()
             for f in self.hooks["pre_force"]:
                 f.pre_force(self)
             self.compute_forces(tick=False)
@@ -542,12 +547,22 @@ class Simulation:
         self.end_of_step_checks()
 
     def stability_probe(self, btypes, w, g):
-        """Record dt*sqrt(stiffness/mu) (``w``) and dt*gamma/mu (``g``) of bonds that enabled this
-        step, by bond type (rank-local; reduced in :meth:`end_of_step_checks`)."""
+        """Record, per bond type, the worst W = dt*sqrt(k_eff/mu), G = dt*gamma/mu and W^2 + 2G of
+        bonds that enabled this step (rank-local; reduced with the next step's collective).
+
+        Velocity Verlet with the damping taken at the half-step velocity is stable for a pair while
+        W^2 + 2G < 4: W < 2 undamped, G < 2 without stiffness (measured in docs/verification.md)."""
         if self._stability is None:
-            self._stability = np.zeros((2, self.nbondtypes + 1))
+            self._stability = np.zeros((4, self.nbondtypes + 1))
         np.maximum.at(self._stability[0], btypes, w)
         np.maximum.at(self._stability[1], btypes, g)
+        np.maximum.at(self._stability[2], btypes, w * w + 2.0 * g)
+        # the factor s < 1 by which dt must shrink to bring W^2 + 2G to 4 (W ~ dt, G ~ dt): 1/x,
+        # x = (-G + sqrt(G^2 + 4 W^2)) / W^2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = np.where(w > 0, (-g + np.sqrt(g * g + 4.0 * w * w)) / np.maximum(w * w, 1e-300),
+                         2.0 / np.maximum(g, 1e-300))
+        np.maximum.at(self._stability[3], btypes, 1.0 / x)
 
     def end_of_step_checks(self):
         """End-of-step checks: an error raised by a style on any rank, and the stability limits of
@@ -555,7 +570,7 @@ class Simulation:
         (or by :meth:`flush_checks` after the last step), so they cost no extra collective; then
         invariants (--check)."""
         nt = self.nbondtypes
-        flags = np.zeros(1 + 2 * (nt + 1))
+        flags = np.zeros(1 + 4 * (nt + 1))
         flags[0] = 1.0 if self.local_error else 0.0
         if self._stability is not None:
             flags[1:] = self._stability.ravel()
@@ -577,9 +592,9 @@ class Simulation:
         if flags[0]:
             error, self.local_error = self.local_error, None
             self.par.check(error)
-        stab = flags[1:].reshape(2, nt + 1)
+        stab = flags[1:].reshape(4, nt + 1)
         for t in range(1, nt + 1):
-            w, g = stab[0, t], stab[1, t]
+            w, g, c, shrink = stab[0, t], stab[1, t], stab[2, t], stab[3, t]
             if w >= 2.0:
                 self.warn_once(("verlet", t),
                                f"bond type {t}: dt*sqrt(k_eff/mu) = {w:.4g} >= 2 at step {step}: velocity "
@@ -589,6 +604,11 @@ class Simulation:
                 self.warn_once(("damping", t),
                                f"bond type {t}: dt*gamma/mu = {g:.4g} >= 2 at step {step}: the explicit "
                                f"damping is unstable; use a timestep below {_round_down(self.dt * 2.0 / g)}")
+            if c >= 4.0 and w < 2.0 and g < 2.0:
+                self.warn_once(("combined", t),
+                               f"bond type {t}: (dt*sqrt(k_eff/mu))^2 + 2 dt*gamma/mu = {c:.4g} >= 4 at step "
+                               f"{step}: stiffness and damping together make velocity Verlet unstable; use a "
+                               f"timestep below {_round_down(self.dt / shrink)}")
 
 
 def _round_down(x, digits=4):

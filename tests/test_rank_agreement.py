@@ -1,5 +1,8 @@
 """Every example deck at 1, 2, 3 and 4 ranks (issue 3 and 6 acceptance; SPEC 9).
 
+Each run wraps the example in a deck that includes it and then writes the final state with 17
+significant digits (the examples' own dumps use LAMMPS's default %g, too coarse for 1e-12).
+
 Each rank count runs in its own ``mpirun`` (3 and 4 ranks oversubscribe this 2-core machine).  The
 runs must agree: the bond count and shell-bond count at every step exactly; the final positions
 to 1e-12 (summation order of forces differs between decompositions, so bits may differ; 1e-12 over
@@ -16,6 +19,16 @@ from conftest import run_pshell, serial_only
 from pshell.io.dumpfile import read_dump
 
 SCENE = os.path.join(os.path.dirname(__file__), "..", "examples", "oxidize_tear_3d", "in.oxidize_tear")
+FINAL = "write_dump all custom final.dump id x y z vx vy vz modify sort id format float %.17g\n"
+
+
+def wrapped(deck, directory):
+    """A deck in ``directory`` that runs ``deck`` and writes the full-precision final state."""
+    path = directory / "wrapped.in"
+    path.write_text(f"include {os.path.abspath(deck)}\n" + FINAL)
+    return str(path)
+
+
 SMALL = ["-var", "nx", "10", "-var", "ny", "5", "-var", "nz", "5", "-var", "tform", "0.25",
          "-var", "nform", "60", "-var", "npull", "400", "-var", "vpull", "0.5",
          "-var", "nthermo", "1", "-var", "ndump", "460", "-echo", "none", "-screen", "none"]
@@ -42,10 +55,9 @@ def test_example_agrees_on_1_to_4_ranks(tmp_path):
     for n in (1, 2, 3, 4):
         d = tmp_path / f"n{n}"
         d.mkdir()
-        proc = run_pshell([os.path.abspath(SCENE)] + SMALL, nprocs=n, cwd=d, timeout=240)
+        proc = run_pshell([wrapped(SCENE, d)] + SMALL, nprocs=n, cwd=d, timeout=240)
         assert proc.returncode == 0, proc.stderr[-2000:]
-        atoms = read_dump(d / "tear.atoms.dump")
-        step, cols, rows = atoms[-1]
+        step, cols, rows = read_dump(d / "final.dump")[0]
         broken = read_dump(d / "tear.broken.dump")
         recs = np.concatenate([r for _, _, r in broken]) if broken else np.zeros((0, 7))
         results[n] = dict(thermo=thermo_rows(d / "log.pshell"), step=step,
@@ -77,9 +89,9 @@ def test_sheet_example_agrees_on_1_to_4_ranks(tmp_path):
     for n in (1, 2, 3, 4):
         d = tmp_path / f"n{n}"
         d.mkdir()
-        proc = run_pshell([os.path.abspath(SHEET)] + SHEET_SMALL, nprocs=n, cwd=d, timeout=240)
+        proc = run_pshell([wrapped(SHEET, d)] + SHEET_SMALL, nprocs=n, cwd=d, timeout=240)
         assert proc.returncode == 0, proc.stderr[-2000:]
-        step, cols, rows = read_dump(d / "sheet.atoms.dump")[-1]
+        step, cols, rows = read_dump(d / "final.dump")[0]
         recs = np.concatenate([r for _, _, r in read_dump(d / "sheet.broken.dump")])
         results[n] = (rows, recs)
     rows1, recs1 = results[1]
@@ -87,5 +99,5 @@ def test_sheet_example_agrees_on_1_to_4_ranks(tmp_path):
     for n in (2, 3, 4):
         rows, recs = results[n]
         assert np.array_equal(rows[:, 0], rows1[:, 0])
-        assert np.allclose(rows[:, 1:5], rows1[:, 1:5], rtol=0, atol=1e-12), f"{n} ranks: positions differ"
+        assert np.allclose(rows[:, 1:4], rows1[:, 1:4], rtol=0, atol=1e-12), f"{n} ranks: positions differ"
         assert np.array_equal(recs[:, 1:4], recs1[:, 1:4]), f"{n} ranks: broken-bond records differ"

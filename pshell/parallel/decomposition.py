@@ -48,12 +48,12 @@ class Decomposition:
         self.par = par
         self.box = box
         self.grid = np.array(choose_grid(par.size, box.prd, box.dimension, user_grid), dtype=np.int64)
-        self.cart = par.comm.Create_cart(list(map(int, self.grid)), periods=[True, True, True], reorder=False)
-        self.coords = np.array(self.cart.Get_coords(par.rank), dtype=np.int64)
+        cart = par.comm.Create_cart(list(map(int, self.grid)), periods=[True, True, True], reorder=False)
+        self.coords = np.array(cart.Get_coords(par.rank), dtype=np.int64)
         # neighbours[d] = (lower, upper) ranks; PROC_NULL at a non-periodic box edge
         self.neighbors = []
         for d in range(3):
-            lo, hi = self.cart.Shift(d, 1)
+            lo, hi = cart.Shift(d, 1)
             if not box.periodic[d]:
                 if self.coords[d] == 0:
                     lo = MPI.PROC_NULL
@@ -62,7 +62,8 @@ class Decomposition:
             self.neighbors.append((lo, hi))
         self._coord_to_rank = np.zeros(tuple(self.grid), dtype=np.int64)
         for c in itertools.product(*[range(g) for g in self.grid]):
-            self._coord_to_rank[c] = self.cart.Get_cart_rank(list(c))
+            self._coord_to_rank[c] = cart.Get_cart_rank(list(c))
+        cart.Free()      # everything needed is extracted; MPICH has a limited number of communicators
 
     @property
     def sublo(self):
