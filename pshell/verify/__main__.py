@@ -1,0 +1,76 @@
+"""``.venv/bin/python -m pshell.verify``: regenerate docs/verification.md and docs/verification/*.png.
+
+Options: ``--out DIR`` (default: the repository's docs/), ``--data FILE`` (also save the collected
+numbers as a pickle, for inspection).  Prints the progress of each section and the total run time.
+"""
+
+import argparse
+import os
+import sys
+import time
+import warnings
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog="python -m pshell.verify", description=__doc__.splitlines()[0])
+    from .common import ROOT
+    parser.add_argument("--out", default=os.path.join(ROOT, "docs"), help="folder of verification.md (default docs/)")
+    parser.add_argument("--data", default=None, help="save the collected numbers to this pickle file")
+    args = parser.parse_args(argv)
+    t_start = time.perf_counter()
+    warnings.filterwarnings("ignore", category=RuntimeWarning)
+
+    from . import common, convergence, extremes, lammps_compare, ranks, report, stability
+    common.load_kernels()
+
+    def log(msg):
+        print(f"[{time.perf_counter() - t_start:6.1f} s] {msg}", flush=True)
+
+    log("1/6 convergence (1 and 2 ranks)")
+    conv = convergence.collect(ranks=(1, 2), log=log)
+    log("2/6 stability map")
+    with common.scratch(prefix="pshell-verify-stability-"):
+        stab = stability.collect(log=log)
+    log("3/6 extreme cases")
+    ext = extremes.collect(log=log)
+    ext_rows = extremes.describe(ext)
+    log("4/6 LAMMPS comparison")
+    lam = lammps_compare.collect(log=log)
+    lmp_rows = lammps_compare.read_lammps_events()
+    repro = max((float(r["repro_max_diff"]) for r in lmp_rows.values()), default=float("nan"))
+    log("5/6 rank-count agreement and --check")
+    rk = ranks.collect(log=log)
+    chk = ranks.check_collect(log=log)
+
+    log("6/6 plots and page")
+    figdir = os.path.join(args.out, "verification")
+    os.makedirs(figdir, exist_ok=True)
+    report.plot_convergence(conv, os.path.join(figdir, "convergence.png"))
+    report.plot_convergence_dt(conv, os.path.join(figdir, "convergence_dt.png"))
+    report.plot_stability(stab, os.path.join(figdir, "stability.png"))
+    if args.data:
+        import pickle
+        with open(args.data, "wb") as fh:
+            pickle.dump(dict(conv=conv, stab=stab, ext=ext, lam=lam, rk=rk, chk=chk), fh)
+    m = report.machine()
+    body = "\n\n".join([
+        report.summary(conv, stab, lam, rk, ext),
+        report.section_convergence(conv),
+        report.section_stability(stab),
+        report.section_extremes(ext_rows),
+        report.section_lammps(lam, common.fmt(repro)),
+        report.section_ranks(rk, chk),
+        report.findings(ext),
+    ])
+    total = time.perf_counter() - t_start
+    page = report.header(m, total, ".venv/bin/python -m pshell.verify") + "\n" + body
+    path = os.path.join(args.out, "verification.md")
+    with open(path, "w") as fh:
+        fh.write(page)
+    total = time.perf_counter() - t_start
+    print(f"wrote {path} and {figdir}/*.png in {total:.1f} s ({total / 60:.1f} min)", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
