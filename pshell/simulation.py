@@ -119,6 +119,8 @@ class Simulation:
         # neighbour list (rank-local)
         self.nbr_start = np.zeros(1, dtype=np.int64)
         self.nbr = np.zeros(1024, dtype=np.int32)
+        self.nbr2_start = np.zeros(1, dtype=np.int64)
+        self.nbr2 = np.zeros(1024, dtype=np.int32)
         self.cutneigh = 0.0
         self.cutghost = 0.0
         self.last_build = -1
@@ -396,6 +398,7 @@ class Simulation:
         nlocal, nall = p.nlocal, p.nall
         if len(self.nbr_start) < nlocal + 1:
             self.nbr_start = np.zeros(nlocal + 1 + 256, dtype=np.int64)
+            self.nbr2_start = np.zeros(nlocal + 1 + 256, dtype=np.int64)
         if nall:
             lo = p.x[:nall].min(axis=0)
             hi = p.x[:nall].max(axis=0)
@@ -410,16 +413,25 @@ class Simulation:
         while int(np.prod(nb)) > limit:
             k = int(np.argmax(nb))
             nb[k] = max(1, nb[k] // 2)
+        n2 = np.zeros(1, dtype=np.int64)
         while True:
             npair = kneigh.build_half_list(p.x, p.tag, nlocal, nall, self.cutneigh, self.dimension, lo, hi, nb,
-                                           self.nbr_start, self.nbr)
-            if npair <= len(self.nbr):
+                                           self.nbr_start, self.nbr, self.nbr2_start, self.nbr2, n2)
+            if npair <= len(self.nbr) and n2[0] <= len(self.nbr2):
                 break
-            self.nbr = np.zeros(int(npair * 1.2) + 1024, dtype=np.int32)
+            if npair > len(self.nbr):
+                self.nbr = np.zeros(int(npair * 1.2) + 1024, dtype=np.int32)
+            if n2[0] > len(self.nbr2):
+                self.nbr2 = np.zeros(int(n2[0] * 1.2) + 1024, dtype=np.int32)
 
     def neighbor_pairs(self):
         """(start, nbr) CSR half list of the owned rows (rank-local; see kernels.neighbor)."""
         return self.nbr_start, self.nbr
+
+    def ghost_pairs(self):
+        """(start, nbr) CSR of the owned-ghost pairs that the half list leaves to the ghost's owner
+        (rank-local): with :meth:`neighbor_pairs` they give every neighbour of each owned row."""
+        return self.nbr2_start, self.nbr2
 
     def _rebuild_due(self):
         """Apply the ``neigh_modify`` criterion (collective): True if the lists must be rebuilt now.

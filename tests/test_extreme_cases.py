@@ -902,9 +902,9 @@ def test_neighbour_bins_stay_within_their_cap_for_a_line_of_atoms(rundir, monkey
     seen = []
     original = kneigh.build_half_list
 
-    def spy(x, tag, nlocal, nall, cut, dimension, lo, hi, nb, start, nbr):
+    def spy(x, tag, nlocal, nall, cut, dimension, lo, hi, nb, *lists):
         seen.append((int(np.prod(nb)), 4 * nall + 1000))
-        return original(x, tag, nlocal, nall, cut, dimension, lo, hi, nb, start, nbr)
+        return original(x, tag, nlocal, nall, cut, dimension, lo, hi, nb, *lists)
 
     monkeypatch.setattr(kneigh, "build_half_list", spy)
     run("""

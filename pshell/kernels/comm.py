@@ -7,6 +7,8 @@ A run of swaps is described by the concatenated send lists ``idx``, per-swap ``o
 an earlier one created, exactly as the swap-by-swap exchange does.
 """
 
+import numpy as np
+
 from .jit import kernel
 
 
@@ -56,18 +58,68 @@ def reverse_f64(arr, idx, offsets, first, op):
             g += 1
 
 
-@kernel("void(int32[::1], int64[::1], int64[::1], int64[::1], int64)")
-def reverse_i32(arr, idx, offsets, first, op):
-    for s in range(len(first) - 1, -1, -1):
-        g = first[s]
-        for k in range(offsets[s], offsets[s + 1]):
-            src = idx[k]
-            v = arr[g]
+@kernel("void(float64[:, ::1], float64[:, ::1], int64[::1], float64[::1], float64[:, ::1])")
+def pack_xv(x, v, idx, shift, buf):
+    """buf[i] = (x[idx[i]] + shift, v[idx[i]]) (6 columns)."""
+    for i in range(len(idx)):
+        j = idx[i]
+        buf[i, 0] = x[j, 0] + shift[0]
+        buf[i, 1] = x[j, 1] + shift[1]
+        buf[i, 2] = x[j, 2] + shift[2]
+        buf[i, 3] = v[j, 0]
+        buf[i, 4] = v[j, 1]
+        buf[i, 5] = v[j, 2]
+
+
+@kernel("void(float64[:, ::1], float64[:, ::1], int64, float64[:, ::1])")
+def unpack_xv(x, v, first, buf):
+    for i in range(buf.shape[0]):
+        g = first + i
+        x[g, 0] = buf[i, 0]
+        x[g, 1] = buf[i, 1]
+        x[g, 2] = buf[i, 2]
+        v[g, 0] = buf[i, 3]
+        v[g, 1] = buf[i, 4]
+        v[g, 2] = buf[i, 5]
+
+
+@kernel("void(float64[:, ::1], int64[::1], float64[::1], float64[:, ::1])")
+def pack_rows(arr, idx, shift, buf):
+    """buf[i] = arr[idx[i]] + shift (shift has arr's width; zeros for no shift)."""
+    k = arr.shape[1]
+    for i in range(len(idx)):
+        j = idx[i]
+        for c in range(k):
+            buf[i, c] = arr[j, c] + shift[c]
+
+
+@kernel("void(float64[:, ::1], int64[::1], float64[:, ::1], int64)")
+def scatter_rows(arr, idx, buf, op):
+    """arr[idx[i]] (op)= buf[i]: op 0 sum, 1 min, 2 max."""
+    k = arr.shape[1]
+    for i in range(len(idx)):
+        j = idx[i]
+        for c in range(k):
+            b = buf[i, c]
             if op == 0:
-                arr[src] += v
+                arr[j, c] += b
             elif op == 1:
-                if v < arr[src]:
-                    arr[src] = v
-            elif v > arr[src]:
-                arr[src] = v
-            g += 1
+                if b < arr[j, c]:
+                    arr[j, c] = b
+            elif b > arr[j, c]:
+                arr[j, c] = b
+
+
+@kernel("void(int32[::1], float64[::1], int64[::1], float64[:, ::1])")
+def pack_status(status, rsurface, idx, buf):
+    """buf[i] = (status, rsurface) of row idx[i]; int32 status is exact in float64."""
+    for i in range(len(idx)):
+        buf[i, 0] = status[idx[i]]
+        buf[i, 1] = rsurface[idx[i]]
+
+
+@kernel("void(int32[::1], float64[::1], int64, float64[:, ::1])")
+def unpack_status(status, rsurface, first, buf):
+    for i in range(buf.shape[0]):
+        status[first + i] = np.int32(buf[i, 0])
+        rsurface[first + i] = buf[i, 1]

@@ -14,14 +14,19 @@ from .jit import kernel
 
 
 @kernel("int64(float64[:, ::1], int64[::1], int64, int64, float64, int64, float64[::1], float64[::1], "
-        "int64[::1], int64[::1], int32[::1])")
-def build_half_list(x, tag, nlocal, nall, cut, dimension, lo, hi, nbin_max, start, nbr):
-    """Fill CSR ``start`` (nlocal+1) / ``nbr`` with pairs closer than ``cut`` (length).
+        "int64[::1], int64[::1], int32[::1], int64[::1], int32[::1], int64[::1])")
+def build_half_list(x, tag, nlocal, nall, cut, dimension, lo, hi, nbin_max, start, nbr, start2, nbr2, n2):
+    """Fill CSR ``start`` (nlocal+1) / ``nbr`` with pairs closer than ``cut`` (length), and CSR
+    ``start2`` / ``nbr2`` with the owned-ghost pairs the ownership rule leaves to the other rank
+    (the ghost has the lower tag): with both, a per-particle count or minimum over all neighbours of
+    an owned particle needs no reverse communication.
 
     Bins of width >= ``cut`` cover [lo, hi] (the extent of all rows, owned and ghost).  Returns the
-    number of pairs found; if it exceeds ``len(nbr)`` only ``start`` is meaningful and the caller
-    retries with a larger ``nbr``.
+    number of pairs of the first list and writes that of the second to ``n2[0]``; if either exceeds
+    its array, only the starts are meaningful and the caller retries with larger arrays.
     """
+    cap2 = nbr2.shape[0]
+    npair2 = 0
     cutsq = cut * cut
     nb = np.ones(3, dtype=np.int64)
     width = np.ones(3)
@@ -61,6 +66,7 @@ def build_half_list(x, tag, nlocal, nall, cut, dimension, lo, hi, nbin_max, star
     rz = 1 if dimension == 3 else 0
     for i in range(nlocal):
         start[i] = npair
+        start2[i] = npair2
         b = binof[i]
         cx = b % nb[0]
         cy = (b // nb[0]) % nb[1]
@@ -84,31 +90,37 @@ def build_half_list(x, tag, nlocal, nall, cut, dimension, lo, hi, nbin_max, star
                     bb = (bz * nb[1] + by) * nb[0] + bx
                     for k in range(count[bb], count[bb + 1]):
                         j = order[k]
+                        mine = True
                         if j < nlocal:
                             if j <= i:
                                 continue
                         else:
                             tj = tag[j]
                             if tj < ti:
-                                continue
-                            if tj == ti:
+                                mine = False
+                            elif tj == ti:
                                 # own periodic image: keep the one lying lexicographically above
                                 if x[j, 0] != xi0:
-                                    if x[j, 0] < xi0:
-                                        continue
+                                    mine = x[j, 0] > xi0
                                 elif x[j, 1] != xi1:
-                                    if x[j, 1] < xi1:
-                                        continue
-                                elif x[j, 2] <= xi2:
-                                    continue
+                                    mine = x[j, 1] > xi1
+                                else:
+                                    mine = x[j, 2] > xi2
                         d0 = xi0 - x[j, 0]
                         d1 = xi1 - x[j, 1]
                         d2 = xi2 - x[j, 2]
                         if d0 * d0 + d1 * d1 + d2 * d2 < cutsq:
-                            if npair < cap:
-                                nbr[npair] = j
-                            npair += 1
+                            if mine:
+                                if npair < cap:
+                                    nbr[npair] = j
+                                npair += 1
+                            else:
+                                if npair2 < cap2:
+                                    nbr2[npair2] = j
+                                npair2 += 1
     start[nlocal] = npair
+    start2[nlocal] = npair2
+    n2[0] = npair2
     return npair
 
 

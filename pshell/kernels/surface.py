@@ -3,17 +3,18 @@
 Status bits follow LAMMPS's RHEO package (``fix_rheo.h``) so that ``status`` values compare
 directly: bit 0 (1) solid phase; surface class BULK 4, LAYER 8, SURFACE 16, SPLASH 32 (exclusive).
 
-Three passes over the half neighbour list, with communication in between (see
-:meth:`pshell.styles.fix_rheo.FixRheo.classify`):
+Three passes over the neighbour lists of the owned particles (the half list plus the owned-ghost
+pairs it leaves to the other rank, so no pass needs reverse communication; see
+:meth:`pshell.styles.fix_rheo.FixRheo.pre_force`):
 
-1. :func:`coordination` counts, for every row, the other particles closer than ``h`` (strict);
-   ghost counts are summed back to their owners.
+1. :func:`coordination` counts, for every owned particle, the other particles closer than ``h``
+   (strict).
 2. :func:`classify` sets status and the initial ``rsurface`` of owned particles in the group: a solid
    is BULK with ``rsurface = h``; a fluid with ``z < Zsplash`` is SPLASH, with ``z < Zsurf`` SURFACE
-   (both ``rsurface = 0``); otherwise BULK with ``rsurface = h``.
-3. :func:`surface_distance` lowers ``rsurface`` of each fluid particle to the distance of its nearest
-   SURFACE neighbour within ``h`` and marks BULK fluids with such a neighbour as LAYER; ghost values
-   are folded back with min (distance) and max (LAYER > BULK).
+   (both ``rsurface = 0``); otherwise BULK with ``rsurface = h``.  The ghosts then get the status.
+3. :func:`surface_distance` lowers ``rsurface`` of each owned fluid particle to the distance of its
+   nearest SURFACE neighbour within ``h`` and marks BULK fluids with such a neighbour as LAYER; the
+   ghosts get the result if anything changed on any rank.
 """
 
 import math
@@ -29,16 +30,18 @@ SURFACE = 16
 SPLASH = 32
 
 
-@kernel("void(float64[:, ::1], int64, int64, int64[::1], int32[::1], float64, int32[::1])")
-def coordination(x, nlocal, nall, start, nbr, h, coord):
-    """coord[i] = number of neighbours with r < h for rows [0, nall) (ghost rows: partial counts).
+@kernel("void(float64[:, ::1], int64, int64[::1], int32[::1], int64[::1], int32[::1], float64, int32[::1])")
+def coordination(x, nlocal, start, nbr, start2, nbr2, h, coord):
+    """coord[i] = number of neighbours with r < h for the owned rows [0, nlocal).
 
-    Branch-free inner loop: which neighbours lie inside h is irregular once a lattice has thermal
-    noise, and a mispredicted branch per pair cost twice the arithmetic (measured: 250 vs 117 us for
-    50,000 pairs).
+    The half list gives each pair once (an owned partner is counted too); the second list holds the
+    owned-ghost pairs the half list leaves to the ghost's owner, so every owned count is complete
+    without communication.  Branch-free inner loops: which neighbours lie inside h is irregular once
+    a lattice has thermal noise, and a mispredicted branch per pair cost twice the arithmetic
+    (measured: 250 vs 117 us for 50,000 pairs).
     """
     hsq = h * h
-    for i in range(nall):
+    for i in range(nlocal):
         coord[i] = 0
     for i in range(nlocal):
         c = 0
@@ -52,7 +55,14 @@ def coordination(x, nlocal, nall, start, nbr, h, coord):
             d2 = xi2 - x[j, 2]
             inside = np.int32(d0 * d0 + d1 * d1 + d2 * d2 < hsq)
             c += inside
-            coord[j] += inside
+            if j < nlocal:
+                coord[j] += inside
+        for kk in range(start2[i], start2[i + 1]):
+            j = nbr2[kk]
+            d0 = xi0 - x[j, 0]
+            d1 = xi1 - x[j, 1]
+            d2 = xi2 - x[j, 2]
+            c += np.int32(d0 * d0 + d1 * d1 + d2 * d2 < hsq)
         coord[i] += c
 
 
@@ -76,14 +86,19 @@ def classify(coord, phase, mask, groupbit, nlocal, zsurf, zsplash, h, status, rs
             rsurface[i] = h
 
 
-@kernel("void(float64[:, ::1], int64, int64[::1], int32[::1], float64, int32[::1], int32[::1], float64[::1])")
-def surface_distance(x, nlocal, start, nbr, h, phase, status, rsurface):
-    """Lower rsurface of fluid rows to the nearest SURFACE neighbour within h; mark LAYER.
+@kernel("int64(float64[:, ::1], int64, int64[::1], int32[::1], int64[::1], int32[::1], float64, int32[::1], "
+        "int32[::1], float64[::1])")
+def surface_distance(x, nlocal, start, nbr, start2, nbr2, h, phase, status, rsurface):
+    """Lower rsurface of owned fluid rows to the nearest SURFACE neighbour within h; mark LAYER.
+    Returns the number of updates made (0: nothing changed on this rank).
 
-    Only a BULK or LAYER fluid can change (SURFACE and SPLASH particles already have rsurface 0),
-    so pairs without such an end next to a SURFACE particle are skipped before any arithmetic.
+    Needs the ghosts' status.  Over the half list an owned partner is updated too, a ghost partner is
+    left to its owner (whose second list holds the pair).  Only a BULK or LAYER fluid can change
+    (SURFACE and SPLASH particles already have rsurface 0), so pairs without such an end next to a
+    SURFACE particle are skipped before any arithmetic.
     """
     hsq = h * h
+    changes = 0
     for i in range(nlocal):
         si = status[i]
         open_i = phase[i] == 0 and (si & (BULK | LAYER)) != 0
@@ -92,7 +107,7 @@ def surface_distance(x, nlocal, start, nbr, h, phase, status, rsurface):
             j = nbr[kk]
             sj = status[j]
             upd_i = open_i and (sj & SURFACE) != 0
-            upd_j = surf_i and phase[j] == 0 and (sj & (BULK | LAYER)) != 0
+            upd_j = j < nlocal and surf_i and phase[j] == 0 and (sj & (BULK | LAYER)) != 0
             if not (upd_i or upd_j):
                 continue
             d0 = x[i, 0] - x[j, 0]
@@ -102,6 +117,7 @@ def surface_distance(x, nlocal, start, nbr, h, phase, status, rsurface):
             if rsq >= hsq:
                 continue
             r = math.sqrt(rsq)
+            changes += 1
             if upd_i:
                 si = LAYER
                 if r < rsurface[i]:
@@ -110,4 +126,21 @@ def surface_distance(x, nlocal, start, nbr, h, phase, status, rsurface):
                 status[j] = LAYER
                 if r < rsurface[j]:
                     rsurface[j] = r
+        if open_i:
+            for kk in range(start2[i], start2[i + 1]):
+                j = nbr2[kk]
+                if not (status[j] & SURFACE):
+                    continue
+                d0 = x[i, 0] - x[j, 0]
+                d1 = x[i, 1] - x[j, 1]
+                d2 = x[i, 2] - x[j, 2]
+                rsq = d0 * d0 + d1 * d1 + d2 * d2
+                if rsq >= hsq:
+                    continue
+                r = math.sqrt(rsq)
+                changes += 1
+                si = LAYER
+                if r < rsurface[i]:
+                    rsurface[i] = r
         status[i] = si
+    return changes

@@ -49,6 +49,17 @@ class Parallel:
         while not MPI.Request.Testall(requests):
             time.sleep(POLL_SLEEP)
 
+    def exchange(self, pairs):
+        """Several point-to-point exchanges at once: ``pairs`` is a list of (sendbuf, dest, recvbuf,
+        source); all messages are in flight together (one wait), each pair with its own tag."""
+        if len(pairs) == 1:
+            sendbuf, dest, recvbuf, source = pairs[0]
+            self.sendrecv(sendbuf, dest, recvbuf, source)
+            return
+        reqs = [self.comm.Irecv(recvbuf, source=source, tag=k) for k, (_, _, recvbuf, source) in enumerate(pairs)]
+        reqs += [self.comm.Isend(sendbuf, dest=dest, tag=k) for k, (sendbuf, dest, _, _) in enumerate(pairs)]
+        self.wait(reqs)
+
     def sendrecv(self, sendbuf, dest, recvbuf, source):
         """Point-to-point exchange (numpy buffers); PROC_NULL partners send/receive nothing."""
         if not self.polite:

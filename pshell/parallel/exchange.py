@@ -23,16 +23,32 @@ class Swap:
     """One hop of the ghost exchange: rows ``sendlist`` go to ``send_rank`` shifted by ``shift``;
     ``nrecv`` ghosts arrive from ``recv_rank`` into rows ``[first, first + nrecv)``."""
 
-    __slots__ = ("send_rank", "recv_rank", "sendlist", "shift", "first", "nrecv", "self_copy")
+    __slots__ = ("send_rank", "recv_rank", "sendlist", "shift", "first", "nrecv", "self_copy", "zeros",
+                 "dim", "single_hop", "ghost_rows", "_sbuf", "_rbuf")
 
-    def __init__(self, send_rank, recv_rank, sendlist, shift, first, nrecv, self_copy):
+    def __init__(self, send_rank, recv_rank, sendlist, shift, first, nrecv, self_copy, dim, single_hop):
         self.send_rank = send_rank
         self.recv_rank = recv_rank
-        self.sendlist = sendlist
+        self.sendlist = np.ascontiguousarray(sendlist, dtype=np.int64)
         self.shift = shift
         self.first = first
         self.nrecv = nrecv
         self.self_copy = self_copy
+        self.zeros = np.zeros(6)
+        self.dim = dim
+        self.single_hop = single_hop
+        self.ghost_rows = np.arange(first, first + nrecv, dtype=np.int64)
+        self._sbuf = np.empty(6 * len(sendlist))
+        self._rbuf = np.empty(6 * nrecv)
+
+    def send_buffer(self, k):
+        """(len(sendlist), k) float64 scratch, reused by every communication of this swap."""
+        n = len(self.sendlist)
+        return self._sbuf[:n * k].reshape(n, k)
+
+    def recv_buffer(self, k):
+        """(nrecv, k) float64 scratch."""
+        return self._rbuf[:self.nrecv * k].reshape(self.nrecv, k)
 
 
 class Exchange:
@@ -154,7 +170,7 @@ class Exchange:
                     first = p.nall
                     nrecv = self._exchange_border_rows(sel, send_rank, recv_rank, shift)
                     self.swaps.append(Swap(send_rank, recv_rank, sel, shift, first, nrecv,
-                                           send_rank == self.par.rank))
+                                           send_rank == self.par.rank, d, nhop == 1))
                     cand_lo, cand_hi = first, first + nrecv
 
     def _exchange_border_rows(self, sel, send_rank, recv_rank, shift):
@@ -175,8 +191,10 @@ class Exchange:
 
     # ---- forward / reverse ----------------------------------------------------------------------------------
     def _segments(self):
-        """The swaps grouped for communication: runs of self-copies become one :class:`SelfRun`
-        (one kernel call), MPI swaps stay single.  Cached until the next :meth:`borders`."""
+        """The swaps grouped for communication, cached until the next :meth:`borders`: runs of
+        self-copies become one :class:`SelfRun` (one kernel call); MPI swaps go in tuples, the two
+        directions of a single-hop dimension together (they read the same rows, so their messages can
+        be in flight at once)."""
         if self._segs is None:
             segs, run = [], []
             for s in self.swaps:
@@ -186,98 +204,105 @@ class Exchange:
                 if run:
                     segs.append(SelfRun(run))
                     run = []
-                segs.append(s)
+                last = segs[-1] if segs else None
+                if (isinstance(last, tuple) and len(last) == 1 and last[0].single_hop and s.single_hop
+                        and last[0].dim == s.dim):
+                    segs[-1] = (last[0], s)
+                else:
+                    segs.append((s,))
             if run:
                 segs.append(SelfRun(run))
             self._segs = segs
         return self._segs
+
+    def _forward(self, k, pack, unpack, self_run):
+        """Drive a forward communication of width ``k``: ``pack(swap, sbuf)`` fills the send buffer
+        from owned (or earlier ghost) rows, ``unpack(swap, rbuf)`` stores received rows as ghosts,
+        ``self_run(run)`` handles a run of self-copies."""
+        par = self.par
+        for seg in self._segments():
+            if isinstance(seg, SelfRun):
+                self_run(seg)
+                continue
+            for s in seg:
+                pack(s, s.send_buffer(k))
+            par.exchange([(s.send_buffer(k), s.send_rank, s.recv_buffer(k), s.recv_rank) for s in seg])
+            for s in seg:
+                unpack(s, s.recv_buffer(k))
+
+    def _reverse(self, k, pack, scatter, self_run):
+        """Drive a reverse communication: ``pack(swap, buf)`` fills ``buf`` from the swap's ghost rows,
+        ``scatter(swap, buf)`` folds the returned values into the sent rows; swaps in reverse order."""
+        par = self.par
+        for seg in reversed(self._segments()):
+            if isinstance(seg, SelfRun):
+                self_run(seg)
+                continue
+            for s in seg:
+                pack(s, s.recv_buffer(k))
+            par.exchange([(s.recv_buffer(k), s.recv_rank, s.send_buffer(k), s.send_rank) for s in seg])
+            for s in reversed(seg):
+                scatter(s, s.send_buffer(k))
 
     def forward(self, name):
         """Copy field ``name`` (or an array of per-row values) of the owners onto their ghosts;
         positions (``"x"``) get the periodic shift."""
         arr = getattr(self.p, name) if isinstance(name, str) else name
         is_x = isinstance(name, str) and name == "x"
-        par = self.par
-        for s in self._segments():
-            if isinstance(s, SelfRun):
-                s.forward(arr, is_x)
-                continue
-            buf = arr[s.sendlist]
-            if is_x:
-                buf += s.shift
-            par.sendrecv(buf, s.send_rank, arr[s.first:s.first + s.nrecv], s.recv_rank)
+        a = arr.reshape(len(arr), -1)
+        k = a.shape[1]
+
+        if arr.dtype == np.float64:
+            def pack(s, buf):
+                kcomm.pack_rows(a, s.sendlist, s.shift if is_x else s.zeros[:k], buf)
+        else:
+            def pack(s, buf):
+                buf[:] = a[s.sendlist]
+
+        def unpack(s, buf):
+            a[s.first:s.first + s.nrecv] = buf
+
+        self._forward(k, pack, unpack, lambda run: run.forward(arr, is_x))
 
     def forward_xv(self):
         """Positions and velocities to the ghosts in one message per MPI swap."""
-        p, par = self.p, self.par
-        x, v = p.x, p.v
-        for s in self._segments():
-            if isinstance(s, SelfRun):
-                s.forward(x, True)
-                s.forward(v, False)
-                continue
-            n = len(s.sendlist)
-            buf = np.empty((n, 6))
-            buf[:, :3] = x[s.sendlist]
-            buf[:, :3] += s.shift
-            buf[:, 3:] = v[s.sendlist]
-            recv = np.empty((s.nrecv, 6))
-            par.sendrecv(buf, s.send_rank, recv, s.recv_rank)
-            x[s.first:s.first + s.nrecv] = recv[:, :3]
-            v[s.first:s.first + s.nrecv] = recv[:, 3:]
+        x, v = self.p.x, self.p.v
+
+        def self_run(run):
+            run.forward(x, True)
+            run.forward(v, False)
+
+        self._forward(6, lambda s, buf: kcomm.pack_xv(x, v, s.sendlist, s.shift, buf),
+                      lambda s, buf: kcomm.unpack_xv(x, v, s.first, buf), self_run)
 
     def forward_status(self):
         """Surface status (int32) and rsurface (float64) to the ghosts, one message per MPI swap."""
-        p, par = self.p, self.par
-        for s in self._segments():
-            if isinstance(s, SelfRun):
-                s.forward(p.status, False)
-                s.forward(p.rsurface, False)
-                continue
-            buf = np.empty((len(s.sendlist), 2))
-            buf[:, 0] = p.status[s.sendlist]
-            buf[:, 1] = p.rsurface[s.sendlist]
-            recv = np.empty((s.nrecv, 2))
-            par.sendrecv(buf, s.send_rank, recv, s.recv_rank)
-            p.status[s.first:s.first + s.nrecv] = recv[:, 0]
-            p.rsurface[s.first:s.first + s.nrecv] = recv[:, 1]
+        st, rs = self.p.status, self.p.rsurface
 
-    def reverse_status(self):
-        """Fold ghost status (max: LAYER beats BULK) and rsurface (min) into the owners, one message
-        per MPI swap."""
-        p, par = self.p, self.par
-        for s in reversed(self._segments()):
-            if isinstance(s, SelfRun):
-                s.reverse(p.status, "max")
-                s.reverse(p.rsurface, "min")
-                continue
-            g = slice(s.first, s.first + s.nrecv)
-            buf = np.empty((s.nrecv, 2))
-            buf[:, 0] = p.status[g]
-            buf[:, 1] = p.rsurface[g]
-            recv = np.empty((len(s.sendlist), 2))
-            par.sendrecv(buf, s.recv_rank, recv, s.send_rank)
-            p.status[s.sendlist] = np.maximum(p.status[s.sendlist], recv[:, 0].astype(np.int32))
-            p.rsurface[s.sendlist] = np.minimum(p.rsurface[s.sendlist], recv[:, 1])
+        def self_run(run):
+            run.forward(st, False)
+            run.forward(rs, False)
+
+        self._forward(2, lambda s, buf: kcomm.pack_status(st, rs, s.sendlist, buf),
+                      lambda s, buf: kcomm.unpack_status(st, rs, s.first, buf), self_run)
 
     def reverse(self, name, op="sum"):
         """Fold ghost values of field ``name`` (or an array) back into their owners: ``sum``
         (forces, counts), ``min`` (distances) or ``max`` (flags), walking the swaps in reverse."""
         arr = getattr(self.p, name) if isinstance(name, str) else name
-        par = self.par
-        for s in reversed(self._segments()):
-            if isinstance(s, SelfRun):
-                s.reverse(arr, op)
-                continue
-            ghost = arr[s.first:s.first + s.nrecv]
-            buf = np.empty((len(s.sendlist),) + arr.shape[1:], dtype=arr.dtype)
-            par.sendrecv(np.ascontiguousarray(ghost), s.recv_rank, buf, s.send_rank)
-            if op == "sum":
-                arr[s.sendlist] += buf
-            elif op == "min":
-                arr[s.sendlist] = np.minimum(arr[s.sendlist], buf)
-            else:
-                arr[s.sendlist] = np.maximum(arr[s.sendlist], buf)
+        a = arr.reshape(len(arr), -1)
+        k = a.shape[1]
+
+        def pack(s, buf):
+            buf[:] = a[s.first:s.first + s.nrecv]
+
+        if arr.dtype != np.float64:
+            raise TypeError(f"reverse communication of {arr.dtype} is not supported (float64 only)")
+
+        def scatter(s, buf):
+            kcomm.scatter_rows(a, s.sendlist, buf, OPS[op])
+
+        self._reverse(k, pack, scatter, lambda run: run.reverse(arr, op))
 
 
 OPS = {"sum": 0, "min": 1, "max": 2}
@@ -306,10 +331,7 @@ class SelfRun:
                               1 if shifted else 0)
 
     def reverse(self, arr, op):
-        if arr.dtype == np.int32:
-            kcomm.reverse_i32(arr, self.idx, self.offsets, self.first, OPS[op])
-        else:
-            kcomm.reverse_f64(self._view(arr), self.idx, self.offsets, self.first, OPS[op])
+        kcomm.reverse_f64(self._view(arr), self.idx, self.offsets, self.first, OPS[op])
 
 
 def _owned_row_of_tags(owned_tags, tags):

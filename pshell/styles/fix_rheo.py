@@ -76,17 +76,20 @@ class FixRheo(VerletFix):
             return
         p, ex = sim.particles, sim.exchange
         start, nbr = sim.neighbor_pairs()
-        ksurf.coordination(p.x, p.nlocal, p.nall, start, nbr, self.h, p.coord)
-        ex.reverse("coord", "sum")
+        start2, nbr2 = sim.ghost_pairs()
+        ksurf.coordination(p.x, p.nlocal, start, nbr, start2, nbr2, self.h, p.coord)
         ksurf.classify(p.coord, p.phase, p.mask, self.groupbit, p.nlocal, self.zsurf, self.zsplash, self.h,
                        p.status, p.rsurface)
         ex.forward_status()
         nall = p.nall
+        changes = 0
         if np.any((p.status[:nall] & (ksurf.BULK | ksurf.LAYER)) & (p.phase[:nall] == 0)) and \
                 np.any(p.status[:nall] & ksurf.SURFACE):
-            ksurf.surface_distance(p.x, p.nlocal, start, nbr, self.h, p.phase, p.status, p.rsurface)
-        ex.reverse_status()
-        ex.forward_status()
+            changes = ksurf.surface_distance(p.x, p.nlocal, start, nbr, start2, nbr2, self.h, p.phase, p.status,
+                                             p.rsurface)
+        # nothing changed on any rank (e.g. every particle is surface): the ghosts are already current
+        if sim.par.any(changes > 0):
+            ex.forward_status()
 
 
 class _Inert(Fix):
