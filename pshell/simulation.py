@@ -80,7 +80,6 @@ class Simulation:
         self.par = par
         self.out = out
         self.units = get_units("lj")
-        self.units_set = False
         self.dimension = 3
         self.boundary = [("p", "p")] * 3
         self.atom_style = None

@@ -26,7 +26,6 @@ def units(deck, args):
     sim = deck.sim
     _before_box(sim, "units")
     sim.units = get_units(args[0])
-    sim.units_set = True
     sim.dt = sim.units.dt
     sim.neighbor.skin = sim.units.skin
     if not sim.thermo.norm_set:

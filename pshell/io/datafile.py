@@ -112,7 +112,7 @@ class DataFile:
     ``tag`` (n,), ``type`` (n,), ``x`` (n,3, wrapped into periodic dimensions), ``image`` (n,3),
     ``status`` (n,) are in file order; ``v`` (n,3) holds the Velocities rows matched to atoms (zero
     where absent).  Bonds: ``bond_type``, ``bond_tag1 < bond_tag2`` (swapped if listed the other way),
-    ``bond_line`` (file line numbers).  ``pair_coeffs`` / ``pairij_coeffs`` / ``bond_coeffs`` are lists of
+    ``pair_coeffs`` / ``pairij_coeffs`` / ``bond_coeffs`` are lists of
     word lists; ``*_style`` the comment of their section line.  ``notes`` are messages for the screen.
     """
 
@@ -137,7 +137,6 @@ class DataFile:
         self.bond_type = np.zeros(0, dtype=np.int32)
         self.bond_tag1 = np.zeros(0, dtype=np.int64)
         self.bond_tag2 = np.zeros(0, dtype=np.int64)
-        self.bond_line = np.zeros(0, dtype=np.int64)
         self.pair_coeffs, self.pair_style = [], None
         self.pairij_coeffs, self.pairij_style = [], None
         self.bond_coeffs, self.bond_style = [], None
@@ -468,7 +467,6 @@ def _convert(df, sections, atom_style, dimension, boundary):
         df.bond_type = btype.astype(np.int32)
         df.bond_tag1 = np.minimum(a1, a2)
         df.bond_tag2 = np.maximum(a1, a2)
-        df.bond_line = lines
     # coefficients: kept as words for the styles
     for sec, attr in (("Pair Coeffs", "pair"), ("PairIJ Coeffs", "pairij"), ("Bond Coeffs", "bond")):
         if sec in sections:

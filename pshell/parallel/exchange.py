@@ -24,7 +24,7 @@ class Swap:
     ``nrecv`` ghosts arrive from ``recv_rank`` into rows ``[first, first + nrecv)``."""
 
     __slots__ = ("send_rank", "recv_rank", "sendlist", "shift", "first", "nrecv", "self_copy", "zeros",
-                 "dim", "single_hop", "ghost_rows", "_sbuf", "_rbuf")
+                 "dim", "single_hop", "_sbuf", "_rbuf")
 
     def __init__(self, send_rank, recv_rank, sendlist, shift, first, nrecv, self_copy, dim, single_hop):
         self.send_rank = send_rank
@@ -37,7 +37,6 @@ class Swap:
         self.zeros = np.zeros(6)
         self.dim = dim
         self.single_hop = single_hop
-        self.ghost_rows = np.arange(first, first + nrecv, dtype=np.int64)
         self._sbuf = np.empty(6 * len(sendlist))
         self._rbuf = np.empty(6 * nrecv)
 

@@ -3,7 +3,6 @@
 # deck words -> pshell's name; the hybrid orders differ in their data-file columns
 ATOM_STYLES = {"atomic": "atomic", "bond": "bond", "rheo": "rheo",
                "hybrid rheo bond": "rheo/bond", "hybrid bond rheo": "bond/rheo"}
-LAMMPS_NAME = {v: k for k, v in ATOM_STYLES.items()}
 
 
 def has_bonds(style):
