@@ -106,19 +106,6 @@ class Live:
             self.session.finish()
         else:
             self.session.close()
-        free_communicators(self.sim)
-
-
-def free_communicators(sim):
-    """Free the Cartesian communicator pshell's domain decomposition creates for each box (pshell never
-    frees it; after about 2000 sessions in one process MPI runs out of communicators)."""
-    from mpi4py import MPI
-    cart = getattr(getattr(sim, "decomp", None), "cart", None)
-    if cart is not None and cart != MPI.COMM_NULL:
-        try:
-            cart.Free()
-        except MPI.Exception:
-            pass
 
 
 def run_text(text, variables=None, check=False, name="verify.in", catch=True):

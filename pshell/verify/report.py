@@ -639,8 +639,4 @@ def findings(ext_results):
                      f"pressure {sw['pressure']}. LAMMPS refuses such a box (\"Cannot use neighbor bins - box size "
                      f"<< cutoff\"). Harmless for the bonds; the stability map of this report uses fixed boundaries "
                      f"for the pair.")
-    items.append("**One MPI communicator per box is never freed.** `Decomposition` creates a Cartesian "
-                 "communicator (`Create_cart`) for every `create_box` and nothing frees it; a process that runs "
-                 "about 2,000 sessions (this report's stability map does) stops with MPICH's \"Too many "
-                 "communicators\". The report frees it after each session (`pshell/verify/common.py`).")
     return "## Findings\n\n" + "\n".join(f"{k}. {t}" for k, t in enumerate(items, 1)) + "\n"
