@@ -30,18 +30,19 @@ SURFACE = 16
 SPLASH = 32
 
 
-@kernel("void(float64[:, ::1], int64, int64[::1], int32[::1], int64[::1], int32[::1], float64, int32[::1])")
-def coordination(x, nlocal, start, nbr, start2, nbr2, h, coord):
-    """coord[i] = number of neighbours with r < h for the owned rows [0, nlocal).
+@kernel("void(float64[:, ::1], int64, int64, int64[::1], int32[::1], int64[::1], int32[::1], float64, int32[::1])")
+def coordination(x, nlocal, nall, start, nbr, start2, nbr2, h, coord):
+    """coord[i] = number of neighbours with r < h for the owned rows [0, nlocal); ghost rows get
+    partial counts that nothing reads.
 
-    The half list gives each pair once (an owned partner is counted too); the second list holds the
+    The half list gives each pair once (the partner is counted too); the second list holds the
     owned-ghost pairs the half list leaves to the ghost's owner, so every owned count is complete
     without communication.  Branch-free inner loops: which neighbours lie inside h is irregular once
     a lattice has thermal noise, and a mispredicted branch per pair cost twice the arithmetic
-    (measured: 250 vs 117 us for 50,000 pairs).
+    (measured: 250 vs 117 us for 50,000 pairs); counting ghost partners too avoids the test for them.
     """
     hsq = h * h
-    for i in range(nlocal):
+    for i in range(nall):
         coord[i] = 0
     for i in range(nlocal):
         c = 0
@@ -55,8 +56,7 @@ def coordination(x, nlocal, start, nbr, start2, nbr2, h, coord):
             d2 = xi2 - x[j, 2]
             inside = np.int32(d0 * d0 + d1 * d1 + d2 * d2 < hsq)
             c += inside
-            if j < nlocal:
-                coord[j] += inside
+            coord[j] += inside
         for kk in range(start2[i], start2[i + 1]):
             j = nbr2[kk]
             d0 = xi0 - x[j, 0]

@@ -77,7 +77,7 @@ class FixRheo(VerletFix):
         p, ex = sim.particles, sim.exchange
         start, nbr = sim.neighbor_pairs()
         start2, nbr2 = sim.ghost_pairs()
-        ksurf.coordination(p.x, p.nlocal, start, nbr, start2, nbr2, self.h, p.coord)
+        ksurf.coordination(p.x, p.nlocal, p.nall, start, nbr, start2, nbr2, self.h, p.coord)
         ksurf.classify(p.coord, p.phase, p.mask, self.groupbit, p.nlocal, self.zsurf, self.zsplash, self.h,
                        p.status, p.rsurface)
         ex.forward_status()
