@@ -83,8 +83,8 @@ class FixRheo(VerletFix):
         ex.forward_status()
         nall = p.nall
         changes = 0
-        if np.any((p.status[:nall] & (ksurf.BULK | ksurf.LAYER)) & (p.phase[:nall] == 0)) and \
-                np.any(p.status[:nall] & ksurf.SURFACE):
+        open_fluid = ((p.status[:nall] & (ksurf.BULK | ksurf.LAYER)) != 0) & (p.phase[:nall] == 0)
+        if np.any(open_fluid) and np.any(p.status[:nall] & ksurf.SURFACE):
             changes = ksurf.surface_distance(p.x, p.nlocal, start, nbr, start2, nbr2, self.h, p.phase, p.status,
                                              p.rsurface)
         # nothing changed on any rank (e.g. every particle is surface): the ghosts are already current
