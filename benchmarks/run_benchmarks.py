@@ -22,7 +22,7 @@ import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-PERF = os.path.normpath(os.path.join(ROOT, "..", "shared", "ref", "lammps", "perf"))
+PERF = os.path.join(ROOT, "tests", "data", "lammps_shared", "perf")   # copy of shared/ref/lammps/perf
 PY = sys.executable
 LOOP = re.compile(r"Loop time of ([\d.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms")
 SIZES = [(20, 20, 10, 2000), (40, 40, 20, 400), (80, 80, 40, 60)]   # 4,000 / 32,000 / 256,000 atoms

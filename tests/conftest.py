@@ -16,7 +16,6 @@ from mpi4py import MPI
 
 COMM = MPI.COMM_WORLD
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-REF = os.path.join(os.path.dirname(ROOT), "shared", "ref", "lammps")
 PYTHON = sys.executable
 
 

@@ -11,7 +11,8 @@ from pshell.parallel.comm import Parallel
 from pshell.session import Session
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-SHARED_REF = os.path.normpath(os.path.join(HERE, "..", "..", "shared", "ref", "lammps"))
+# the shared LAMMPS references (decks, CSV tables), copied into the repository so a clone is complete
+SHARED_REF = os.path.join(HERE, "data", "lammps_shared")
 EXTRA_REF = os.path.join(HERE, "data", "lammps")
 TWO_PARTICLE = os.path.join(SHARED_REF, "a_two_particle", "in.two_particle")
 TIMER = os.path.join(SHARED_REF, "b_timer", "in.timer")

@@ -18,7 +18,7 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.normpath(os.path.join(HERE, "..", ".."))
-SHARED_REF = os.path.normpath(os.path.join(ROOT, "..", "shared", "ref", "lammps"))
+SHARED_REF = os.path.join(ROOT, "tests", "data", "lammps_shared")   # copy of shared/ref/lammps
 EXTRA_REF = os.path.join(ROOT, "tests", "data", "lammps")
 EXAMPLES = os.path.join(ROOT, "examples")
 OXIDIZE_DECK = os.path.join(EXAMPLES, "oxidize_tear_3d", "in.oxidize_tear")
