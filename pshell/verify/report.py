@@ -46,7 +46,9 @@ def machine():
     try:
         commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=common.ROOT, capture_output=True,
                                 text=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=common.ROOT,
+        # the report's own outputs do not count: they change while it is written
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".",
+                                ":!docs/verification.md", ":!docs/verification"], cwd=common.ROOT,
                                capture_output=True, text=True).stdout.strip()
         commit += " + uncommitted changes" if dirty else ""
     except OSError:
