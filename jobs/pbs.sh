@@ -29,7 +29,6 @@
 # Continuing a run in a chained job (the second starts only if the first exits 0):
 #   jid=$(PSHELL_DECK=in.first qsub -V jobs/pbs.sh)            # deck ends with: write_restart run.restart
 #   PSHELL_DECK=in.next qsub -V -W depend=afterok:$jid jobs/pbs.sh   # starts with: read_restart run.restart
-# (see docs/jobs.md: this checkout does not implement the restart commands yet)
 #
 # The script exits with pshell's exit status (the launcher's), so afterok chains see failures.
 

@@ -27,7 +27,6 @@
 # Continuing a run in a chained job (the second starts only if the first exits 0):
 #   jid=$(sbatch --parsable jobs/slurm.sbatch in.first)        # deck ends with: write_restart run.restart
 #   sbatch --dependency=afterok:$jid jobs/slurm.sbatch in.next  # deck starts with: read_restart run.restart
-# (see docs/jobs.md: this checkout does not implement the restart commands yet)
 #
 # The script exits with pshell's exit status (srun's), so afterok chains and job accounting see failures.
 
