@@ -7,9 +7,20 @@ A run of swaps is described by the concatenated send lists ``idx``, per-swap ``o
 an earlier one created, exactly as the swap-by-swap exchange does.
 """
 
+import numba
 import numpy as np
 
 from .jit import kernel
+
+
+@numba.njit(inline="always")
+def _fold(old, new, op):
+    """The value of a row after folding ``new`` into ``old``: op 0 sum, 1 min, 2 max."""
+    if op == 0:
+        return old + new
+    if op == 1:
+        return new if new < old else old
+    return new if new > old else old
 
 
 @kernel("void(float64[:, ::1], int64[::1], int64[::1], int64[::1], float64[:, ::1], int64)")
@@ -47,14 +58,7 @@ def reverse_f64(arr, idx, offsets, first, op):
         for k in range(offsets[s], offsets[s + 1]):
             src = idx[k]
             for c in range(ncol):
-                v = arr[g, c]
-                if op == 0:
-                    arr[src, c] += v
-                elif op == 1:
-                    if v < arr[src, c]:
-                        arr[src, c] = v
-                elif v > arr[src, c]:
-                    arr[src, c] = v
+                arr[src, c] = _fold(arr[src, c], arr[g, c], op)
             g += 1
 
 
@@ -100,14 +104,7 @@ def scatter_rows(arr, idx, buf, op):
     for i in range(len(idx)):
         j = idx[i]
         for c in range(k):
-            b = buf[i, c]
-            if op == 0:
-                arr[j, c] += b
-            elif op == 1:
-                if b < arr[j, c]:
-                    arr[j, c] = b
-            elif b > arr[j, c]:
-                arr[j, c] = b
+            arr[j, c] = _fold(arr[j, c], buf[i, c], op)
 
 
 @kernel("void(int32[::1], float64[::1], int64[::1], float64[:, ::1])")
