@@ -11,7 +11,7 @@ KNOWN_LAMMPS = {
     "angle_coeff", "angle_style", "atom_modify", "balance", "bond_write", "box", "change_box", "clear",
     "compute_modify", "delete_atoms", "dielectric", "dihedral_coeff", "dihedral_style",
     "fix_modify", "group2ndx", "improper_coeff", "improper_style", "info", "jump", "kim", "kspace_modify",
-    "kspace_style", "label", "mass_scale", "min_modify", "min_style", "minimize", "molecule", "neb", "next",
+    "kspace_style", "label", "min_modify", "min_style", "minimize", "molecule", "neb", "next",
     "package", "pair_modify", "pair_write", "partition", "plugin", "prd", "python", "quit", "read_dump",
     "region2vmd", "replicate", "rerun", "reset_atoms", "reset_timestep", "run_style", "shell",
     "suffix", "tad", "temper", "timer", "write_coeff",
