@@ -141,10 +141,12 @@ def main(argv=None):
             traceback.print_exc()
         if session is not None:
             session.out.error(str(e))
-            session.close()
         elif par.is_root:
             sys.stderr.write(f"ERROR: {e}\n")
         _stop_together(par)
+        if session is not None:
+            _save_broken_bond_records(session)
+            session.close()
         return 1
     except KeyboardInterrupt:
         sys.stderr.write("ERROR: interrupted\n")
@@ -165,6 +167,19 @@ def _install_abort_hook(par):
         par.comm.Abort(1)
 
     sys.excepthook = hook
+
+
+def _save_broken_bond_records(session):
+    """After an error every rank reached: log the broken-bond records not yet published, so a run
+    that stops (a blow-up, a lost particle) still leaves every break it made in the log."""
+    from .errors import PshellError
+    sim = session.sim
+    if sim.bond_style is None:
+        return
+    try:
+        sim.bond_style.finish(sim)
+    except PshellError as e:
+        session.out.error(f"broken-bond records could not be logged: {e}")
 
 
 def _stop_together(par, seconds=5.0):

@@ -176,3 +176,48 @@ run 1
         assert len(log) == nbond
         assert np.all(log["time"] == 2)
         assert len(np.unique(log["id1"] * 10 ** 7 + log["id2"])) == nbond
+
+
+BLOW_UP = """
+units lj
+atom_style bond
+boundary f f f
+region box block -5 5 -5 5 -5 5 units box
+create_box 1 box bond/types 1
+create_atoms 1 single -0.5 0 0 units box
+create_atoms 1 single 0.5 0 0 units box
+create_atoms 1 single 1.5 0 0 units box
+mass 1 1.0
+pair_style zero 2.0
+pair_coeff * *
+bond_style rheo/shell t/form 0
+bond_coeff 1 1.0 0.1 0.0
+create_bonds single/bond 1 1 2
+create_bonds single/bond 1 2 3
+velocity all set 0 0 0
+set atom 3 vx 2.0
+fix 1 all nve
+timestep 0.01
+run 1000
+"""
+
+
+def test_records_survive_a_run_that_stops_with_an_error(rundir, monkeypatch, capfd):
+    """Atom 3 breaks its bond at step 7 and later leaves the fixed box (an error at step 176, long
+    before the default publication at step 1000): the break is still in the log."""
+    import sys
+
+    from pshell import cli
+    monkeypatch.setattr(sys, "excepthook", sys.excepthook)    # cli installs an abort hook at > 1 rank
+    with open("blow.in", "w") as fh:
+        fh.write(BLOW_UP)
+    MPI.COMM_WORLD.Barrier()
+    rc = cli.main(["blow.in", "-log", "none", "-screen", "none", "-echo", "none"])
+    err = capfd.readouterr().err
+    assert rc == 1
+    if MPI.COMM_WORLD.Get_rank() == 0:
+        assert "particle 3 left the box" in err
+        log = read_log("broken_bonds.h5")
+        # velocity 2 stretches bond 2-3 by 0.02 per step from r0 = 1.02 (enabled at step 1): strain
+        # (0.02 (s - 1)) / 1.02 > 0.1 first at s = 7
+        assert log[["id1", "id2", "time"]].tolist() == [(2, 3, 7)]
