@@ -28,6 +28,8 @@ from .errors import DeckError, RunError
 from .geometry.lattice import Lattice
 from .kernels import integrate as kint
 from .kernels import neighbor as kneigh
+from .numbers import round_down
+from .kernels.stability import timestep_excess
 from .parallel.decomposition import Decomposition
 from .parallel.exchange import Exchange
 from .state.bonds import BondTable
@@ -279,6 +281,10 @@ class Simulation:
         self.needs_rebuild = False
         self.restore_from_hold = False
         t.stop("neigh")
+        if self.bond_style is not None:
+            t.start("bond")
+            self.bond_style.check_network(self)
+            t.stop("bond")
 
     def _widen_ghosts_for_bonds(self):
         """A pending bond of a type no oxidation fix limits can outgrow the static reach: widen the
@@ -505,7 +511,10 @@ class Simulation:
         if self.bond_style is not None:
             self.bond_style.init(self)
         self.hooks = {name: [f for f in self.fixes if f.implements(name)] for name in FIX_HOOKS}
+        builds = self.nbuilds
         self.ensure_lists()
+        if self.bond_style is not None and self.nbuilds == builds:
+            self.bond_style.check_network(self)   # the timestep may have changed since the last build
         if not self.forces_valid:
             # a command such as velocity changed owned rows without a rebuild: refresh the ghosts
             self.exchange.forward_xv()
@@ -568,12 +577,7 @@ class Simulation:
         np.maximum.at(self._stability[0], btypes, w)
         np.maximum.at(self._stability[1], btypes, g)
         np.maximum.at(self._stability[2], btypes, w * w + 2.0 * g)
-        # the factor s < 1 by which dt must shrink to bring W^2 + 2G to 4 (W ~ dt, G ~ dt): 1/x,
-        # x = (-G + sqrt(G^2 + 4 W^2)) / W^2
-        with np.errstate(divide="ignore", invalid="ignore"):
-            x = np.where(w > 0, (-g + np.sqrt(g * g + 4.0 * w * w)) / np.maximum(w * w, 1e-300),
-                         2.0 / np.maximum(g, 1e-300))
-        np.maximum.at(self._stability[3], btypes, 1.0 / x)
+        np.maximum.at(self._stability[3], btypes, timestep_excess(w, g))
 
     def end_of_step_checks(self):
         """End-of-step checks: an error raised by a style on any rank, and the stability limits of
@@ -610,25 +614,13 @@ class Simulation:
                 self.warn_once(("verlet", t),
                                f"bond type {t}: dt*sqrt(k_eff/mu) = {w:.4g} >= 2 at step {step}: velocity "
                                f"Verlet is unstable for this bond; use a timestep below "
-                               f"{_round_down(self.dt * 2.0 / w)}")
+                               f"{round_down(self.dt * 2.0 / w)}")
             if g >= 2.0:
                 self.warn_once(("damping", t),
                                f"bond type {t}: dt*gamma/mu = {g:.4g} >= 2 at step {step}: the explicit "
-                               f"damping is unstable; use a timestep below {_round_down(self.dt * 2.0 / g)}")
+                               f"damping is unstable; use a timestep below {round_down(self.dt * 2.0 / g)}")
             if c >= 4.0 and w < 2.0 and g < 2.0:
                 self.warn_once(("combined", t),
                                f"bond type {t}: (dt*sqrt(k_eff/mu))^2 + 2 dt*gamma/mu = {c:.4g} >= 4 at step "
                                f"{step}: stiffness and damping together make velocity Verlet unstable; use a "
-                               f"timestep below {_round_down(self.dt / shrink)}")
-
-
-def _round_down(x, digits=4):
-    """``x`` to ``digits`` significant digits, never above ``x`` (a suggested timestep must not round
-    up past the stability limit)."""
-    if x <= 0 or not np.isfinite(x):
-        return f"{x:.{digits}g}"
-    text = f"{x:.{digits}g}"
-    if float(text) <= x:
-        return text
-    unit = 10.0 ** (int(np.floor(np.log10(x))) - digits + 1)
-    return f"{float(text) - unit:.{digits}g}"
+                               f"timestep below {round_down(self.dt / shrink)}")

@@ -296,6 +296,8 @@ def test_stiff_bond_warning_and_blow_up_at_twice_the_limit(rundir):
     assert bond_rows(s)["btype"].tolist() == [0]            # it broke before the atoms flew off
     warnings = [ln for ln in log_lines("log.stiff") if ln.startswith("WARNING: bond type")]
     assert len(warnings) == 1, warnings
+    # the network check agrees for an isolated pair and stays quiet: the per-bond warning says it all
+    assert not [ln for ln in log_lines("log.stiff") if ln.startswith("WARNING: atom")]
     w = WARN.match(warnings[0])
     assert w, warnings[0]
     assert float(w.group(1)) == pytest.approx(2 * DT_LIMIT * OMEGA, rel=5e-4)      # 4
@@ -366,6 +368,69 @@ def test_damping_stability_warning(rundir):
     assert not [ln for ln in log_lines("log.damp2") if ln.startswith("WARNING")]
     p = particles(s)
     assert np.abs(p["v"][:, 0]).max() <= 0.001
+
+
+# ---- a rigid lattice: the network check ------------------------------------------------------------------------
+NETWORK_WARN = re.compile(r"WARNING: atom (\d+): the bonds it holds give \(dt\*omega_max\)\^2 \+ 2 dt\*gamma_max/m = "
+                          r"(\S+) >= 4 \(W = \S+, G = \S+\) at step 0 although each bond alone is stable: .* use a "
+                          r"timestep below (\S+)$")
+
+
+def lattice_deck(dt, n=4):
+    """Simple-cubic block of n^3 atoms (spacing 1, m = 1), every pair closer than 1.5 bonded (edges and
+    face diagonals), k = 1, no damping, enabled at once."""
+    return f"""units lj
+atom_style bond
+boundary s s s
+lattice sc 1.0
+region box block -1 {n} -1 {n} -1 {n}
+create_box 1 box bond/types 1
+region body block -0.25 {n - 0.75} -0.25 {n - 0.75} -0.25 {n - 0.75}
+create_atoms 1 region body
+mass 1 1.0
+pair_style zero 1.6
+pair_coeff * *
+bond_style rheo/shell t/form 0 log none
+bond_coeff 1 1.0 10.0 0.0
+create_bonds many all all 1 0.9 1.5
+fix 1 all nve
+timestep {dt!r}
+run 20
+"""
+
+
+def network_limit(n=4):
+    """The timestep below which the network check is quiet for lattice_deck, computed here from the
+    geometry: per atom, lambda = the largest eigenvalue of sum over its bonds of n n^T; with k_eff = 2k
+    = 2 and m = 1 the check is dt sqrt(2 lambda k_eff / m) < 2, so dt < 1 / sqrt(lambda_max)."""
+    pts = np.array([(i, j, k) for i in range(n) for j in range(n) for k in range(n)], dtype=float)
+    lam = 0.0
+    for a in pts:
+        d = pts - a
+        r = np.linalg.norm(d, axis=1)
+        u = d[(r > 0.9) & (r < 1.5)] / r[(r > 0.9) & (r < 1.5), None]
+        lam = max(lam, np.linalg.eigvalsh(u.T @ u).max())
+    return 1.0 / math.sqrt(lam)
+
+
+def test_network_warning_for_a_rigid_lattice(rundir):
+    """Every bond of the lattice passes the per-bond test by far (dt sqrt(k_eff/mu) = 2 dt = 0.84 < 2),
+    but a bulk atom holds 6 edge and 12 face-diagonal bonds, lambda_max = 6 (geometry, above): at
+    dt = 0.42 pshell warns once, naming an atom, with W^2 + 2G = 4 * 6 * 0.42^2 = 4.234 (4 digits:
+    5e-4 relative) and suggesting 1/sqrt(6) = 0.4082 (rounded down, 4 digits); at dt = 0.40 it is quiet.
+    The real limit of this lattice is 2/sqrt(s_max) / 2 = 0.44 (docs/verification.md section 2): the
+    check is conservative by 8 % here, and exact for a pair."""
+    limit = network_limit()
+    assert limit == pytest.approx(1 / math.sqrt(6), rel=1e-12)
+    run(lattice_deck(0.42), log="log.net")
+    lines = [ln for ln in log_lines("log.net") if ln.startswith("WARNING")]
+    assert len(lines) == 1, lines
+    m = NETWORK_WARN.match(lines[0])
+    assert m, lines[0]
+    assert float(m.group(2)) == pytest.approx(4 * 0.42 ** 2 / limit ** 2, rel=5e-4)
+    assert limit * (1 - 5e-4) <= float(m.group(3)) <= limit
+    run(lattice_deck(0.40), log="log.net2")
+    assert not [ln for ln in log_lines("log.net2") if ln.startswith("WARNING")]
 
 
 # ---- over-damping ------------------------------------------------------------------------------------------

@@ -41,12 +41,17 @@ class Swap:
         self._rbuf = np.empty(6 * nrecv)
 
     def send_buffer(self, k):
-        """(len(sendlist), k) float64 scratch, reused by every communication of this swap."""
+        """(len(sendlist), k) float64 scratch, reused by every communication of this swap (sized for
+        six columns, grown once if a wider field is sent)."""
         n = len(self.sendlist)
+        if len(self._sbuf) < n * k:
+            self._sbuf = np.empty(n * k)
         return self._sbuf[:n * k].reshape(n, k)
 
     def recv_buffer(self, k):
         """(nrecv, k) float64 scratch."""
+        if len(self._rbuf) < self.nrecv * k:
+            self._rbuf = np.empty(self.nrecv * k)
         return self._rbuf[:self.nrecv * k].reshape(self.nrecv, k)
 
 
@@ -248,7 +253,7 @@ class Exchange:
         positions (``"x"``) get the periodic shift."""
         arr = getattr(self.p, name) if isinstance(name, str) else name
         is_x = isinstance(name, str) and name == "x"
-        a = arr.reshape(len(arr), -1)
+        a = _rows(arr)
         k = a.shape[1]
 
         if arr.dtype == np.float64:
@@ -289,7 +294,7 @@ class Exchange:
         """Fold ghost values of field ``name`` (or an array) back into their owners: ``sum``
         (forces, counts), ``min`` (distances) or ``max`` (flags), walking the swaps in reverse."""
         arr = getattr(self.p, name) if isinstance(name, str) else name
-        a = arr.reshape(len(arr), -1)
+        a = _rows(arr)
         k = a.shape[1]
 
         def pack(s, buf):
@@ -319,7 +324,7 @@ class SelfRun:
 
     @staticmethod
     def _view(arr):
-        return arr.reshape(len(arr), -1) if arr.dtype == np.float64 else arr
+        return _rows(arr) if arr.dtype == np.float64 else arr
 
     def forward(self, arr, shifted):
         if arr.dtype == np.int32:
@@ -331,6 +336,11 @@ class SelfRun:
 
     def reverse(self, arr, op):
         kcomm.reverse_f64(self._view(arr), self.idx, self.offsets, self.first, OPS[op])
+
+
+def _rows(arr):
+    """``arr`` as a 2-D (rows, columns) view; a 1-D field has one column (works for zero rows too)."""
+    return arr.reshape(len(arr), int(np.prod(arr.shape[1:], dtype=np.int64)))
 
 
 def _owned_row_of_tags(owned_tags, tags):

@@ -19,6 +19,8 @@ import numpy as np
 from ..deck.args import bounds, positive, to_float, yes_no
 from ..errors import DeckError
 from ..kernels import shell as kshell
+from ..kernels import stability as kstab
+from ..numbers import round_down
 from .base import register
 from .broken_records import DEFAULT_EVERY, DEFAULT_LOG, RECORD_ATTRS, BrokenBondRecords
 
@@ -230,6 +232,35 @@ class BondRheoShell:
         """End of the deck: records never published go to the log (collective)."""
         self.records.publish(sim, visible=False)
 
+    def check_network(self, sim):
+        """Stability of the whole bond network (collective): the per-atom bound of
+        :mod:`pshell.kernels.stability` in the pair rule W^2 + 2G < 4.  For an isolated pair of equal
+        masses it is the per-bond test; an atom holding many bonds has a lower limit.  Counts pending
+        bonds too (they will act).  Run at each neighbour rebuild and run set-up; warns once per
+        timestep, and only when every bond passes the per-bond test on its own (otherwise the per-bond
+        warning, which names the type, already says the timestep is too large)."""
+        p, b = sim.particles, sim.bonds
+        stiff = self._effective_stiffness()
+        tensors = np.zeros((p.nall, 12))
+        kstab.bond_stiffness_tensors(p.x, b.i1, b.i2, b.btype, b.n, stiff, self.gamma, tensors)
+        sim.exchange.reverse(tensors, "sum")
+        atom = np.zeros(4)
+        kstab.worst_atom(tensors, p.mass, p.nlocal, sim.dt, atom)
+        single = kstab.worst_bond(b.i1, b.i2, b.btype, b.n, p.mass, stiff, self.gamma, sim.dt)
+        tag = int(p.tag[int(atom[3])]) if atom[3] >= 0 else 0
+        everyone = sim.par.allgather(((float(atom[0]), float(atom[1]), float(atom[2]), tag), single))
+        (shrink, w, g, tag), single = max(e[0] for e in everyone), max(e[1] for e in everyone)
+        if shrink >= 1.0 and single < 1.0:
+            sim.warn_once(("network", sim.dt),
+                          f"atom {tag}: the bonds it holds give (dt*omega_max)^2 + 2 dt*gamma_max/m = "
+                          f"{w * w + 2 * g:.4g} >= 4 (W = {w:.4g}, G = {g:.4g}) at step {sim.step} although each "
+                          f"bond alone is stable: velocity Verlet is unstable for the bonded network at this "
+                          f"timestep; use a timestep below {round_down(sim.dt / shrink)}")
+
+    def _effective_stiffness(self):
+        """Per bond type, d|F|/dr at r0 (force/length): 2k for the softening law, 8k for the stiffening."""
+        return 2.0 * self.k * (1.0 if self.law == "soften" else 4.0)
+
     def _check_stability(self, sim, idx):
         """Verlet and damping limits of newly enabled bonds (SPEC 10); worst values per type are
         reduced at the end of the step and warned about once per type."""
@@ -237,8 +268,7 @@ class BondRheoShell:
         t = b.btype[idx]
         m1, m2 = p.mass[b.i1[idx]], p.mass[b.i2[idx]]
         mu = m1 * m2 / (m1 + m2)
-        stiffness = 2.0 * self.k[t] * (1.0 if self.law == "soften" else 4.0)
-        w = sim.dt * np.sqrt(stiffness / mu)
+        w = sim.dt * np.sqrt(self._effective_stiffness()[t] / mu)
         g = sim.dt * self.gamma[t] / mu
         sim.stability_probe(t, w, g)
 

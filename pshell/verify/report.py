@@ -165,7 +165,7 @@ def plot_stability(stab, path):
         # warned points: small dots
         for row in grid:
             for p in row:
-                if p["warned_w"] or p["warned_g"] or p["warned_c"]:
+                if st.warned(p):
                     ax.plot(p["W"], p["G"], ".", color="k", ms=2.5)
         ax.axvline(2.0, color="k", ls="--", lw=1.5)
         ax.axhline(2.0, color="k", ls="--", lw=1.5)
@@ -175,6 +175,10 @@ def plot_stability(stab, path):
         ax.plot(w, g, color="navy", lw=2)
         if s > 1:
             ax.axhline(2.0 / s, color="navy", lw=1, ls=":")
+        sn = d.get("s_net", 1.0)
+        if sn > 1:
+            gn = np.linspace(0, 2.0 / sn, 200)
+            ax.plot(np.sqrt(np.maximum(4.0 / sn - 2 * gn, 0)), gn, color="k", ls="-.", lw=1.5)
         ax.set_xlim(We[0], We[-1])
         ax.set_ylim(Ge[0], Ge[-1])
         ax.set_xlabel("W = dt sqrt(2k/mu)")
@@ -186,6 +190,7 @@ def plot_stability(stab, path):
                Patch(color="#fdae6b", label="blown up (energy x > 1e3)"),
                Patch(color="#d62728", label="stopped by pshell (RunError: non-finite, left the box, bond too long)"),
                plt.Line2D([], [], color="k", ls="--", label="pshell warning thresholds W = 2, G = 2 (and W^2 + 2G = 4)"),
+               plt.Line2D([], [], color="k", ls="-.", label=f"pshell network warning: W^2 + 2G = 4/{stab['lattice']['s_net']:g} (lattice)"),
                plt.Line2D([], [], color="k", marker=".", ls="", label="pshell warned at this point"),
                plt.Line2D([], [], color="navy", lw=2, label="linear theory: W^2 + 2G = 4/s (s = 1 for a pair)")]
     fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=8)
@@ -328,6 +333,7 @@ def section_stability(stab):
     first_bad = min([p["W"] for p in fine if p["verdict"] != "bounded"], default=None)
     warn_first = min([p["W"] for p in fine if p["warned_w"]], default=None)
     fl = stab["fine_lattice"]
+    s_net = Lt["s_net"]
     l_ok = max([p["W"] for p in fl["points"] if p["verdict"] == "bounded"], default=None)
     l_bad = min([p["W"] for p in fl["points"] if p["verdict"] != "bounded"], default=None)
     def first(r):
@@ -350,7 +356,7 @@ def section_stability(stab):
     g_bad = min([p["G"] for p in col if p["verdict"] != "bounded"])
     # silent examples
     silent = [p for row in P["grid"] for p in row
-              if p["verdict"] != "bounded" and not (p["warned_w"] or p["warned_g"] or p["warned_c"])]
+              if p["verdict"] != "bounded" and not st.warned(p)]
     ex = min(silent, key=lambda p: p["W"] ** 2 + 2 * p["G"]) if silent else None
     silent_note = (f" (e.g. W = {fmt(ex['W'])}, G = {fmt(ex['G'])}, W^2 + 2G = {fmt(ex['W'] ** 2 + 2 * ex['G'])}, "
                    f"within one grid cell of the boundary)" if ex else "")
@@ -376,8 +382,10 @@ A lattice mode of stiffness eigenvalue lambda (units 2k/m) has W_mode^2 = s W^2,
 s = lambda/2 (s = 1 for a pair); for this lattice s_max = {s:.4f} (numpy eigenvalues of its bond-stiffness
 matrix), so it is stable iff W^2 + 2G < {4 / s:.4f} and G < {2 / s:.4f}.
 
-pshell warns when a bond enables with W >= 2, G >= 2, or W^2 + 2G >= 4 (the pair boundary). First unstable W of
-the grid row
+pshell warns when a bond enables with W >= 2, G >= 2, or W^2 + 2G >= 4 (the pair boundary), and, at every
+neighbour rebuild and run set-up, when the bonds one atom holds together break the same rule (the network check:
+W^2 and G scaled by the largest eigenvalue of the sum of n n^T over the atom's bonds, {s_net:g} for a bulk atom of
+this lattice; printed only when no single bond warns). First unstable W of the grid row
 (pair W step 0.1, lattice W step 0.06) and the theory:
 
 | G | pair: first unstable W | pair: theory sqrt(4 - 2G) | lattice: first unstable W | lattice: theory sqrt(4/s - 2G) |
@@ -386,8 +394,9 @@ the grid row
 
 * **Verdicts against linear theory**: {ap['match']}/{ap['n']} pair points and {al['match']}/{al['n']} lattice points agree
   (the others lie within one grid cell of the boundary, where the growth over 500 steps stays below 1e3).
-* **Warnings** follow that rule at {ap['warn_rule_ok']}/{ap['n']} pair and {al['warn_rule_ok']}/{al['n']} lattice
-  points.
+* **Warnings** follow those rules at {ap['warn_rule_ok']}/{ap['n'] - ap['ties']} pair and
+  {al['warn_rule_ok']}/{al['n'] - al['ties']} lattice points ({ap['ties']} and {al['ties']} more lie exactly on a
+  warning boundary, where round-off decides).
 * **Undamped pair: the warning sits at the boundary.** Fine sweep of W at G = 0 (step 0.005): last bounded
   W = {fmt(last_ok, 4)}, first blown up W = {fmt(first_bad, 4)}; pshell's Verlet warning starts at
   W = {fmt(warn_first, 4)}. At exactly W = 2 the two eigenvalues are -1 (marginal, amplitude grows linearly) and
@@ -399,12 +408,14 @@ the grid row
   (theory sqrt(2.08) = 1.44), not 2. pshell therefore also warns at W^2 + 2G >= 4 (with the timestep that
   brings the worst bond back inside): {ap['silent_blowup']} of the {ap['n']} pair points blow up without a
   warning{silent_note}.
-* **Lattices are stiffer than their stiffest bond.** The per-bond numbers use mu of one bond, but an atom with
-  several bonds feels their sum: this lattice blows up from W = {fmt(l_bad, 4)} (last bounded {fmt(l_ok, 4)},
-  fine sweep step 0.01; theory 2/sqrt(s_max) = {fmt(fl['predicted'], 4)}) while pshell warns only from W = 2:
-  {al['silent_blowup']} of {al['n']} lattice points blow up without a warning, a factor {2 / fl['predicted']:.2f} in dt.
-  For a lattice the safe timestep is the per-bond limit divided by sqrt(s_max) (s_max = {s:.2f} here; it grows
-  with the number of bonds per atom).
+* **Lattices are stiffer than their stiffest bond; the network check covers them.** The per-bond numbers use
+  mu of one bond, but an atom with several bonds feels their sum: this lattice blows up from W = {fmt(l_bad, 4)}
+  (last bounded {fmt(l_ok, 4)}, fine sweep step 0.01; theory 2/sqrt(s_max) = {fmt(fl['predicted'], 4)}), a factor
+  {2 / fl['predicted']:.2f} in dt below the per-bond limit W = 2. At G = 0 the network check warns from
+  W = 2/sqrt({s_net:g}) = {2 / np.sqrt(s_net):.4f} (every point of the fine sweep, which starts at {fmt(fl['points'][0]['W'], 4)},
+  warned: {'yes' if all(st.warned(p) for p in fl['points']) else 'NO'}), conservative by {100 * (1 - np.sqrt(s / s_net)):.0f} % in dt, because
+  the per-atom bound 2 lambda_max(K_i)/m >= omega^2 ignores how neighbours move together): {al['silent_blowup']} of
+  {al['n']} lattice points blow up without a warning and {al['warned_bounded']} warned points stay bounded.
 """
     return text
 
@@ -561,6 +572,8 @@ def summary(conv, stab, lam, rk, ext):
     s = stab["lattice"]["s"]
     fl = stab["fine_lattice"]
     l_bad = min([p["W"] for p in fl["points"] if p["verdict"] != "bounded"], default=None)
+    s_net = stab["lattice"]["s_net"]
+    al = stab["lattice"]["agreement"]
     sh = [max(r["shifted"]["dx"], r["shifted"]["dv"], r["shifted"]["df"]) for r in lam if "shifted" in r]
     ox = [max(r["unchanged"]["dx"], r["unchanged"]["dv"], r["unchanged"]["df"]) for r in lam if "shifted" not in r]
     worst = max((r["max_dx"], name, n) for name, d in rk.items() for n, r in d["rows"].items())
@@ -582,7 +595,8 @@ def summary(conv, stab, lam, rk, ext):
   broken bonds at every dt. Errors at 2 ranks equal those at 1 rank.
 * **Stability** (section 2): the undamped pair blows up exactly where pshell warns (W = 2) and pure damping at
   G = 2; combined, the boundary is W^2 + 2G = 4, where pshell warns as well; a rigid lattice blows up from
-  W = {fmt(l_bad, 3)} (s_max = {s:.2f}), below the per-bond warnings (they do not know how many bonds an atom has).
+  W = {fmt(l_bad, 3)} (s_max = {s:.2f}), below the per-bond limit; pshell's network check warns from
+  W = {2 / np.sqrt(s_net):.3f} (per-atom bound, {al['silent_blowup']} silent blow-ups on the lattice map).
 * **LAMMPS** (section 4): bit-for-bit agreement (largest difference {fmt(max(sh + ox))}) wherever both codes enable
   on the same step; the remaining differences are the documented one-step enabling offset of `create_bonds`
   bonds and pshell keeping pending bonds with a solid end.
@@ -623,9 +637,12 @@ def findings(ext_results):
         else:
             items.append("The stale-ghost-velocity problem after `velocity` (found while writing this report) is "
                          "no longer present: all cases agree.")
-    items.append("**The stability warnings are per bond** (section 2): they cover a pair exactly (W >= 2, G >= 2, "
-                 "W^2 + 2G >= 4), but not the lattice factor s_max of an atom with many bonds, so a stiff lattice "
-                 "can blow up at a timestep no bond warns about.")
+    items.append("**Per-bond stability warnings miss lattices; the network check is a bound** (section 2): the "
+                 "per-bond rule (W >= 2, G >= 2, W^2 + 2G >= 4) is exact for a pair, but an atom with many bonds has "
+                 "a lower limit. The network check, added after this report first showed silent lattice blow-ups, "
+                 "applies the rule to each atom's summed bond stiffness; it is never late, but early by the factor "
+                 "between the per-atom bound and the lattice's true largest mode (8 % in dt for the simple-cubic "
+                 "lattice here).")
     ext_k = ext_results.get(("stiff_k", 1), {}).get("result") or {}
     msg = ext_k.get("first_error") or ""
     if "pending bond" in msg:

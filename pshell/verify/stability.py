@@ -98,7 +98,8 @@ run 0
 
 
 def point(scene, W, G, nsteps=NSTEPS):
-    """One (W, G) point: verdict, energy ratio, whether pshell warned (verlet / damping / combined)."""
+    """One (W, G) point: verdict, energy ratio, whether pshell warned (per bond: verlet / damping /
+    combined; network)."""
     setup, go = (pair_text if scene == "pair" else lattice_text)(W, G, nsteps)
     live = common.Live()
     err = live.do(setup)
@@ -109,6 +110,7 @@ def point(scene, W, G, nsteps=NSTEPS):
     warned_w = any("Verlet is unstable for this bond" in w for w in live.warnings)
     warned_g = any("the explicit damping is unstable" in w for w in live.warnings)
     warned_c = any("stiffness and damping together" in w for w in live.warnings)
+    warned_n = any("the bonds it holds give" in w for w in live.warnings)
     if err:
         verdict, ratio = "stopped", float("inf")
     else:
@@ -118,7 +120,7 @@ def point(scene, W, G, nsteps=NSTEPS):
         verdict = "blown up" if not np.isfinite(ratio) or ratio > GROWTH else "bounded"
     live.finish()
     return dict(W=float(W), G=float(G), verdict=verdict, ratio=ratio, warned_w=warned_w, warned_g=warned_g,
-                warned_c=warned_c, error=err)
+                warned_c=warned_c, warned_n=warned_n, error=err)
 
 
 def lattice_smax(n=LATTICE_N, cut=1.5):
@@ -138,6 +140,24 @@ def lattice_smax(n=LATTICE_N, cut=1.5):
                 K[3 * a:3 * a + 3, 3 * b:3 * b + 3] -= e
                 K[3 * b:3 * b + 3, 3 * a:3 * a + 3] -= e
     return float(np.linalg.eigvalsh(K).max()) / 2.0
+
+
+def lattice_network_factor(n=LATTICE_N, cut=1.5):
+    """Largest per-atom eigenvalue of sum_bonds n n^T over the atoms of the lattice: the factor by which
+    pshell's network check raises W^2 and G above the per-bond values (1 for a single pair; 6 for a bulk
+    atom with 6 edge and 12 face-diagonal bonds).  Computed here from the lattice geometry."""
+    pts = np.array([(i, j, k) for i in range(n) for j in range(n) for k in range(n)], dtype=float)
+    worst = 0.0
+    for a in range(len(pts)):
+        d = pts - pts[a]
+        r = np.linalg.norm(d, axis=1)
+        e = d[(r >= 0.9) & (r <= cut)] / r[(r >= 0.9) & (r <= cut), None]
+        worst = max(worst, float(np.linalg.eigvalsh(e.T @ e).max()))
+    return worst
+
+
+def warned(p):
+    return p["warned_w"] or p["warned_g"] or p["warned_c"] or p["warned_n"]
 
 
 def predicted_stable(W, G, s=1.0):
@@ -171,35 +191,41 @@ def boundary_rows(grid, s, Gs_report=G_REPORT):
     return out
 
 
-def agreement(grid, s):
+def agreement(grid, s, s_net=1.0):
     """Counts: points where the verdict matches linear theory; points unstable without any warning;
-    points with a warning that stayed bounded; and whether the warnings match pshell's rule exactly
-    (W >= 2, G >= 2, or otherwise W^2 + 2G >= 4)."""
-    n = match = silent_blowup = warned_bounded = warn_rule_ok = 0
+    points with a warning that stayed bounded; and whether the warnings match pshell's rules exactly:
+    per bond W >= 2, G >= 2, or otherwise W^2 + 2G >= 4; network (only when no bond warns)
+    s_net (W^2 + 2G) >= 4 with ``s_net`` from :func:`lattice_network_factor`."""
+    n = match = silent_blowup = warned_bounded = warn_rule_ok = ties = 0
     for row in grid:
         for p in row:
             n += 1
             stable = p["verdict"] == "bounded"
             match += stable == predicted_stable(p["W"], p["G"], s)
-            warned = p["warned_w"] or p["warned_g"] or p["warned_c"]
-            silent_blowup += (not stable) and not warned
-            warned_bounded += stable and warned
-            # W and G of the grid never sit exactly on a boundary, so the rule is unambiguous
-            combined = p["W"] ** 2 + 2 * p["G"] >= 4.0 and p["W"] < 2.0 and p["G"] < 2.0
+            silent_blowup += (not stable) and not warned(p)
+            warned_bounded += stable and warned(p)
+            c = p["W"] ** 2 + 2 * p["G"]
+            if min(abs(c - 4.0), abs(c * s_net - 4.0), abs(p["W"] - 2.0), abs(p["G"] - 2.0)) < 1e-9:
+                ties += 1           # exactly on a boundary: round-off decides, either outcome is right
+                continue
+            combined = c >= 4.0 and p["W"] < 2.0 and p["G"] < 2.0
+            network = c * s_net >= 4.0 and c < 4.0
             warn_rule_ok += ((p["warned_w"] == (p["W"] >= 2.0)) and (p["warned_g"] == (p["G"] >= 2.0))
-                             and (p["warned_c"] == combined))
+                             and (p["warned_c"] == combined) and (p["warned_n"] == network))
     return dict(n=n, match=match, silent_blowup=silent_blowup, warned_bounded=warned_bounded,
-                warn_rule_ok=warn_rule_ok)
+                warn_rule_ok=warn_rule_ok, ties=ties)
 
 
 def collect(log=print):
     import time
     out = {}
-    s_lat = lattice_smax()
-    for scene, s, Ws, Gs in (("pair", 1.0, W_GRID, G_GRID), ("lattice", s_lat, W_GRID_LAT, G_GRID_LAT)):
+    s_lat, net_lat = lattice_smax(), lattice_network_factor()
+    for scene, s, s_net, Ws, Gs in (("pair", 1.0, 1.0, W_GRID, G_GRID),
+                                    ("lattice", s_lat, net_lat, W_GRID_LAT, G_GRID_LAT)):
         t0 = time.perf_counter()
         grid = sweep(scene, Ws, Gs)
-        out[scene] = dict(grid=grid, s=s, agreement=agreement(grid, s), wall=time.perf_counter() - t0,
+        out[scene] = dict(grid=grid, s=s, s_net=s_net, agreement=agreement(grid, s, s_net),
+                          wall=time.perf_counter() - t0,
                           rows=boundary_rows(grid, s), nW=len(Ws), nG=len(Gs))
         log(f"  stability: {scene} {len(Ws)} x {len(Gs)} points in {out[scene]['wall']:.1f} s")
     t0 = time.perf_counter()
