@@ -14,7 +14,9 @@ from mpi4py import MPI
 from conftest import PYTHON, serial_only
 from lammps_refs import TWO_PARTICLE, run_deck
 from pshell.io.dumpfile import read_dump
+from pshell.output import broken_log as bl
 from pshell.output.broken_log import read_log
+from pshell.styles.broken_records import RECORD_DTYPE
 
 SCENE = os.path.join(os.path.dirname(__file__), "..", "examples", "oxidize_tear_3d", "in.oxidize_tear")
 SMALL = dict(nx=10, ny=5, nz=5, tform=0.25, nform=60, npull=400, vpull=0.5, nthermo=100, ndump=20)
@@ -138,6 +140,49 @@ def test_log_survives_sigkill(tmp_path):
     assert 0 < len(got) < len(ref), "the kill must land while bonds are still breaking"
     assert np.array_equal(got, ref[:len(got)])
     assert np.array_equal(got, ref[ref["time"] <= through])
+
+
+def _block(times):
+    """A block of records in the layout BrokenBondLog.write takes, one per time."""
+    block = np.zeros(len(times), dtype=RECORD_DTYPE)
+    block["time"] = times
+    block["id1"], block["id2"] = 1, 2
+    return block
+
+
+def _hold_open(path, seconds):
+    """A separate process that opens ``path`` for reading with h5py's default locking and keeps it
+    open for ``seconds``; returns once the file is open."""
+    proc = subprocess.Popen([PYTHON, "-c", f"import h5py, sys, time\nf = h5py.File({str(path)!r}, 'r')\n"
+                             f"print('open', flush=True)\ntime.sleep({seconds})"], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "open"
+    return proc
+
+
+@serial_only()
+def test_log_waits_for_a_reader_holding_the_file(tmp_path, monkeypatch):
+    """A reader that keeps the HDF5 log open (default locking) blocks appends: the writer waits for
+    it instead of failing (found by the SIGKILL test, whose polling reader once stopped a run), and
+    after LOCK_WAIT it fails with one message naming the file, leaving the file as it was."""
+    path = tmp_path / "brk.h5"
+    log = bl.BrokenBondLog(str(path), "lj", continuing=False)
+    log.write(_block([5]), 10)
+    reader = _hold_open(path, 1.0)
+    t0 = time.monotonic()
+    log.write(_block([12, 13]), 20)                 # waits for the reader (about 1 s)
+    waited = time.monotonic() - t0
+    reader.wait()
+    assert waited > 0.3
+    assert read_log(str(path))["time"].tolist() == [5, 12, 13]
+    monkeypatch.setattr(bl, "LOCK_WAIT", 0.2)
+    reader = _hold_open(path, 3.0)
+    with pytest.raises(OSError, match=r"brk.h5' stayed locked by another process for 0.2 s"):
+        log.write(_block([25]), 30)
+    reader.kill()
+    reader.wait()
+    with h5py.File(path, "r") as f:
+        assert int(f.attrs["complete_through_step"]) == 20
+    assert read_log(str(path))["time"].tolist() == [5, 12, 13]
 
 
 @pytest.mark.mpi(min_size=2)

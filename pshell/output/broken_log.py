@@ -17,12 +17,15 @@ a run continued from a restart appends to the existing one, skipping records up 
 ``complete_through_step`` (so records published, then carried by a restart, are not logged twice).
 """
 
+import errno
 import os
+import time
 
 import h5py
 import numpy as np
 
 LAYOUT_VERSION = 1
+LOCK_WAIT = 60.0          # seconds an append waits for readers that hold the HDF5 file open
 COLUMNS = ("id1", "id2", "time", "x", "y", "z", "x_ref", "y_ref", "z_ref")
 DESCRIPTION = {
     "id1": "lower atom id of the bond",
@@ -107,7 +110,7 @@ class BrokenBondLog:
                 fh.flush()
                 os.fsync(fh.fileno())
         else:
-            with h5py.File(self.path, "a") as f:
+            with self._open_for_append() as f:
                 ds = f["broken_bonds"]
                 n0 = ds.shape[0]
                 if len(rows):
@@ -117,6 +120,31 @@ class BrokenBondLog:
                 f.attrs["blocks"] = int(f.attrs.get("blocks", 0)) + 1
                 f.flush()
         self.complete_through = through_step
+
+
+    def _open_for_append(self):
+        """The HDF5 log opened for appending.  A process reading the file (h5py's default file
+        locking) blocks writers while it holds the file open: wait for it, with growing pauses, up to
+        LOCK_WAIT seconds, so that watching the log during a run cannot stop the run."""
+        deadline = time.monotonic() + LOCK_WAIT
+        pause = 0.005
+        while True:
+            try:
+                return h5py.File(self.path, "a")
+            except OSError as e:
+                if not _is_lock_conflict(e):
+                    raise
+                if time.monotonic() > deadline:
+                    raise OSError(errno.EAGAIN, f"'{self.path}' stayed locked by another process for "
+                                                f"{LOCK_WAIT:g} s (a reader holding it open? read a live log "
+                                                f"with h5py.File(path, 'r', locking=False))") from None
+                time.sleep(pause)
+                pause = min(2.0 * pause, 0.5)
+
+
+def _is_lock_conflict(exc):
+    """True for HDF5's 'unable to lock file' (another process holds the file open)."""
+    return getattr(exc, "errno", None) in (errno.EAGAIN, errno.EWOULDBLOCK) or "unable to lock file" in str(exc)
 
 
 def read_log(path):
