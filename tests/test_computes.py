@@ -77,3 +77,53 @@ def test_two_particle_computes_and_bond_local_force(rundir):
             assert fx1 == pytest.approx(-force, rel=1e-13, abs=1e-15)
             checked += force != 0
     assert checked > 40
+
+
+# A block of bulk fluid beside a one-layer sheet: at 2 ranks (grid 2 x 1 x 1 for this long box) the
+# sheet's rank holds no BULK fluid, so it announces no second surface pass, yet its ghosts of the
+# block's LAYER particles must still receive their rsurface from the block's rank.
+SHEET_AND_BLOCK = """
+units          lj
+atom_style     hybrid rheo bond
+boundary       p p p
+lattice        sc 1.0
+region         box block 0 16 0 4 0 4
+create_box     1 box bond/types 1
+region         sheet block 0 7.5 0 4 0 0.5
+region         block block 8 16 0 4 0 4
+create_atoms   1 region sheet
+create_atoms   1 region block
+mass           1 1.0
+set            group all rheo/status 0
+pair_style     zero 1.5
+pair_coeff     * *
+fix            1 all rheo 1.5 quintic 0 surface/detection coordination 14 2
+velocity       all create 0.01 4928 loop geom
+run            3
+"""
+
+
+def test_ghost_surface_state_matches_owners_when_a_rank_has_no_bulk(rundir):
+    from pshell.kernels.surface import BULK, LAYER
+    s = run_deck("sheet.in", {}, text=SHEET_AND_BLOCK)
+    sim = s.sim
+    p = sim.particles
+    n, nall = p.nlocal, p.nall
+    owned = sim.par.allgather((p.tag[:n].copy(), p.status[:n].copy(), p.rsurface[:n].copy()))
+    tags = np.concatenate([o[0] for o in owned])
+    order = np.argsort(tags)
+    status = np.concatenate([o[1] for o in owned])[order]
+    rsurf = np.concatenate([o[2] for o in owned])[order]
+    row = np.searchsorted(tags[order], p.tag[n:nall])
+    # each ghost carries exactly its owner's status and rsurface (copies, so bitwise)
+    assert np.array_equal(p.status[n:nall], status[row])
+    assert np.array_equal(p.rsurface[n:nall], rsurf[row])
+    # the scene really has LAYER particles with 0 < rsurface < h
+    layer = status == LAYER
+    assert layer.any() and np.all((rsurf[layer] > 0) & (rsurf[layer] < 1.5))
+    if sim.par.size == 2:
+        bulk_owned = sim.par.allgather(int(np.count_nonzero(p.status[:n] & (BULK | LAYER))))
+        layer_ghosts = sim.par.allgather(int(np.count_nonzero(p.status[n:nall] == LAYER)))
+        quiet = [r for r in range(2) if bulk_owned[r] == 0]
+        assert quiet and layer_ghosts[quiet[0]] > 0, (bulk_owned, layer_ghosts)
+    s.close()

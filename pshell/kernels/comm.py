@@ -40,6 +40,31 @@ def forward_f64(arr, idx, offsets, first, shift, use_shift):
             g += 1
 
 
+@kernel("void(float64[:, ::1], float64[:, ::1], int64[::1], int64[::1], int64[::1], float64[:, ::1])")
+def forward_xv(x, v, idx, offsets, first, shift):
+    """Positions (shifted) and velocities of a run in one pass: :func:`forward_f64` on both."""
+    for s in range(len(first)):
+        g = first[s]
+        for k in range(offsets[s], offsets[s + 1]):
+            src = idx[k]
+            for c in range(3):
+                x[g, c] = x[src, c] + shift[s, c]
+                v[g, c] = v[src, c]
+            g += 1
+
+
+@kernel("void(int32[::1], float64[::1], int64[::1], int64[::1], int64[::1])")
+def forward_status(status, rsurface, idx, offsets, first):
+    """Surface status and rsurface of a run in one pass."""
+    for s in range(len(first)):
+        g = first[s]
+        for k in range(offsets[s], offsets[s + 1]):
+            src = idx[k]
+            status[g] = status[src]
+            rsurface[g] = rsurface[src]
+            g += 1
+
+
 @kernel("void(int32[::1], int64[::1], int64[::1], int64[::1])")
 def forward_i32(arr, idx, offsets, first):
     for s in range(len(first)):

@@ -14,7 +14,7 @@ pairs it leaves to the other rank, so no pass needs reverse communication; see
    (both ``rsurface = 0``); otherwise BULK with ``rsurface = h``.  The ghosts then get the status.
 3. :func:`surface_distance` lowers ``rsurface`` of each owned fluid particle to the distance of its
    nearest SURFACE neighbour within ``h`` and marks BULK fluids with such a neighbour as LAYER; the
-   ghosts get the result if anything changed on any rank.
+   ghosts get the result from the ranks that hold BULK fluids (the only rows this pass changes).
 """
 
 import math
@@ -66,10 +66,13 @@ def coordination(x, nlocal, nall, start, nbr, start2, nbr2, h, coord):
         coord[i] += c
 
 
-@kernel("void(int32[::1], int32[::1], int64[::1], int64, int64, int64, int64, float64, int32[::1], "
+@kernel("int64(int32[::1], int32[::1], int64[::1], int64, int64, int64, int64, float64, int32[::1], "
         "float64[::1])")
 def classify(coord, phase, mask, groupbit, nlocal, zsurf, zsplash, h, status, rsurface):
-    """Status and initial rsurface of owned rows in the group (others: status 0, rsurface 0)."""
+    """Status and initial rsurface of owned rows in the group (others: status 0, rsurface 0).
+    Returns the number of owned BULK fluids: the rows :func:`surface_distance` may change (0: that
+    pass has nothing to do on this rank)."""
+    nopen = 0
     for i in range(nlocal):
         if not (mask[i] & groupbit):
             status[i] = phase[i] & SOLID
@@ -84,6 +87,18 @@ def classify(coord, phase, mask, groupbit, nlocal, zsurf, zsplash, h, status, rs
         else:
             status[i] = BULK
             rsurface[i] = h
+            nopen += 1
+    return nopen
+
+
+@kernel("int64(int32[::1], int64, int32)")
+def count_with_bits(status, n, bits):
+    """Number of rows [0, n) whose status has any of ``bits``."""
+    m = 0
+    for i in range(n):
+        if status[i] & bits:
+            m += 1
+    return m
 
 
 @kernel("int64(float64[:, ::1], int64, int64[::1], int32[::1], int64[::1], int32[::1], float64, int32[::1], "

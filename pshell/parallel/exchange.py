@@ -11,6 +11,8 @@ along it in reverse order.
 A swap whose partner is this rank itself (one rank along a periodic dimension) is a memory copy.
 """
 
+import math
+
 import numpy as np
 from mpi4py import MPI
 
@@ -40,19 +42,20 @@ class Swap:
         self._sbuf = np.empty(6 * len(sendlist))
         self._rbuf = np.empty(6 * nrecv)
 
-    def send_buffer(self, k):
-        """(len(sendlist), k) float64 scratch, reused by every communication of this swap (sized for
-        six columns, grown once if a wider field is sent)."""
-        n = len(self.sendlist)
+    def send_buffer(self, k, extra=0):
+        """(len(sendlist) + extra, k) float64 scratch, reused by every communication of this swap
+        (sized for six columns, grown once if a wider field is sent)."""
+        n = len(self.sendlist) + extra
         if len(self._sbuf) < n * k:
             self._sbuf = np.empty(n * k)
         return self._sbuf[:n * k].reshape(n, k)
 
-    def recv_buffer(self, k):
-        """(nrecv, k) float64 scratch."""
-        if len(self._rbuf) < self.nrecv * k:
-            self._rbuf = np.empty(self.nrecv * k)
-        return self._rbuf[:self.nrecv * k].reshape(self.nrecv, k)
+    def recv_buffer(self, k, extra=0):
+        """(nrecv + extra, k) float64 scratch."""
+        n = self.nrecv + extra
+        if len(self._rbuf) < n * k:
+            self._rbuf = np.empty(n * k)
+        return self._rbuf[:n * k].reshape(n, k)
 
 
 class Exchange:
@@ -271,24 +274,66 @@ class Exchange:
     def forward_xv(self):
         """Positions and velocities to the ghosts in one message per MPI swap."""
         x, v = self.p.x, self.p.v
-
-        def self_run(run):
-            run.forward(x, True)
-            run.forward(v, False)
-
         self._forward(6, lambda s, buf: kcomm.pack_xv(x, v, s.sendlist, s.shift, buf),
-                      lambda s, buf: kcomm.unpack_xv(x, v, s.first, buf), self_run)
+                      lambda s, buf: kcomm.unpack_xv(x, v, s.first, buf),
+                      lambda run: kcomm.forward_xv(x, v, run.idx, run.offsets, run.first, run.shift))
 
-    def forward_status(self):
-        """Surface status (int32) and rsurface (float64) to the ghosts, one message per MPI swap."""
+    def forward_status(self, may_change):
+        """Surface status (int32) and rsurface (float64) to the ghosts, one message per MPI swap, and
+        the plan for :meth:`refresh_status`.
+
+        ``may_change`` says whether this rank may still change its owned rows (fix rheo's second
+        pass).  Each message carries, in one extra row, whether any row it holds may change: this
+        rank's flag or-ed with the flags received on earlier swaps, so the flag follows relayed ghosts
+        exactly as the rows do.  The plan lists, per segment, whether this rank will re-send and, per
+        swap, whether it will receive again; both ends of every swap hold the same answer, so the
+        refresh needs no collective."""
         st, rs = self.p.status, self.p.rsurface
+        par = self.par
+        plan = []
+        running = bool(may_change)
+        for seg in self._segments():
+            if isinstance(seg, SelfRun):
+                kcomm.forward_status(st, rs, seg.idx, seg.offsets, seg.first)
+                plan.append((seg, running, None))
+                continue
+            pairs = []
+            for s in seg:
+                sbuf = s.send_buffer(2, extra=1)
+                kcomm.pack_status(st, rs, s.sendlist, sbuf)
+                sbuf[-1, 0] = 1.0 if running else 0.0
+                pairs.append((sbuf, s.send_rank, s.recv_buffer(2, extra=1), s.recv_rank))
+            par.exchange(pairs)
+            again = []
+            for s, (_, _, rbuf, _) in zip(seg, pairs):
+                kcomm.unpack_status(st, rs, s.first, rbuf[:s.nrecv])
+                again.append(s.recv_rank != MPI.PROC_NULL and rbuf[-1, 0] != 0.0)
+            plan.append((seg, running, again))
+            running = running or any(again)
+        return plan
 
-        def self_run(run):
-            run.forward(st, False)
-            run.forward(rs, False)
-
-        self._forward(2, lambda s, buf: kcomm.pack_status(st, rs, s.sendlist, buf),
-                      lambda s, buf: kcomm.unpack_status(st, rs, s.first, buf), self_run)
+    def refresh_status(self, plan):
+        """Re-send status and rsurface along the swaps of ``plan`` (from :meth:`forward_status`) whose
+        sender said its rows may have changed; the others are skipped at both ends."""
+        st, rs = self.p.status, self.p.rsurface
+        for seg, send, again in plan:
+            if isinstance(seg, SelfRun):
+                if send:
+                    kcomm.forward_status(st, rs, seg.idx, seg.offsets, seg.first)
+                continue
+            if not send and not any(again):
+                continue
+            pairs = []
+            for s, recv in zip(seg, again):
+                sbuf = s.send_buffer(2)
+                if send:
+                    kcomm.pack_status(st, rs, s.sendlist, sbuf)
+                pairs.append((sbuf, s.send_rank if send else MPI.PROC_NULL, s.recv_buffer(2),
+                              s.recv_rank if recv else MPI.PROC_NULL))
+            self.par.exchange(pairs)
+            for s, recv, (_, _, rbuf, _) in zip(seg, again, pairs):
+                if recv:
+                    kcomm.unpack_status(st, rs, s.first, rbuf)
 
     def reverse(self, name, op="sum"):
         """Fold ghost values of field ``name`` (or an array) back into their owners: ``sum``
@@ -340,7 +385,9 @@ class SelfRun:
 
 def _rows(arr):
     """``arr`` as a 2-D (rows, columns) view; a 1-D field has one column (works for zero rows too)."""
-    return arr.reshape(len(arr), int(np.prod(arr.shape[1:], dtype=np.int64)))
+    if arr.ndim == 2:
+        return arr
+    return arr.reshape(len(arr), math.prod(arr.shape[1:]))
 
 
 def _owned_row_of_tags(owned_tags, tags):

@@ -71,25 +71,22 @@ class FixRheo(VerletFix):
         return self.h if self.detect else 0.0
 
     def pre_force(self, sim):
-        """Phase 4: classify the surface from current positions (collective)."""
+        """Phase 4: classify the surface from current positions (point-to-point with the neighbour
+        ranks; no collective)."""
         if not self.detect:
             return
         p, ex = sim.particles, sim.exchange
         start, nbr = sim.neighbor_pairs()
         start2, nbr2 = sim.ghost_pairs()
         ksurf.coordination(p.x, p.nlocal, p.nall, start, nbr, start2, nbr2, self.h, p.coord)
-        ksurf.classify(p.coord, p.phase, p.mask, self.groupbit, p.nlocal, self.zsurf, self.zsplash, self.h,
-                       p.status, p.rsurface)
-        ex.forward_status()
-        nall = p.nall
-        changes = 0
-        open_fluid = ((p.status[:nall] & (ksurf.BULK | ksurf.LAYER)) != 0) & (p.phase[:nall] == 0)
-        if np.any(open_fluid) and np.any(p.status[:nall] & ksurf.SURFACE):
-            changes = ksurf.surface_distance(p.x, p.nlocal, start, nbr, start2, nbr2, self.h, p.phase, p.status,
-                                             p.rsurface)
-        # nothing changed on any rank (e.g. every particle is surface): the ghosts are already current
-        if sim.par.any(changes > 0):
-            ex.forward_status()
+        nopen = ksurf.classify(p.coord, p.phase, p.mask, self.groupbit, p.nlocal, self.zsurf, self.zsplash,
+                               self.h, p.status, p.rsurface)
+        plan = ex.forward_status(may_change=nopen > 0)
+        if nopen and ksurf.count_with_bits(p.status, p.nall, ksurf.SURFACE):
+            ksurf.surface_distance(p.x, p.nlocal, start, nbr, start2, nbr2, self.h, p.phase, p.status,
+                                   p.rsurface)
+        # only ranks with bulk fluid can have changed rows: their ghosts are refreshed, without a collective
+        ex.refresh_status(plan)
 
 
 class _Inert(Fix):
