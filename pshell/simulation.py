@@ -131,7 +131,8 @@ class Simulation:
         self.needs_rebuild = True
         self.restore_from_hold = False
         self.forces_valid = False
-        self.tally = np.zeros(TALLY_SIZE)     # rank-local pair + bond energy/virial of the last force call
+        self.tally = np.zeros(TALLY_SIZE)     # rank-local energy/virial of the last force call: read local_tally()
+        self._bond_virial_due = False         # the bond style's share of tally not added yet
         self.timers = Timers()
         self.running = False
         self.run_first = 0
@@ -487,12 +488,30 @@ class Simulation:
         if self.bond_style is not None:
             t.start("bond")
             self.bond_style.compute(self, tick)
+            self._bond_virial_due = True
             t.stop("bond")
         t.start("comm")
         self.exchange.reverse("f")
         t.stop("comm")
         if tick and self.checks is not None:
             self.checks.after_forces(self)
+
+    def local_tally(self):
+        """Rank-local [energy, virial xx yy zz xy xz yz] of the last force call (energy units).
+
+        The bond style's virial is added the first time it is asked for after the force call, from
+        the positions and bond forces of that call (bitwise what an inline tally gives): most steps
+        print no pressure.  Positions change only in a timestep, after the next force call has reset
+        the tally, or in a deck command, before which :meth:`settle` completes it."""
+        if self._bond_virial_due:
+            self._bond_virial_due = False
+            self.bond_style.add_virial(self)
+        return self.tally
+
+    def settle(self):
+        """Complete what was left for later from the last force call (rank-local): called before every
+        deck command, which may change the positions it depends on."""
+        self.local_tally()
 
     # ---- run -----------------------------------------------------------------------------------------------
     def setup(self):

@@ -127,3 +127,47 @@ def test_ghost_surface_state_matches_owners_when_a_rank_has_no_bulk(rundir):
         quiet = [r for r in range(2) if bulk_owned[r] == 0]
         assert quiet and layer_ghosts[quiet[0]] > 0, (bulk_owned, layer_ghosts)
     s.close()
+
+
+PRESSURE_LATTICE = """
+units          lj
+atom_style     hybrid rheo bond
+boundary       p p p
+lattice        sc 1.0
+region         box block 0 5 0 5 0 5
+create_box     1 box bond/types 1
+create_atoms   1 box
+mass           1 1.0
+set            group all rheo/status 0
+pair_style     zero 1.5
+pair_coeff     * *
+create_bonds   many all all 1 0.9 1.1
+bond_style     rheo/shell t/form 0.02
+bond_coeff     1 2.0 0.05 0.5
+fix            1 all rheo 1.5 quintic 0 surface/detection coordination 1000 0
+velocity       all create 0.08 99 loop geom
+compute        bl all bond/local dist force
+dump           1 all local 40 bonds.dump c_bl[1] c_bl[2]
+dump_modify    1 format float %.17g
+thermo         40
+run            40
+"""
+
+
+def test_pressure_includes_the_bond_virial(rundir):
+    """The pressure after a run equals (dof k T + sum over bonds of r F) / (3 V), the virial formed
+    independently from the bonds' dumped length and force (some bonds break on the way; F > 0 is
+    repulsive and raises the pressure)."""
+    from pshell.output.thermo_keywords import dof, pressure, temperature
+    s = run_deck("press.in", {}, text=PRESSURE_LATTICE)
+    sim = s.sim
+    p_pshell, t, n = pressure(sim), temperature(sim), dof(sim)
+    volume = sim.box.volume
+    s.close()
+    step, cols, rows = read_dump("bonds.dump")[-1]
+    assert step == 40 and 0 < len(rows) < 375    # 375 bonds made; some broke
+    virial = float(np.sum(rows[:, 0] * rows[:, 1]))
+    expected = (n * t + virial) / (3.0 * volume)
+    assert abs(virial) > 0.1 * n * t             # the bonds matter in this test
+    # 1e-13: the same sum in another order, from values printed with 17 digits
+    assert p_pshell == pytest.approx(expected, rel=1e-13)

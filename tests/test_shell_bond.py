@@ -28,11 +28,13 @@ def one_bond(d, dv=(0.0, 0.0, 0.0), r0=1.0, enabled=1, timer=0.0, k=K, ec=EC, ga
     fb = np.zeros(1)
     events = np.zeros(4, dtype=np.int64)
     counts = np.zeros(5, dtype=np.int64)
-    tally = np.zeros(7)
+    i1, i2 = np.array([0]), np.array([1])
     ks.shell_bonds(x, v, f, np.array(phase, dtype=np.int32), np.array(rsurface, dtype=np.float64),
-                   np.array([0]), np.array([1]), btype, r0a, timera, en, fb, 1,
+                   i1, i2, btype, r0a, timera, en, fb, 1,
                    np.array([0.0, k]), np.array([0.0, ec]), np.array([0.0, gamma]), dt, tform, tick, law,
-                   np.array([cut, cut]), np.array([rsurf, rsurf]), events, counts, tally)
+                   np.array([cut, cut]), np.array([rsurf, rsurf]), events, counts)
+    tally = np.zeros(7)
+    ks.bond_virial(x, i1, i2, fb, 1, tally)
     return f, fb[0], dict(btype=int(btype[0]), r0=r0a[0], timer=timera[0], enabled=int(en[0])), counts, tally
 
 
@@ -177,7 +179,8 @@ def test_coincident_atoms_are_reported_not_enabled():
 
 
 def test_virial_tally():
-    """The bond's virial contribution is d (x) F d / r; it reports no energy."""
+    """The bond's virial contribution (formed by bond_virial from the applied force) is
+    d (x) F d / r; it reports no energy."""
     d = np.array([1.1, 0.2, 0.0])
     f, fb, _, _, tally = one_bond(d, r0=1.0)
     r = np.linalg.norm(d)

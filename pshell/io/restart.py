@@ -87,7 +87,7 @@ def simulation_state(sim):
         "lists": {"cutneigh": sim.cutneigh, "cutghost": sim.cutghost, "last_build": sim.last_build,
                   "nbuilds": sim.nbuilds, "valid": not sim.needs_rebuild},
         "forces_valid": sim.forces_valid,
-        "tally": sim.par.sum(sim.tally).tolist(),
+        "tally": sim.par.sum(sim.local_tally()).tolist(),
         "max_bond_created": sim.max_bond_created,
         "user_grid": sim.user_grid,
     }
@@ -256,6 +256,8 @@ def _apply_state(sim, attrs, state):
     sim.cutneigh, sim.cutghost = lists["cutneigh"], lists["cutghost"]
     sim.last_build, sim.nbuilds = lists["last_build"], lists["nbuilds"]
     sim.max_bond_created = state["max_bond_created"]
+    sim.tally[:] = 0.0
+    sim._bond_virial_due = False
     if sim.par.is_root:
         sim.tally[:] = state["tally"]
     if state["pair"] is not None:

@@ -32,29 +32,23 @@ TIMER_TOLERANCE = 1e-6  # fraction of dt by which the timer may fall short of t/
 @kernel("int64(float64[:, ::1], float64[:, ::1], float64[:, ::1], int32[::1], float64[::1], "
         "int64[::1], int64[::1], int32[::1], float64[::1], float64[::1], int8[::1], float64[::1], "
         "int64, float64[::1], float64[::1], float64[::1], float64, float64, int64, int64, float64[::1], "
-        "float64[::1], int64[::1], int64[::1], float64[::1])")
+        "float64[::1], int64[::1], int64[::1])")
 def shell_bonds(x, v, f, phase, rsurface, i1, i2, btype, r0, timer, enabled, fbond,
                 nb, k, ecrit, gamma, dt, tform, tick, law, cut, rsurf,
-                events, counts, tally):
+                events, counts):
     """Process bonds [0, nb).  Writes ``fbond`` (scalar F) per bond.
 
     ``events`` (>= 2 nb) receives bond indices: broken ones from the front, newly enabled ones from
     the back.  ``counts`` = [n broken, n enabled, n deleted, n coincident, first coincident bond]: a
     bond whose atoms coincide (r = 0) when it would enable, or while enabled, applies no force and
-    is reported (the caller stops the run: the direction of the force is undefined).  ``tally`` (7,) accumulates
-    [0, virial xx, yy, zz, xy, xz, yz] (the bond reports no energy).  Returns 0.
+    is reported (the caller stops the run: the direction of the force is undefined).  The virial is
+    left to :func:`bond_virial`, called only when a pressure is asked for.  Returns 0.
     """
     nbroken = 0
     nenabled = 0
     ndeleted = 0
     ncoincident = 0
     first_coincident = -1
-    vxx = 0.0
-    vyy = 0.0
-    vzz = 0.0
-    vxy = 0.0
-    vxz = 0.0
-    vyz = 0.0
     cap = events.shape[0]
     for n in range(nb):
         t = btype[n]
@@ -125,6 +119,40 @@ def shell_bonds(x, v, f, phase, rsurface, i1, i2, btype, r0, timer, enabled, fbo
         f[b, 0] -= delx * fb
         f[b, 1] -= dely * fb
         f[b, 2] -= delz * fb
+    counts[0] = nbroken
+    counts[1] = nenabled
+    counts[2] = ndeleted
+    counts[3] = ncoincident
+    counts[4] = first_coincident
+    return 0
+
+
+@kernel("void(float64[:, ::1], int64[::1], int64[::1], float64[::1], int64, float64[::1])")
+def bond_virial(x, i1, i2, fbond, nb, tally):
+    """Add the virial of the forces :func:`shell_bonds` applied to ``tally`` [1:7] (xx yy zz xy xz yz).
+
+    Valid while the positions and the bond table are those of that force call (rows deleted or
+    appended since carry no force): the products are formed from the same numbers in the same
+    order as inside the force loop, so the result is bitwise what an inline tally gives.  Kept out
+    of the force loop because it costs a quarter of it and is needed only when a pressure is printed.
+    """
+    vxx = 0.0
+    vyy = 0.0
+    vzz = 0.0
+    vxy = 0.0
+    vxz = 0.0
+    vyz = 0.0
+    for n in range(nb):
+        fb = fbond[n]
+        if fb == 0.0:
+            continue
+        a = i1[n]
+        b = i2[n]
+        delx = x[a, 0] - x[b, 0]
+        dely = x[a, 1] - x[b, 1]
+        delz = x[a, 2] - x[b, 2]
+        r = math.sqrt(delx * delx + dely * dely + delz * delz)
+        fb *= 1.0 / r
         vxx += delx * delx * fb
         vyy += dely * dely * fb
         vzz += delz * delz * fb
@@ -137,12 +165,6 @@ def shell_bonds(x, v, f, phase, rsurface, i1, i2, btype, r0, timer, enabled, fbo
     tally[4] += vxy
     tally[5] += vxz
     tally[6] += vyz
-    counts[0] = nbroken
-    counts[1] = nenabled
-    counts[2] = ndeleted
-    counts[3] = ncoincident
-    counts[4] = first_coincident
-    return 0
 
 
 @kernel("int64(float64[:, ::1], int64[::1], int64[::1], int32[::1], float64[::1], int64, int64[::1], "

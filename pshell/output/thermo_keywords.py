@@ -42,7 +42,7 @@ def kinetic(sim):
 
 def tally(sim):
     """Global [energy, virial xx yy zz xy xz yz] of the last force evaluation."""
-    return sim.par.sum(sim.tally)
+    return sim.par.sum(sim.local_tally())
 
 
 def potential(sim):

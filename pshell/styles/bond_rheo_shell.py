@@ -199,7 +199,7 @@ class BondRheoShell:
         law = 0 if self.law == "soften" else 1
         kshell.shell_bonds(p.x, p.v, p.f, p.phase, p.rsurface, b.i1, b.i2, b.btype, b.r0, b.timer, b.enabled,
                            b.fbond, nb, self.k, self.ecrit, self.gamma, sim.dt, self.tform,
-                           1 if tick else 0, law, self.cut_t, self.rsurf_t, ev, cnt, sim.tally)
+                           1 if tick else 0, law, self.cut_t, self.rsurf_t, ev, cnt)
         nbroken, nenabled, ndeleted, ncoincident = (int(c) for c in cnt[:4])
         if ncoincident and tick:
             n = int(cnt[4])
@@ -222,6 +222,12 @@ class BondRheoShell:
                 self.records.record(sim, broken)
         if ndeleted:
             b.keep(b.btype[:nb] >= 0)
+
+    def add_virial(self, sim):
+        """Add the virial of the last force call to ``sim.tally`` (rank-local; see
+        :meth:`pshell.simulation.Simulation.local_tally`)."""
+        b = sim.bonds
+        kshell.bond_virial(sim.particles.x, b.i1, b.i2, b.fbond, b.n, sim.tally)
 
     def end_of_force(self, sim):
         """Phase 6: publish the interval's broken-bond records when ``step % N == 0``."""
