@@ -74,9 +74,10 @@ class InvariantChecker:
         nb = b.n
         i1, i2 = b.i1[:nb], b.i2[:nb]
         if nb:
-            bad = (i1 < 0) | (i1 >= n) | (i2 < 0)
+            # a broken bond (type 0) may have its partner out of reach (i2 = -1)
+            bad = (i1 < 0) | (i1 >= n) | ((i2 < 0) & (b.btype[:nb] > 0))
             if not np.any(bad):
-                bad = (p.tag[i1] != b.tag1[:nb]) | (p.tag[i2] != b.tag2[:nb])
+                bad = (p.tag[i1] != b.tag1[:nb]) | ((i2 >= 0) & (p.tag[i2] != b.tag2[:nb]))
             if np.any(bad):
                 k = int(np.flatnonzero(bad)[0])
                 msg = (f"bond {int(b.tag1[k])}-{int(b.tag2[k])} is not owned by the owner of atom "

@@ -373,7 +373,7 @@ class Simulation:
     def _resolve_bonds(self):
         p, b = self.particles, self.bonds
         missing = np.zeros(8, dtype=np.int64)
-        nmiss = kneigh.resolve_bonds(p.x, self.tagmap, self.sametag, b.tag1, b.n, b.tag2, b.i1, b.i2,
+        nmiss = kneigh.resolve_bonds(p.x, self.tagmap, self.sametag, b.tag1, b.n, b.tag2, b.btype, b.i1, b.i2,
                                      missing, p.nlocal)
         if not self.par.any(nmiss > 0):
             return

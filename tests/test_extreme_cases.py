@@ -895,6 +895,54 @@ def test_more_ranks_than_particles(tmp_path):
         assert np.allclose(rows[:, 1:], ref_rows[:, 1:], rtol=0, atol=1e-12), f"{n} ranks"
 
 
+# ---- a broken bond whose atoms fly apart ----------------------------------------------------------------
+APART = """
+units          lj
+atom_style     bond
+boundary       p p p
+region         box block 0 40 0 4 0 4 units box
+create_box     1 box bond/types 1
+create_atoms   1 single 19.5 2 2 units box
+create_atoms   1 single 20.5 2 2 units box
+mass           1 1.0
+pair_style     zero 1.0
+pair_coeff     * *
+bond_style     rheo/shell t/form 0.0
+bond_coeff     1 1.0 0.1 0.0
+create_bonds   single/bond 1 1 2
+group          one id 1
+group          two id 2
+velocity       one set -2.0 0 0
+velocity       two set 2.0 0 0
+compute        nb all nbond/atom
+compute        snb all reduce sum c_nb
+thermo_style   custom step v_sep c_snb bonds
+variable       sep equal x[2]-x[1]
+fix            1 all nve
+timestep       0.01
+run            400
+"""
+
+
+def test_broken_bond_partners_may_fly_out_of_reach(rundir):
+    """A bond breaks (strain 0.1 after 3 steps) and its atoms fly apart to 17 length units, far beyond
+    the ghost cutoff (about 1.6): a broken bond acts on nothing, so this is not an error (before the
+    fix it stopped the run with 'beyond the ghost cutoff'); the bond stays in the table as type 0, and
+    nbond/atom (printed by thermo) and delete_bonds (with the partner out of reach) still work.  At 2
+    ranks (the MPI suite) the atoms end on different ranks, so the partner has no copy at all."""
+    from pshell.output.thermo_keywords import bond_count
+    s = run(APART, finish=False)
+    sim = s.sim
+    rows = bond_rows(s)
+    s.run_text("delete_bonds all stats", "deck.in")
+    n_live = bond_count(sim)
+    s.finish()
+    assert len(rows) == 1 and rows[0]["btype"] == 0
+    assert n_live == 0
+    x = particles(s)["x"][:, 0]
+    assert x[1] - x[0] > 10 * sim.cutghost       # really out of reach
+
+
 # ---- a particle leaving a fixed boundary --------------------------------------------------------------------------
 LEAVE = """
 units          lj

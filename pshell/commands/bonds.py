@@ -136,7 +136,10 @@ def delete_bonds(deck, args):
     sim.ensure_lists()
     p = sim.particles
     bit = sim.groups.bit(args[0])
-    in_group = ((p.mask[b.i1[:b.n]] & bit) != 0) & ((p.mask[b.i2[:b.n]] & bit) != 0)
+    # the far end of a broken bond may be out of reach (i2 = -1): such a bond goes with its owner
+    i2 = b.i2[:b.n]
+    far_mask = np.where(i2 >= 0, p.mask[np.maximum(i2, 0)], p.mask[b.i1[:b.n]])
+    in_group = ((p.mask[b.i1[:b.n]] & bit) != 0) & ((far_mask & bit) != 0)
     sel = sel_type & in_group
     nsel = int(sim.par.sum(int(np.count_nonzero(sel))))
     if remove:

@@ -158,13 +158,14 @@ def clear_tag_map(tag, nall, tagmap):
         tagmap[tag[i]] = -1
 
 
-@kernel("int64(float64[:, ::1], int64[::1], int64[::1], int64[::1], int64, int64[::1], int64[::1], "
-        "int64[::1], int64[::1], int64)")
-def resolve_bonds(x, tagmap, sametag, tag1, nb, tag2, i1, i2, missing, nlocal):
+@kernel("int64(float64[:, ::1], int64[::1], int64[::1], int64[::1], int64, int64[::1], int32[::1], "
+        "int64[::1], int64[::1], int64[::1], int64)")
+def resolve_bonds(x, tagmap, sametag, tag1, nb, tag2, btype, i1, i2, missing, nlocal):
     """Local rows of each bond: ``i1`` the owned row of tag1, ``i2`` the copy of tag2 nearest to it.
 
-    Bonds whose tag1 is not owned here or whose tag2 has no copy get -1 and their index is written to
-    ``missing``; returns how many.
+    Bonds whose tag1 is not owned here, or live bonds (type > 0) whose tag2 has no copy, get -1 and
+    their index is written to ``missing``; returns how many.  A broken bond (type 0) acts on nothing,
+    so its partner may be anywhere: without a copy it gets ``i2 = -1`` and is not missing.
     """
     nmiss = 0
     for b in range(nb):
@@ -190,7 +191,7 @@ def resolve_bonds(x, tagmap, sametag, tag1, nb, tag2, i1, i2, missing, nlocal):
                 bestd = r
             j = sametag[j]
         i2[b] = best
-        if best < 0:
+        if best < 0 and btype[b] > 0:
             if nmiss < missing.shape[0]:
                 missing[nmiss] = b
             nmiss += 1

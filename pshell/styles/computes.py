@@ -36,13 +36,15 @@ def bond_rows(sim, groupbit=1):
 
 def bonds_per_atom(sim, weights):
     """Per owned atom, the sum of ``weights`` (one per table row) over the bonds it belongs to
-    (either end; ghost ends folded back to their owners).  Collective."""
+    (either end; ghost ends folded back to their owners; the far end of a broken bond whose partner
+    is out of reach is not counted).  Collective."""
     p, b = sim.particles, sim.bonds
     nall = p.nall
     counts = np.zeros(nall)
     if b.n:
         counts += np.bincount(b.i1[:b.n], weights=weights, minlength=nall)[:nall]
-        counts += np.bincount(b.i2[:b.n], weights=weights, minlength=nall)[:nall]
+        reach = b.i2[:b.n] >= 0
+        counts += np.bincount(b.i2[:b.n][reach], weights=weights[reach], minlength=nall)[:nall]
     sim.exchange.reverse(counts, "sum")
     return counts[:p.nlocal]
 
