@@ -1,10 +1,13 @@
 """pshell's benchmarks (not tests): speed on LAMMPS's perf lattice, an LJ melt, and restart I/O.
 
-    .venv/bin/python benchmarks/run_benchmarks.py [--lammps /path/to/lammps-venv] [--quick] [--out FILE]
+    .venv/bin/python benchmarks/run_benchmarks.py [--lammps /path/to/lammps-venv] [--quick] [--repeat N]
+                                                  [--out FILE]
 
 Runs every case in a scratch directory with ``mpirun -n 1`` and ``-n 2``, parses the "Loop time"
 line of each log (pshell prints it like LAMMPS) and prints markdown tables with atom-steps per
-second.  With ``--lammps`` the same decks also run in the real LAMMPS
+second.  Each case runs ``--repeat`` times (default 3), pshell and LAMMPS alike, and the best run
+counts: on a shared virtual machine a single run can lose a third of its speed to other guests,
+and the best of several is the figure that depends least on them.  With ``--lammps`` the same decks also run in the real LAMMPS
 (``pip install lammps==2025.7.22.4.0 mpich`` in a separate venv, see SPEC.md) on the same machine in
 the same session, so the ratios compare like with like.  The perf decks are
 ``shared/ref/lammps/perf/in.perf_rheo`` and ``in.perf_bpm``, unchanged.
@@ -51,6 +54,19 @@ def run(cmd, cwd, env=None):
     return proc.stdout + proc.stderr, wall
 
 
+def best_rate(args, cmd, env=None):
+    """(loop seconds, steps, atoms, atom-steps/s) of the fastest of ``args.repeat`` runs of ``cmd``,
+    each in a fresh scratch directory under ``args.work``."""
+    best = None
+    for _ in range(args.repeat):
+        d = tempfile.mkdtemp(dir=args.work)
+        run(cmd, d, env)
+        res = loop_rate(open(os.path.join(d, "log.bench")).read())
+        if best is None or res[3] > best[3]:
+            best = res
+    return best
+
+
 def loop_rate(text, which=-1):
     """(loop seconds, steps, atoms, atom-steps/s) of the last (or given) run in a log."""
     found = LOOP.findall(text)
@@ -73,34 +89,29 @@ def lammps_cmd(lmp, n, deck, vars_):
     return ([os.path.join(lmp, "bin", "mpiexec"), "-n", str(n)] if n > 1 else []) + cmd
 
 
-def perf_table(args, work):
+def perf_table(args):
     rows = []
     sizes = SIZES[:2] if args.quick else SIZES
     for nx, ny, nz, nstep in sizes:
         v = dict(nx=nx, ny=ny, nz=nz, nstep=nstep)
         for n in (1, 2):
-            d = tempfile.mkdtemp(dir=work)
-            text, _ = run(pshell_cmd(n, os.path.join(PERF, "in.perf_rheo"), v), d)
-            text = open(os.path.join(d, "log.bench")).read()
-            sec, steps, atoms, rate = loop_rate(text)
+            sec, steps, atoms, rate = best_rate(args, pshell_cmd(n, os.path.join(PERF, "in.perf_rheo"), v))
             row = {"atoms": atoms, "ranks": n, "steps": steps, "pshell": rate}
             if args.lammps:
                 env = {"LD_LIBRARY_PATH": os.path.join(args.lammps, "lib")}
                 for style, deck, lsteps in (("rheo", "in.perf_rheo", max(20, steps // 8)), ("bpm", "in.perf_bpm", steps)):
-                    dd = tempfile.mkdtemp(dir=work)
-                    run(lammps_cmd(args.lammps, n, os.path.join(PERF, deck), dict(v, nstep=lsteps)), dd, env)
-                    row[f"lammps_{style}"] = loop_rate(open(os.path.join(dd, "log.bench")).read())[3]
+                    cmd = lammps_cmd(args.lammps, n, os.path.join(PERF, deck), dict(v, nstep=lsteps))
+                    row[f"lammps_{style}"] = best_rate(args, cmd, env)[3]
             rows.append(row)
             print(f"  perf_rheo {atoms} atoms, {n} ranks: {rate / 1e6:.2f} M atom-steps/s", flush=True)
     return rows
 
 
-def lj_table(args, work):
+def lj_table(args):
     rows = []
     for n in (1, 2):
-        d = tempfile.mkdtemp(dir=work)
-        run(pshell_cmd(n, os.path.join(HERE, "in.lj"), dict(nstep=100 if args.quick else 200)), d)
-        sec, steps, atoms, rate = loop_rate(open(os.path.join(d, "log.bench")).read())
+        sec, steps, atoms, rate = best_rate(args, pshell_cmd(n, os.path.join(HERE, "in.lj"),
+                                                             dict(nstep=100 if args.quick else 200)))
         rows.append({"ranks": n, "atoms": atoms, "steps": steps, "rate": rate, "sps": steps / sec})
         print(f"  lj {atoms} atoms, {n} ranks: {rate / 1e6:.2f} M atom-steps/s", flush=True)
     return rows
@@ -133,19 +144,24 @@ run 0
 SECS = re.compile(r"([\d.]+) s\)")
 
 
-def restart_io(args, work):
+def restart_io(args):
+    """Best write and read times of ``args.repeat`` write/read pairs (each pair in one directory)."""
     n = 50 if args.quick else 100
-    d = tempfile.mkdtemp(dir=work)
-    open(os.path.join(d, "w.in"), "w").write(RESTART_DECK.format(n=n))
-    open(os.path.join(d, "r.in"), "w").write(READ_DECK)
-    out, _ = run(pshell_cmd(2, "w.in", {}), d)
-    log = open(os.path.join(d, "log.bench")).read()
-    write = float(SECS.findall([ln for ln in log.splitlines() if ln.startswith("Wrote restart")][0])[0])
-    size = os.path.getsize(os.path.join(d, "big.h5"))
-    run(pshell_cmd(2, "r.in", {}), d)
-    log = open(os.path.join(d, "log.bench")).read()
-    line = [ln for ln in log.splitlines() if ln.startswith("Reading restart")][0]
-    read = float(SECS.findall(line)[0])
+    write = read = float("inf")
+    for _ in range(args.repeat):
+        d = tempfile.mkdtemp(dir=args.work)
+        open(os.path.join(d, "w.in"), "w").write(RESTART_DECK.format(n=n))
+        open(os.path.join(d, "r.in"), "w").write(READ_DECK)
+        run(pshell_cmd(2, "w.in", {}), d)
+        log = open(os.path.join(d, "log.bench")).read()
+        line = [ln for ln in log.splitlines() if ln.startswith("Wrote restart")][0]
+        write = min(write, float(SECS.findall(line)[0]))
+        size = os.path.getsize(os.path.join(d, "big.h5"))
+        run(pshell_cmd(2, "r.in", {}), d)
+        log = open(os.path.join(d, "log.bench")).read()
+        line = [ln for ln in log.splitlines() if ln.startswith("Reading restart")][0]
+        read = min(read, float(SECS.findall(line)[0]))
+        shutil.rmtree(d, ignore_errors=True)
     res = {"particles": n ** 3, "bonds": 3 * n ** 3, "write_s": write, "read_s": read, "mb": size / 1e6}
     print(f"  restart {n ** 3} particles, {3 * n ** 3} bonds at 2 ranks: write {write:.2f} s, read {read:.2f} s",
           flush=True)
@@ -154,7 +170,7 @@ def restart_io(args, work):
 
 def markdown(perf, lj, rst, args, elapsed):
     out = [f"Machine: {machine()}.  Date: {time.strftime('%Y-%m-%d %H:%M')}.  "
-           f"Benchmark wall time {elapsed:.0f} s.", ""]
+           f"Best of {args.repeat} runs per case.  Benchmark wall time {elapsed:.0f} s.", ""]
     head = "| atoms | ranks | steps | pshell atom-steps/s |"
     sep = "|---|---|---|---|"
     if args.lammps:
@@ -182,18 +198,21 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--lammps", help="venv holding the lammps wheel (bin/lmp, lib/)")
     ap.add_argument("--quick", action="store_true", help="smaller sizes (a check that the script works)")
+    ap.add_argument("--repeat", type=int, default=3, help="runs per case; the best counts (default 3)")
     ap.add_argument("--out", help="also write the tables to this file")
     args = ap.parse_args()
+    if args.repeat < 1:
+        ap.error("--repeat must be at least 1")
     t0 = time.perf_counter()
-    work = tempfile.mkdtemp(prefix="pshell-bench-")
+    args.work = tempfile.mkdtemp(prefix="pshell-bench-")
     try:
         print("pshell benchmarks:", machine(), flush=True)
-        perf = perf_table(args, work)
-        lj = lj_table(args, work)
-        rst = restart_io(args, work)
+        perf = perf_table(args)
+        lj = lj_table(args)
+        rst = restart_io(args)
         text = markdown(perf, lj, rst, args, time.perf_counter() - t0)
     finally:
-        shutil.rmtree(work, ignore_errors=True)
+        shutil.rmtree(args.work, ignore_errors=True)
     print(text)
     if args.out:
         open(args.out, "w").write(text)
