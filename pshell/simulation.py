@@ -22,6 +22,8 @@ Forces are state (SPEC 2): :meth:`Simulation.setup` recomputes them only if a co
 state since they were computed, so ``run 400`` and ``run 200`` twice are bitwise identical.
 """
 
+import math
+
 import numpy as np
 
 from .errors import DeckError, RunError
@@ -144,6 +146,8 @@ class Simulation:
         self.saved_fix_states = {}            # fix ID -> (style, group, args, state) from a restart file
         self._stability = None                # per bond type: worst dt*omega and dt*gamma/mu this step
         self._pending = None                  # end-of-step flags awaiting the next reduction
+        self._flags = np.zeros(0)             # their buffer, reused every step
+        self._head = np.zeros(2)              # neighbour-check slots when no flags are pending
         self._pending_step = 0
         self.checks = None                    # invariant checker (--check)
 
@@ -448,17 +452,19 @@ class Simulation:
         since = self.step - self.last_build
         p = self.particles
         disp = kneigh.max_displacement_sq(p.x, p.xhold, p.nlocal)
-        finite = np.isfinite(disp)
         if since < s.delay or (since % s.every) != 0 or s.once:
-            flag = 0
+            flag = 0.0
         elif not s.check:
-            flag = 1
+            flag = 1.0
         else:
-            flag = 1 if disp > 0.25 * s.skin * s.skin else 0
-        head = np.array([flag, 0 if finite else 1], dtype=np.float64)
+            flag = 1.0 if disp > 0.25 * s.skin * s.skin else 0.0
+        # the two head slots of the pending end-of-step flags (or of a bare head) carry this check
         pending, self._pending = self._pending, None
-        red = self.par.max(head if pending is None else np.concatenate([head, pending]))
-        if pending is not None:
+        head = self._head if pending is None else pending
+        head[0] = flag
+        head[1] = 0.0 if math.isfinite(disp) else 1.0
+        red = self.par.max(head)
+        if pending is not None and red[2:].any():
             self._handle_step_flags(red[2:])
         if red[1]:
             self._raise_nonfinite()
@@ -603,12 +609,17 @@ class Simulation:
         newly enabled bonds (SPEC 10).  The flags are reduced with the next step's neighbour check
         (or by :meth:`flush_checks` after the last step), so they cost no extra collective; then
         invariants (--check)."""
-        nt = self.nbondtypes
-        flags = np.zeros(1 + 4 * (nt + 1))
-        flags[0] = 1.0 if self.local_error else 0.0
+        size = 3 + 4 * (self.nbondtypes + 1)     # [neighbour head (2), error, stability (4, nt + 1)]
+        flags = self._flags
+        if len(flags) != size:
+            flags = self._flags = np.zeros(size)
+        flags[:3] = 0.0
+        flags[2] = 1.0 if self.local_error else 0.0
         if self._stability is not None:
-            flags[1:] = self._stability.ravel()
+            flags[3:] = self._stability.ravel()
             self._stability = None
+        else:
+            flags[3:] = 0.0
         self._pending = flags
         self._pending_step = self.step
         if self.checks is not None:
@@ -618,7 +629,7 @@ class Simulation:
         """Reduce and act on end-of-step flags still pending (collective; after a run's last step)."""
         pending, self._pending = self._pending, None
         if pending is not None:
-            self._handle_step_flags(self.par.max(pending))
+            self._handle_step_flags(self.par.max(pending)[2:])
 
     def _handle_step_flags(self, flags):
         nt = self.nbondtypes

@@ -49,16 +49,25 @@ class Parallel:
         while not MPI.Request.Testall(requests):
             time.sleep(POLL_SLEEP)
 
-    def exchange(self, pairs):
-        """Several point-to-point exchanges at once: ``pairs`` is a list of (sendbuf, dest, recvbuf,
-        source); all messages are in flight together (one wait), each pair with its own tag."""
-        if len(pairs) == 1:
-            sendbuf, dest, recvbuf, source = pairs[0]
-            self.sendrecv(sendbuf, dest, recvbuf, source)
-            return
-        reqs = [self.comm.Irecv(recvbuf, source=source, tag=k) for k, (_, _, recvbuf, source) in enumerate(pairs)]
-        reqs += [self.comm.Isend(sendbuf, dest=dest, tag=k) for k, (sendbuf, dest, _, _) in enumerate(pairs)]
-        self.wait(reqs)
+    def persistent(self, pairs):
+        """Persistent requests for an exchange repeated with the same buffers: ``pairs`` is a list of
+        (sendbuf, dest, recvbuf, source), each pair with its own tag, all in flight together when
+        started (the buffers must stay alive and in place).  Run with :meth:`start`, release
+        with :meth:`free`.  Rank-local (no message is sent until started)."""
+        reqs = [self.comm.Recv_init(recvbuf, source=source, tag=k) for k, (_, _, recvbuf, source) in enumerate(pairs)]
+        reqs += [self.comm.Send_init(sendbuf, dest=dest, tag=k) for k, (sendbuf, dest, _, _) in enumerate(pairs)]
+        return reqs
+
+    def start(self, requests):
+        """Start persistent ``requests`` (receives first) and wait for all of them."""
+        MPI.Prequest.Startall(requests)
+        self.wait(requests)
+
+    @staticmethod
+    def free(requests):
+        """Release persistent requests that are not active."""
+        for r in requests:
+            r.Free()
 
     def sendrecv(self, sendbuf, dest, recvbuf, source):
         """Point-to-point exchange (numpy buffers); PROC_NULL partners send/receive nothing."""

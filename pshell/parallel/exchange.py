@@ -26,7 +26,7 @@ class Swap:
     ``nrecv`` ghosts arrive from ``recv_rank`` into rows ``[first, first + nrecv)``."""
 
     __slots__ = ("send_rank", "recv_rank", "sendlist", "shift", "first", "nrecv", "self_copy", "zeros",
-                 "dim", "single_hop", "_sbuf", "_rbuf")
+                 "dim", "single_hop")
 
     def __init__(self, send_rank, recv_rank, sendlist, shift, first, nrecv, self_copy, dim, single_hop):
         self.send_rank = send_rank
@@ -39,23 +39,39 @@ class Swap:
         self.zeros = np.zeros(6)
         self.dim = dim
         self.single_hop = single_hop
-        self._sbuf = np.empty(6 * len(sendlist))
-        self._rbuf = np.empty(6 * nrecv)
 
-    def send_buffer(self, k, extra=0):
-        """(len(sendlist) + extra, k) float64 scratch, reused by every communication of this swap
-        (sized for six columns, grown once if a wider field is sent)."""
-        n = len(self.sendlist) + extra
-        if len(self._sbuf) < n * k:
-            self._sbuf = np.empty(n * k)
-        return self._sbuf[:n * k].reshape(n, k)
 
-    def recv_buffer(self, k, extra=0):
-        """(nrecv + extra, k) float64 scratch."""
-        n = self.nrecv + extra
-        if len(self._rbuf) < n * k:
-            self._rbuf = np.empty(n * k)
-        return self._rbuf[:n * k].reshape(n, k)
+class Channel:
+    """Buffers and persistent MPI requests for one shape of communication over the current swaps:
+    ``k`` float64 columns plus ``extra`` rows per message, forward (owners to ghosts) or reverse.
+    Built on first use after :meth:`Exchange.borders` and freed at the next, so a timestep sets up no
+    MPI request.
+
+    ``steps`` follows :meth:`Exchange._segments`: a :class:`SelfRun` gives ``(run, None, None, None)``,
+    a tuple of MPI swaps ``(swaps, sbufs, rbufs, requests)`` with ``sbufs[i]`` (len(sendlist) + extra,
+    k) and ``rbufs[i]`` (nrecv + extra, k) for swap i and ``requests`` the receives then the sends (for
+    a reverse channel the roles swap: ``rbufs`` go out, ``sbufs`` come in)."""
+
+    def __init__(self, par, segments, k, extra, reverse):
+        self.par = par
+        self.steps = []
+        for seg in segments:
+            if isinstance(seg, SelfRun):
+                self.steps.append((seg, None, None, None))
+                continue
+            sbufs = [np.zeros((len(sw.sendlist) + extra, k)) for sw in seg]
+            rbufs = [np.zeros((sw.nrecv + extra, k)) for sw in seg]
+            if reverse:
+                pairs = [(rb, sw.recv_rank, sb, sw.send_rank) for sw, sb, rb in zip(seg, sbufs, rbufs)]
+            else:
+                pairs = [(sb, sw.send_rank, rb, sw.recv_rank) for sw, sb, rb in zip(seg, sbufs, rbufs)]
+            self.steps.append((seg, sbufs, rbufs, par.persistent(pairs)))
+
+    def free(self):
+        for _, _, _, reqs in self.steps:
+            if reqs is not None:
+                self.par.free(reqs)
+        self.steps = []
 
 
 class Exchange:
@@ -67,6 +83,7 @@ class Exchange:
         self.p = particles
         self.swaps = []
         self._segs = None
+        self._channels = {}
         self.cutghost = 0.0
 
     # ---- migration ------------------------------------------------------------------------------------
@@ -148,6 +165,9 @@ class Exchange:
         p.clear_ghosts()
         self.swaps = []
         self._segs = None
+        for ch in self._channels.values():
+            ch.free()
+        self._channels = {}
         self.cutghost = cutghost
         sublo, subhi = dec.sublo, dec.subhi
         width = dec.brick_width()
@@ -222,34 +242,40 @@ class Exchange:
             self._segs = segs
         return self._segs
 
+    def _channel(self, k, extra=0, reverse=False):
+        """The :class:`Channel` for this shape of message over the current swaps."""
+        key = (k, extra, reverse)
+        ch = self._channels.get(key)
+        if ch is None:
+            ch = self._channels[key] = Channel(self.par, self._segments(), k, extra, reverse)
+        return ch
+
     def _forward(self, k, pack, unpack, self_run):
         """Drive a forward communication of width ``k``: ``pack(swap, sbuf)`` fills the send buffer
         from owned (or earlier ghost) rows, ``unpack(swap, rbuf)`` stores received rows as ghosts,
         ``self_run(run)`` handles a run of self-copies."""
-        par = self.par
-        for seg in self._segments():
-            if isinstance(seg, SelfRun):
+        for seg, sbufs, rbufs, reqs in self._channel(k).steps:
+            if reqs is None:
                 self_run(seg)
                 continue
-            for s in seg:
-                pack(s, s.send_buffer(k))
-            par.exchange([(s.send_buffer(k), s.send_rank, s.recv_buffer(k), s.recv_rank) for s in seg])
-            for s in seg:
-                unpack(s, s.recv_buffer(k))
+            for s, buf in zip(seg, sbufs):
+                pack(s, buf)
+            self.par.start(reqs)
+            for s, buf in zip(seg, rbufs):
+                unpack(s, buf)
 
     def _reverse(self, k, pack, scatter, self_run):
         """Drive a reverse communication: ``pack(swap, buf)`` fills ``buf`` from the swap's ghost rows,
         ``scatter(swap, buf)`` folds the returned values into the sent rows; swaps in reverse order."""
-        par = self.par
-        for seg in reversed(self._segments()):
-            if isinstance(seg, SelfRun):
+        for seg, sbufs, rbufs, reqs in reversed(self._channel(k, reverse=True).steps):
+            if reqs is None:
                 self_run(seg)
                 continue
-            for s in seg:
-                pack(s, s.recv_buffer(k))
-            par.exchange([(s.recv_buffer(k), s.recv_rank, s.send_buffer(k), s.send_rank) for s in seg])
-            for s in reversed(seg):
-                scatter(s, s.send_buffer(k))
+            for s, buf in zip(seg, rbufs):
+                pack(s, buf)
+            self.par.start(reqs)
+            for s, buf in zip(reversed(seg), reversed(sbufs)):
+                scatter(s, buf)
 
     def forward(self, name):
         """Copy field ``name`` (or an array of per-row values) of the owners onto their ghosts;
@@ -289,26 +315,22 @@ class Exchange:
         swap, whether it will receive again; both ends of every swap hold the same answer, so the
         refresh needs no collective."""
         st, rs = self.p.status, self.p.rsurface
-        par = self.par
         plan = []
         running = bool(may_change)
-        for seg in self._segments():
-            if isinstance(seg, SelfRun):
+        for seg, sbufs, rbufs, reqs in self._channel(2, extra=1).steps:
+            if reqs is None:
                 kcomm.forward_status(st, rs, seg.idx, seg.offsets, seg.first)
-                plan.append((seg, running, None))
+                plan.append(running)
                 continue
-            pairs = []
-            for s in seg:
-                sbuf = s.send_buffer(2, extra=1)
-                kcomm.pack_status(st, rs, s.sendlist, sbuf)
-                sbuf[-1, 0] = 1.0 if running else 0.0
-                pairs.append((sbuf, s.send_rank, s.recv_buffer(2, extra=1), s.recv_rank))
-            par.exchange(pairs)
+            for s, buf in zip(seg, sbufs):
+                kcomm.pack_status(st, rs, s.sendlist, buf)
+                buf[-1, 0] = 1.0 if running else 0.0
+            self.par.start(reqs)
             again = []
-            for s, (_, _, rbuf, _) in zip(seg, pairs):
-                kcomm.unpack_status(st, rs, s.first, rbuf[:s.nrecv])
-                again.append(s.recv_rank != MPI.PROC_NULL and rbuf[-1, 0] != 0.0)
-            plan.append((seg, running, again))
+            for s, buf in zip(seg, rbufs):
+                kcomm.unpack_status(st, rs, s.first, buf[:s.nrecv])
+                again.append(s.recv_rank != MPI.PROC_NULL and buf[-1, 0] != 0.0)
+            plan.append((running, again))
             running = running or any(again)
         return plan
 
@@ -316,24 +338,24 @@ class Exchange:
         """Re-send status and rsurface along the swaps of ``plan`` (from :meth:`forward_status`) whose
         sender said its rows may have changed; the others are skipped at both ends."""
         st, rs = self.p.status, self.p.rsurface
-        for seg, send, again in plan:
-            if isinstance(seg, SelfRun):
-                if send:
+        for (seg, sbufs, rbufs, reqs), step in zip(self._channel(2).steps, plan):
+            if reqs is None:
+                if step:
                     kcomm.forward_status(st, rs, seg.idx, seg.offsets, seg.first)
                 continue
-            if not send and not any(again):
+            send, again = step
+            nseg = len(seg)
+            # requests are the receives of the segment's swaps, then their sends
+            active = [reqs[i] for i in range(nseg) if again[i]] + (reqs[nseg:] if send else [])
+            if not active:
                 continue
-            pairs = []
-            for s, recv in zip(seg, again):
-                sbuf = s.send_buffer(2)
-                if send:
-                    kcomm.pack_status(st, rs, s.sendlist, sbuf)
-                pairs.append((sbuf, s.send_rank if send else MPI.PROC_NULL, s.recv_buffer(2),
-                              s.recv_rank if recv else MPI.PROC_NULL))
-            self.par.exchange(pairs)
-            for s, recv, (_, _, rbuf, _) in zip(seg, again, pairs):
+            if send:
+                for s, buf in zip(seg, sbufs):
+                    kcomm.pack_status(st, rs, s.sendlist, buf)
+            self.par.start(active)
+            for s, buf, recv in zip(seg, rbufs, again):
                 if recv:
-                    kcomm.unpack_status(st, rs, s.first, rbuf)
+                    kcomm.unpack_status(st, rs, s.first, buf)
 
     def reverse(self, name, op="sum"):
         """Fold ghost values of field ``name`` (or an array) back into their owners: ``sum``
