@@ -200,7 +200,7 @@ class BondRheoShell:
         kshell.shell_bonds(p.x, p.v, p.f, p.phase, p.rsurface, b.i1, b.i2, b.btype, b.r0, b.timer, b.enabled,
                            b.fbond, nb, self.k, self.ecrit, self.gamma, sim.dt, self.tform,
                            1 if tick else 0, law, self.cut_t, self.rsurf_t, ev, cnt)
-        nbroken, nenabled, ndeleted, ncoincident = (int(c) for c in cnt[:4])
+        nbroken, nenabled, ndeleted, ncoincident = cnt[:4].tolist()
         if ncoincident and tick:
             n = int(cnt[4])
             sim.local_error = (f"bond {int(b.tag1[n])}-{int(b.tag2[n])}: the two atoms coincide (r = 0) at step "
