@@ -40,4 +40,7 @@ class Session:
         self.close()
 
     def close(self):
+        """Close the outputs and free the MPI requests of the ghost exchange (rank-local)."""
+        if self.sim.exchange is not None:
+            self.sim.exchange.release()
         self.out.close()

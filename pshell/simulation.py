@@ -160,6 +160,8 @@ class Simulation:
         """Install a new box and its decomposition (collective)."""
         self.box = box
         self.decomp = Decomposition(self.par, box, self.user_grid)
+        if self.exchange is not None:
+            self.exchange.release()
         self.exchange = Exchange(self.par, self.decomp, self.particles)
         self.invalidate()
 

@@ -165,9 +165,7 @@ class Exchange:
         p.clear_ghosts()
         self.swaps = []
         self._segs = None
-        for ch in self._channels.values():
-            ch.free()
-        self._channels = {}
+        self.release()
         self.cutghost = cutghost
         sublo, subhi = dec.sublo, dec.subhi
         width = dec.brick_width()
@@ -199,6 +197,13 @@ class Exchange:
                     self.swaps.append(Swap(send_rank, recv_rank, sel, shift, first, nrecv,
                                            send_rank == self.par.rank, d, nhop == 1))
                     cand_lo, cand_hi = first, first + nrecv
+
+    def release(self):
+        """Free the persistent requests of the channels (rank-local); they are made again when next
+        needed."""
+        for ch in self._channels.values():
+            ch.free()
+        self._channels = {}
 
     def _exchange_border_rows(self, sel, send_rank, recv_rank, shift):
         p = self.p
