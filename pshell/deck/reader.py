@@ -151,8 +151,7 @@ class Deck:
                 if command in self.known_lammps:
                     raise DeckError(f"pshell does not implement the command '{command}'")
                 raise DeckError(f"unknown command '{command}'")
-            if self.sim is not None:
-                self.sim.settle()
+            self.sim.settle()
             handler(self, args)
         except PshellError as e:
             if e.where is None:
