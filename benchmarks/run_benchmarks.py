@@ -15,7 +15,6 @@ the same session, so the ratios compare like with like.  The perf decks are
 
 import argparse
 import os
-import platform
 import re
 import shutil
 import subprocess
@@ -23,24 +22,14 @@ import sys
 import tempfile
 import time
 
+from pshell.machine import describe
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 PERF = os.path.join(ROOT, "tests", "data", "lammps_shared", "perf")   # copy of shared/ref/lammps/perf
 PY = sys.executable
 LOOP = re.compile(r"Loop time of ([\d.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms")
 SIZES = [(20, 20, 10, 2000), (40, 40, 20, 400), (80, 80, 40, 60)]   # 4,000 / 32,000 / 256,000 atoms
-
-
-def machine():
-    cpu = "unknown CPU"
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, Python {platform.python_version()}"
 
 
 def run(cmd, cwd, env=None):
@@ -169,7 +158,7 @@ def restart_io(args):
 
 
 def markdown(perf, lj, rst, args, elapsed):
-    out = [f"Machine: {machine()}.  Date: {time.strftime('%Y-%m-%d %H:%M')}.  "
+    out = [f"Machine: {describe()}.  Date: {time.strftime('%Y-%m-%d %H:%M')}.  "
            f"Best of {args.repeat} runs per case.  Benchmark wall time {elapsed:.0f} s.", ""]
     head = "| atoms | ranks | steps | pshell atom-steps/s |"
     sep = "|---|---|---|---|"
@@ -206,7 +195,7 @@ def main():
     t0 = time.perf_counter()
     args.work = tempfile.mkdtemp(prefix="pshell-bench-")
     try:
-        print("pshell benchmarks:", machine(), flush=True)
+        print("pshell benchmarks:", describe(), flush=True)
         perf = perf_table(args)
         lj = lj_table(args)
         rst = restart_io(args)

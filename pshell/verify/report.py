@@ -8,6 +8,7 @@ import subprocess
 import numpy as np
 
 from . import common, convergence as cv, stability as st
+from ..machine import cpu_model
 from .common import fmt
 
 COLORS = {"osc_g0": "C0", "osc_g0.2": "C1", "lin_g0": "C2", "lin_g0.2": "C3", "brk_g0": "C4", "brk_g0.1": "C5",
@@ -29,14 +30,7 @@ def _plt():
 
 # ---- machine ---------------------------------------------------------------------------------------------------
 def machine():
-    cpu = "unknown"
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
+    cpu = cpu_model()
     import h5py
     import mpi4py
     import numba
