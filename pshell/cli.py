@@ -1,5 +1,5 @@
 """Command line: ``python -m pshell [DECK] [-var NAME VALUE] ... [-log FILE] [-echo screen|log|both|none]
-[-screen none] [--check] [--debug] [--help]``.
+[-screen none] [--check] [--debug] [--version] [--help]``.
 
 Without DECK the built-in default scene (``pshell/scenes/oxidize_tear.in``) runs.  Works the same under
 ``mpirun -n N`` and ``python -m mpi4py -m pshell``.  Errors print one line (``ERROR: file:line:
@@ -24,6 +24,7 @@ options:
   -screen none          no screen output (the log is still written)
   --check               verify invariants every step (ownership, bonds, momentum); slower
   --debug               show Python tracebacks for deck errors
+  --version             pshell's version and the stack it runs on (MPI, parallel HDF5, numba)
   -h, --help            this help
 """
 
@@ -37,7 +38,7 @@ class UsageError(Exception):
 
 def parse_args(argv):
     opts = {"deck": None, "vars": {}, "log": "log.pshell", "echo": "log", "screen": True, "check": False,
-            "debug": False, "help": False}
+            "debug": False, "help": False, "version": False}
     i = 0
     while i < len(argv):
         a = argv[i]
@@ -74,6 +75,9 @@ def parse_args(argv):
         elif a == "--debug":
             opts["debug"] = True
             i += 1
+        elif a == "--version":
+            opts["version"] = True
+            i += 1
         elif a.startswith("-") and opts["deck"] is None and a not in ("-",):
             raise UsageError(f"pshell: unknown option '{a}'\n\n{USAGE}")
         elif opts["deck"] is None:
@@ -82,6 +86,32 @@ def parse_args(argv):
         else:
             raise UsageError(f"pshell: unexpected argument '{a}'\n\n{USAGE}")
     return opts
+
+
+def version_report(nranks):
+    """pshell's version and what it runs on, as printed by ``--version`` (for bug reports and for
+    checking a cluster installation: h5py must be built with MPI for parallel restarts)."""
+    import platform
+
+    import h5py
+    import mpi4py
+    import numba
+    import numpy
+    from mpi4py import MPI
+
+    from . import __version__
+    from .machine import describe
+    mpi_lib = " ".join(MPI.Get_library_version().splitlines()[0].split())
+    parallel = h5py.get_config().mpi
+    return "\n".join([
+        f"pshell {__version__}",
+        f"  Python {platform.python_version()}, numpy {numpy.__version__}, numba {numba.__version__}",
+        f"  mpi4py {mpi4py.__version__} on {mpi_lib}; {nranks} rank{'s' if nranks != 1 else ''} in this job",
+        f"  h5py {h5py.__version__} on HDF5 {h5py.version.hdf5_version}, "
+        + ("built with MPI (parallel restarts work)" if parallel else
+           "NOT built with MPI: restarts need h5py built against parallel HDF5 (see README)"),
+        f"  machine: {describe()}",
+    ])
 
 
 def _load_kernels(par):
@@ -96,7 +126,7 @@ def _load_kernels(par):
 
 
 OPTIONS = ("-h", "--help", "-help", "-var", "-v", "-in", "-i", "-log", "-l", "-echo", "-e", "-screen", "-sc",
-           "--check", "--debug")
+           "--check", "--debug", "--version")
 
 
 def main(argv=None):
@@ -108,6 +138,10 @@ def main(argv=None):
     from mpi4py import MPI
 
     rank = MPI.COMM_WORLD.Get_rank()
+    if opts is not None and opts["version"] and not opts["help"]:
+        if rank == 0:
+            print(version_report(MPI.COMM_WORLD.Get_size()))
+        return 0
     if usage_error or opts["help"]:
         if rank == 0:
             if usage_error:

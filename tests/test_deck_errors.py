@@ -192,6 +192,23 @@ def test_help(tmp_path):
 
 
 @conftest.serial_only()
+def test_version_names_the_stack_once_at_two_ranks(tmp_path):
+    """--version prints pshell's version and whether h5py has MPI (read here from h5py itself), once
+    (rank 0) at 2 ranks, and runs nothing."""
+    import h5py
+
+    import pshell
+    proc = conftest.run_pshell(["--version"], nprocs=2, cwd=tmp_path, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    assert lines[0] == f"pshell {pshell.__version__}"
+    assert proc.stdout.count("pshell ") == 1                  # printed by rank 0 only
+    assert "2 ranks in this job" in proc.stdout
+    assert ("built with MPI (parallel restarts work)" in proc.stdout) == bool(h5py.get_config().mpi)
+    assert not os.path.exists(tmp_path / "log.pshell")
+
+
+@conftest.serial_only()
 def test_var_overrides_index_variable(tmp_path):
     """``-var a bar`` defines index variable a before the deck runs, so the deck's
     ``variable a index foo`` is ignored (LAMMPS semantics); without -var the deck's value holds."""
