@@ -101,11 +101,10 @@ def count_with_bits(status, n, bits):
     return m
 
 
-@kernel("int64(float64[:, ::1], int64, int64[::1], int32[::1], int64[::1], int32[::1], float64, int32[::1], "
+@kernel("void(float64[:, ::1], int64, int64[::1], int32[::1], int64[::1], int32[::1], float64, int32[::1], "
         "int32[::1], float64[::1])")
 def surface_distance(x, nlocal, start, nbr, start2, nbr2, h, phase, status, rsurface):
     """Lower rsurface of owned fluid rows to the nearest SURFACE neighbour within h; mark LAYER.
-    Returns the number of updates made (0: nothing changed on this rank).
 
     Needs the ghosts' status.  Over the half list an owned partner is updated too, a ghost partner is
     left to its owner (whose second list holds the pair).  Only a BULK or LAYER fluid can change
@@ -113,7 +112,6 @@ def surface_distance(x, nlocal, start, nbr, start2, nbr2, h, phase, status, rsur
     SURFACE particle are skipped before any arithmetic.
     """
     hsq = h * h
-    changes = 0
     for i in range(nlocal):
         si = status[i]
         open_i = phase[i] == 0 and (si & (BULK | LAYER)) != 0
@@ -132,7 +130,6 @@ def surface_distance(x, nlocal, start, nbr, start2, nbr2, h, phase, status, rsur
             if rsq >= hsq:
                 continue
             r = math.sqrt(rsq)
-            changes += 1
             if upd_i:
                 si = LAYER
                 if r < rsurface[i]:
@@ -153,9 +150,7 @@ def surface_distance(x, nlocal, start, nbr, start2, nbr2, h, phase, status, rsur
                 if rsq >= hsq:
                     continue
                 r = math.sqrt(rsq)
-                changes += 1
                 si = LAYER
                 if r < rsurface[i]:
                     rsurface[i] = r
         status[i] = si
-    return changes
