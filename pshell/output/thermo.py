@@ -43,6 +43,7 @@ class Thermo:
         self.format_col = {}
         self.flush = False
         self.last_row = None        # (wall time, step, time) of the previous row, for tpcpu/spcpu
+        self.last_values = {}       # {column header: value} of the last row printed (Python API)
 
     def set_style(self, args):
         if not args:
@@ -122,34 +123,45 @@ class Thermo:
 
     def values(self):
         """Current values of all columns (collective)."""
+        return [self.value_of(kw) for kw in self.keywords]
+
+    def value_of(self, kw):
+        """Current value of one thermo keyword ``kw`` (a keyword of :mod:`thermo_keywords`, ``c_ID``,
+        ``c_ID[i]``, ``f_ID``, ``f_ID[i]`` or ``v_name``) as a thermo column would print it, extensive
+        values normalised under ``thermo_modify norm yes`` (collective; same on all ranks)."""
         sim = self.sim
-        ctx = SimContext(sim)
-        out = []
-        for kw in self.keywords:
-            m = REF.match(kw)
-            if m is None:
-                out.append(tk.value(sim, kw, self.norm))
-                continue
-            kind, name, idx = m.groups()
-            idx = int(idx) if idx else None
-            if kind == "c":
-                c = sim.computes[name]
-                v = compute_value(sim, c, idx)
-                if isinstance(v, np.ndarray):
-                    raise DeckError(f"thermo keyword {kw}: compute {name} gives per-atom values, not a global one")
-                if c.extensive and self.norm and sim.natoms:
-                    v /= sim.natoms
-            elif kind == "f":
-                v = sim.fix_by_id(name).value(sim, idx)
-            else:
-                try:
-                    v = sim.variables.evaluate(name, ctx)
-                except ExpressionError as e:
-                    raise DeckError(f"thermo keyword {kw}: {e}") from None
-                if isinstance(v, np.ndarray):
-                    raise DeckError(f"thermo keyword {kw}: atom-style variable cannot be printed by thermo")
-            out.append(v)
-        return out
+        m = REF.match(kw)
+        if m is None:
+            try:
+                return tk.value(sim, kw, self.norm)
+            except KeyError:
+                raise DeckError(f"unknown thermo keyword '{kw}'") from None
+        kind, name, idx = m.groups()
+        idx = int(idx) if idx else None
+        if kind == "c":
+            c = sim.computes.get(name)
+            if c is None:
+                raise DeckError(f"thermo keyword {kw}: no compute with ID '{name}'")
+            v = compute_value(sim, c, idx)
+            if isinstance(v, np.ndarray):
+                raise DeckError(f"thermo keyword {kw}: compute {name} gives per-atom values, not a global one")
+            if c.extensive and self.norm and sim.natoms:
+                v /= sim.natoms
+            return v
+        if kind == "f":
+            fix = sim.fix_by_id(name)
+            if fix is None:
+                raise DeckError(f"thermo keyword {kw}: no fix with ID '{name}'")
+            return fix.value(sim, idx)
+        try:
+            v = sim.variables.evaluate(name, SimContext(sim))
+        except KeyError:
+            raise DeckError(f"thermo keyword {kw}: no variable '{name}'") from None
+        except ExpressionError as e:
+            raise DeckError(f"thermo keyword {kw}: {e}") from None
+        if isinstance(v, np.ndarray):
+            raise DeckError(f"thermo keyword {kw}: atom-style variable cannot be printed by thermo")
+        return v
 
     def _is_int(self, kw):
         return kw in tk.INT_KEYWORDS
@@ -178,6 +190,7 @@ class Thermo:
             else:
                 parts.append(f"{v:<14.8g} ")
         self.sim.out.print("".join(parts).rstrip())
+        self.last_values = {tk.HEADERS.get(kw, kw): v for kw, v in zip(self.keywords, vals)}
         self.last_row = (time.perf_counter(), self.sim.step, self.sim.time)
         if self.flush:
             self.sim.out.flush()
