@@ -280,25 +280,25 @@ class Simulation:
         log (read back from it, so a run continued from a restart includes the earlier jobs' records)
         followed by those still waiting for the next ``step % N == 0``.  Columns are those of the log
         (``id1 id2 time x y z x_ref y_ref z_ref`` and any the log adds; units in docs/broken-bonds.md).
-        With ``log none`` only the unpublished records exist.  Collective."""
+        Published records live only in the log: with ``bond_style ... log none`` this raises a
+        DeckError.  Collective."""
         style = self.engine.bond_style
-        from .output.broken_log import read_log
         if style is None:
-            waiting = None
-        else:
-            waiting = self.par.gather_rows(style.records.unpublished())
+            raise DeckError("broken_bonds(): there is no bond style, so there are no broken bonds")
+        if style.records.log_path == "none":
+            raise DeckError("broken_bonds(): the bond style writes no log ('log none'), and published "
+                            "records are kept only there: use bond_style rheo/shell ... log FILE.h5")
+        from .output.broken_log import read_log
+        waiting = self.par.gather_rows(style.records.unpublished())
         if not self.par.is_root:
             return None
-        log = style.records.log if style is not None else None
-        written = (log is not None and (log.started or log.continuing) and os.path.exists(log.path))
-        published = read_log(log.path) if written else None
-        if published is None and waiting is None:
-            return np.zeros(0, dtype=[("id1", np.int64), ("id2", np.int64), ("time", np.int64)])
-        if waiting is None or not len(waiting):
-            out = published if published is not None else _log_layout(waiting, None)
+        log = style.records.log
+        written = log is not None and (log.started or log.continuing) and os.path.exists(log.path)
+        if written:
+            published = read_log(log.path)
+            out = np.concatenate([published, _log_layout(waiting, published.dtype)])
         else:
-            waiting = _log_layout(waiting, published.dtype if published is not None else None)
-            out = waiting if published is None else np.concatenate([published, waiting])
+            out = _log_layout(waiting, None)
         return out[np.lexsort((out["id2"], out["id1"], out["time"]))]
 
     def broken_bonds_frame(self):

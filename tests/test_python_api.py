@@ -263,3 +263,31 @@ def test_scatter_checks_the_shape():
             sim.scatter("x", np.zeros((3, 3)))
         with pytest.raises(pshell.DeckError, match="cannot be set"):
             sim.scatter("id", np.zeros(96))
+
+
+def test_broken_bonds_need_a_log():
+    with quiet() as sim:
+        sim.commands_string(TWO_ATOMS)
+        with pytest.raises(pshell.DeckError, match="log none"):
+            sim.broken_bonds()
+
+
+@pytest.mark.skipif(COMM.Get_size() > 1, reason="runs the example in its own process")
+def test_the_documented_example_runs_as_written(tmp_path):
+    import os
+    import shutil
+    import subprocess
+    import sys
+    src = os.path.join(os.path.dirname(__file__), "..", "examples", "python_api", "pull_apart.py")
+    shutil.copy(src, tmp_path)
+    env = dict(os.environ, PYTHONPATH=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    out = subprocess.run([sys.executable, "pull_apart.py"], cwd=tmp_path, capture_output=True, text=True,
+                         timeout=300, env=env)
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    assert lines[0].startswith("step 500: 9 bonds left")
+    broke = [ln for ln in lines if ln.startswith("bond ")]
+    # the chain is symmetric about x = 4.5: the breaks come in mirror pairs
+    assert len(broke) == 2 and "4-5" in broke[0] and "6-7" in broke[1]
+    xs = [float(ln.rsplit("= ", 1)[1]) for ln in broke]
+    assert xs[0] + xs[1] == pytest.approx(9.0, abs=1e-3)       # printed to 4 decimals
