@@ -1,7 +1,9 @@
 """Command line: ``python -m pshell [DECK] [-var NAME VALUE] ... [-log FILE] [-echo screen|log|both|none]
 [-screen none] [--check] [--debug] [--version] [--help]``.
 
-Without DECK the built-in default scene (``pshell/scenes/oxidize_tear.in``) runs.  Works the same under
+Without DECK the deck on standard input runs (``python -m pshell < in.deck``; under mpirun rank 0
+reads it and broadcasts it), and without one there either (a terminal, an empty or closed input)
+the built-in default scene (``pshell/scenes/oxidize_tear.in``).  Works the same under
 ``mpirun -n N`` and ``python -m mpi4py -m pshell``.  Errors print one line (``ERROR: file:line:
 command: what was expected``) and every rank exits with status 1; an unexpected exception on one rank
 prints its traceback and aborts the MPI job, so nothing hangs.
@@ -14,7 +16,8 @@ from importlib import resources
 USAGE = """usage: python -m pshell [DECK] [options]
 
 Runs a LAMMPS-style input deck (rheo/shell bonds, fix rheo/oxidation, ...) on all MPI ranks.
-Without DECK, runs the built-in default scene.
+Without DECK, runs the deck on standard input (python -m pshell < in.deck), or the built-in
+default scene if standard input is a terminal or empty.
 
 options:
   -var NAME VALUE       define an index variable (overrides the deck's index variable NAME)
@@ -150,6 +153,7 @@ def main(argv=None):
                 print(USAGE)
         return 2 if usage_error else 0
 
+    from .deck.reader import stdin_deck
     from .errors import PshellError
     from .parallel.comm import Parallel
     par = Parallel(MPI.COMM_WORLD)
@@ -161,7 +165,10 @@ def main(argv=None):
     try:
         session = Session(par, logfile=opts["log"], echo=opts["echo"], screen=opts["screen"],
                           variables=dict(opts["vars"]), check=opts["check"])
-        if opts["deck"] is None:
+        stdin = stdin_deck(par) if opts["deck"] is None else None
+        if stdin is not None:
+            session.run_text(stdin, "stdin")
+        elif opts["deck"] is None:
             with resources.as_file(resources.files("pshell") / "scenes" / DEFAULT_SCENE) as path:
                 session.out.print(f"pshell: no deck given, running the built-in default scene {DEFAULT_SCENE} "
                                   f"({path})")

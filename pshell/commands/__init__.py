@@ -10,8 +10,8 @@ COMMANDS = {}
 KNOWN_LAMMPS = {
     "angle_coeff", "angle_style", "atom_modify", "balance", "bond_write", "box", "change_box", "clear",
     "compute_modify", "delete_atoms", "dielectric", "dihedral_coeff", "dihedral_style",
-    "fix_modify", "group2ndx", "improper_coeff", "improper_style", "info", "jump", "kim", "kspace_modify",
-    "kspace_style", "label", "min_modify", "min_style", "minimize", "molecule", "neb", "next",
+    "fix_modify", "group2ndx", "improper_coeff", "improper_style", "info", "kim", "kspace_modify",
+    "kspace_style", "min_modify", "min_style", "minimize", "molecule", "neb",
     "package", "pair_modify", "pair_write", "partition", "plugin", "prd", "python", "quit", "read_dump",
     "region2vmd", "replicate", "rerun", "reset_atoms", "reset_timestep", "run_style", "shell",
     "suffix", "tad", "temper", "timer", "write_coeff",
@@ -28,4 +28,4 @@ def command(*names):
     return deco
 
 
-from . import deckcmds, setup, modify, styles, bonds, run, datafile, restart  # noqa: E402,F401
+from . import deckcmds, setup, modify, styles, bonds, run, datafile, restart, loops  # noqa: E402,F401

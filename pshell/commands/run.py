@@ -49,6 +49,8 @@ def run_steps(sim, nsteps, post=True):
     sim.setup()
     for c in sim.computes.values():
         c.init(sim)
+    for d in sim.dumps:
+        d.init(sim)
     sim.thermo.validate()
     if sim.checks is not None:
         sim.checks.start_run(sim)
@@ -71,6 +73,7 @@ def run_steps(sim, nsteps, post=True):
                 _progress(sim)
         sim.flush_checks()
         loop = time.perf_counter() - sim.run_wall_start
+        sim.thermo.footer()
     finally:
         sim.running = False
     if post:
@@ -96,12 +99,17 @@ def output_step(sim):
 
 
 def _progress(sim):
+    """A line when thermo has been silent for PROGRESS_SECONDS: where the run is, its speed in
+    steps per wall second since the run started, and the time left at that speed (rank 0 prints;
+    a YAML comment under thermo_style yaml, so the YAML block stays readable)."""
     done = sim.step - sim.run_first
     total = sim.run_last - sim.run_first
     el = time.perf_counter() - sim.run_wall_start
-    eta = el / max(done, 1) * (total - done)
-    sim.out.print(f"  progress: step {sim.step} ({done}/{total}, {100.0 * done / max(total, 1):.0f}%), "
-                  f"{el:.0f} s elapsed, about {eta:.0f} s to go")
+    rate = done / el if el > 0 else 0.0
+    eta = (total - done) / rate if rate > 0 else 0.0
+    lead = "# " if sim.thermo.line == "yaml" else ""
+    sim.out.print(f"{lead}  progress: step {sim.step} ({done}/{total}, {100.0 * done / max(total, 1):.0f}%), "
+                  f"{el:.0f} s elapsed, {rate:.4g} steps/s, about {eta:.0f} s to go")
     sim.out.flush()
 
 

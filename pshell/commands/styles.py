@@ -180,5 +180,6 @@ def write_dump(deck, args):
     if mod:
         d.modify(mod)
     sim.ensure_lists()
+    d.init(sim)
     d.write(sim)
 

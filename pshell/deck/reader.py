@@ -8,9 +8,17 @@ with ``"..."``, ``'...'`` and ``\"\"\"...\"\"\"`` grouping words (the quotes are
 
 Files are read on rank 0 and broadcast, so every rank executes the same commands.  Every error is
 raised as a :class:`~pshell.errors.DeckError` carrying ``file:line: command``.
+
+Loops (LAMMPS's ``label`` / ``jump`` / ``next``): a deck text is held as a list of logical lines with
+the position of the next one (:class:`Frame`); ``jump`` moves that position (``SELF``) or replaces
+the text by another file's, at the line after ``label ID`` when a label is given.  ``next`` that
+exhausts a variable makes the next ``jump`` a no-op, which ends the loop.  A deck on standard input
+is read whole on rank 0 (:func:`stdin_deck`), so ``jump SELF`` works there too.
 """
 
 import re
+import select
+import sys
 
 from ..errors import DeckError, PshellError
 from .context import SimContext
@@ -18,6 +26,8 @@ from .expression import ExpressionError, parse
 from .variables import format_number
 
 NAME_CHARS = re.compile(r"[A-Za-z0-9_]")
+MAX_JUMPS = 100000        # jumps per deck: more means an endless loop (a next whose variable never runs out)
+STDIN_WAIT = 1.0          # seconds rank 0 waits for the first byte of a deck on a piped standard input
 
 
 def logical_lines(text):
@@ -92,6 +102,48 @@ def split_words(line):
     return words
 
 
+class Frame:
+    """One deck text being executed (rank-local, same on all ranks): its logical lines and the index
+    of the next one to run."""
+
+    def __init__(self, name, text):
+        self.name = name
+        self.lines = logical_lines(text)
+        self.pos = 0
+
+    def label_index(self, label):
+        """Index of the line after ``label LABEL`` (the first one), or -1.  Labels match as written,
+        without variable substitution."""
+        for k, (line, _) in enumerate(self.lines):
+            words = strip_comment(line).split()
+            if len(words) == 2 and words[0] == "label" and words[1] == label:
+                return k + 1
+        return -1
+
+
+def stdin_deck(par, wait=STDIN_WAIT):
+    """The deck on rank 0's standard input, broadcast to every rank; None if there is none (collective).
+
+    There is none when standard input is a terminal, is closed or empty (``< /dev/null``, a batch
+    job), or is a pipe with nothing in it after ``wait`` seconds: under ``mpirun`` rank 0's standard
+    input is always a pipe from the launcher, which stays empty while it is a terminal nobody types
+    into.  Otherwise it is read to the end."""
+    def read():
+        stream = sys.stdin
+        try:
+            if stream is None or stream.isatty():
+                return None
+            fd = stream.fileno()
+        except (OSError, ValueError):        # no real standard input (closed, or replaced by pytest)
+            return None
+        ready, _, _ = select.select([fd], [], [], wait)
+        if not ready:
+            return None
+        text = stream.buffer.read().decode("utf-8")
+        return text if text.strip() else None
+    return par.bcast(par.root_io(read, "standard input"))
+
+
 class Deck:
     """Executes deck lines on a Simulation; ``commands`` maps names to handlers ``f(deck, args)``."""
 
@@ -102,8 +154,12 @@ class Deck:
         self.commands = commands
         self.known_lammps = known_lammps
         self.ctx = SimContext(sim)
+        sim.deck = self           # for styles that substitute variables when they run (fix print)
         self.where = None
         self.files = []
+        self.frames = []          # deck texts being run, innermost last (include nests them)
+        self.skip_jump = False    # set by a next that exhausted a variable: the next jump is skipped
+        self.njumps = 0
 
     # ---- files ---------------------------------------------------------------------------------------
     def read_text(self, path):
@@ -120,11 +176,40 @@ class Deck:
 
     def run_text(self, text, name):
         self.files.append(name)
+        frame = Frame(name, text)
+        self.frames.append(frame)
         try:
-            for line, lineno in logical_lines(text):
-                self.execute(line, f"{name}:{lineno}")
+            while frame.pos < len(frame.lines):
+                line, lineno = frame.lines[frame.pos]
+                frame.pos += 1
+                self.execute(line, f"{frame.name}:{lineno}")
         finally:
+            self.frames.pop()
             self.files.pop()
+
+    def jump(self, path, label=None):
+        """The ``jump`` command: continue the current deck text at its start (``path`` SELF) or with the
+        file ``path`` in its place, at the line after ``label LABEL`` if given (collective)."""
+        if self.skip_jump:
+            self.skip_jump = False
+            return
+        if not self.frames:
+            raise DeckError("jump works inside a deck file or deck text, not in a single command")
+        self.njumps += 1
+        if self.njumps > MAX_JUMPS:
+            raise DeckError(f"more than {MAX_JUMPS} jumps: an endless loop? (a loop ends when a next command "
+                            f"runs out of values)")
+        frame = self.frames[-1]
+        if path != "SELF":
+            target = Frame(path, self.read_text(path))
+            frame.name, frame.lines = target.name, target.lines
+            self.files[-1] = path
+        frame.pos = 0
+        if label is not None:
+            pos = frame.label_index(label)
+            if pos < 0:
+                raise DeckError(f"label '{label}' not found in {frame.name}")
+            frame.pos = pos
 
     # ---- one line --------------------------------------------------------------------------------------
     def execute(self, line, where):

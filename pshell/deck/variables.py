@@ -4,7 +4,9 @@ Same on all ranks.  Styles:
 
 * ``index V1 V2 ...`` -- a list of strings, the first is current; a later definition of an existing
   index variable is ignored (so ``-var`` on the command line overrides the deck, as in LAMMPS).
-* ``loop N`` -- like index with values 1..N; also ignored if it exists.
+* ``loop N [pad]`` / ``loop N1 N2 [pad]`` -- like index with values 1..N or N1..N2 (``pad``: zero-padded to
+  one width); also ignored if it exists.
+* ``next NAME ...`` moves index and loop variables on; an exhausted one is deleted.
 * ``string TEXT`` -- one string, may be redefined.
 * ``equal EXPR`` -- a formula evaluated when used (global value).
 * ``atom EXPR`` -- a per-atom formula evaluated when used (rank-local array over owned atoms).
@@ -60,9 +62,7 @@ class Variables:
                     raise DeckError(f"variable {name} index: expected at least one value")
                 self.table[name] = Variable(name, "index", list(rest))
             else:
-                if len(rest) not in (1, 2) or not rest[0].isdigit() or int(rest[0]) < 1:
-                    raise DeckError(f"variable {name} loop: expected a positive integer count, got {' '.join(rest)}")
-                self.table[name] = Variable(name, "index", [str(i) for i in range(1, int(rest[0]) + 1)])
+                self.table[name] = Variable(name, "index", loop_values(name, rest))
             return
         if old is not None and old.style != style:
             raise DeckError(f"variable {name}: cannot redefine a(n) {old.style} variable as {style}")
@@ -93,6 +93,28 @@ class Variables:
         else:
             raise DeckError(f"variable {name}: unknown style '{style}' (expected index, loop, string, "
                             f"equal, atom or internal)")
+
+    def next(self, names):
+        """The ``next`` command: move each index/loop variable in ``names`` to its next value.  A
+        variable with no values left is deleted; returns True if any was (the deck then skips its next
+        ``jump``, which ends a loop)."""
+        if not names:
+            raise DeckError("next: expected one or more variable names")
+        exhausted = False
+        for name in names:
+            var = self.table.get(name)
+            if var is None:
+                raise DeckError(f"next: no variable '{name}'")
+            if var.style != "index":
+                raise DeckError(f"next: variable '{name}' is {var.style}-style; next works on index and loop "
+                                f"variables")
+        for name in names:
+            var = self.table[name]
+            var.which += 1
+            if var.which >= len(var.values):
+                del self.table[name]
+                exhausted = True
+        return exhausted
 
     def get(self, name):
         if name not in self.table:
@@ -126,6 +148,21 @@ class Variables:
         if var.style == "atom":
             raise DeckError(f"cannot substitute atom-style variable '{name}' into a command")
         return format_number(self.evaluate(name, ctx))
+
+
+def loop_values(name, rest):
+    """Values of ``variable NAME loop N [pad]`` (1..N) or ``loop N1 N2 [pad]`` (N1..N2), as strings;
+    ``pad`` zero-pads them to the width of the last one, as LAMMPS does."""
+    pad = bool(rest) and rest[-1] == "pad"
+    nums = rest[:-1] if pad else rest
+    if len(nums) not in (1, 2) or not all(w.isdigit() for w in nums):
+        raise DeckError(f"variable {name} loop: expected N or N1 N2 (positive integers) and optionally pad, "
+                        f"got '{' '.join(rest)}'")
+    lo, hi = (1, int(nums[0])) if len(nums) == 1 else (int(nums[0]), int(nums[1]))
+    if lo < 1 or hi < lo:
+        raise DeckError(f"variable {name} loop: expected 1 <= N1 <= N2, got {lo} {hi}")
+    width = len(str(hi)) if pad else 0
+    return [str(i).zfill(width) for i in range(lo, hi + 1)]
 
 
 def format_number(value):

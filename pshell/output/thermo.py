@@ -15,6 +15,8 @@ from ..errors import DeckError, NotImplementedInPshell
 from . import thermo_keywords as tk
 
 STYLE_ONE = ["step", "temp", "epair", "emol", "etotal", "press"]
+STYLE_YAML = ["step", "temp", "ke", "pe", "ebond", "eangle", "edihed", "eimp", "evdwl", "ecoul", "elong", "press"]
+LINES = ("one", "yaml")          # thermo_modify line: one row per line, or LAMMPS's YAML block
 REF = re.compile(r"^([cfv])_([A-Za-z0-9_]+)(?:\[(\d+)\])?$")
 
 
@@ -35,6 +37,7 @@ class Thermo:
         self.sim = sim
         self.every = 0
         self.keywords = list(STYLE_ONE)
+        self.line = "one"
         self.norm = sim.units.style == "lj"
         self.norm_set = False
         self.format_line = None
@@ -48,8 +51,10 @@ class Thermo:
     def set_style(self, args):
         if not args:
             raise DeckError("thermo_style: expected one, multi or custom")
-        if args[0] == "one":
-            self.keywords = list(STYLE_ONE)
+        if args[0] in ("one", "yaml"):
+            if len(args) > 1:
+                raise DeckError(f"thermo_style {args[0]}: takes no keywords (use custom)")
+            self.keywords = list(STYLE_ONE if args[0] == "one" else STYLE_YAML)
         elif args[0] == "custom":
             if len(args) < 2:
                 raise DeckError("thermo_style custom: expected at least one keyword")
@@ -57,10 +62,11 @@ class Thermo:
                 if kw not in tk.KEYWORDS and not REF.match(kw):
                     raise DeckError(f"thermo_style custom: unknown keyword '{kw}'")
             self.keywords = list(args[1:])
-        elif args[0] in ("multi", "yaml"):
-            raise NotImplementedInPshell(f"thermo_style {args[0]}", "use one or custom")
+        elif args[0] == "multi":
+            raise NotImplementedInPshell("thermo_style multi", "use one, yaml or custom")
         else:
-            raise DeckError(f"thermo_style: expected one or custom, got '{args[0]}'")
+            raise DeckError(f"thermo_style: expected one, yaml or custom, got '{args[0]}'")
+        self.line = "yaml" if args[0] == "yaml" else "one"
         self.format_col = {}
 
     def modify(self, args):
@@ -97,7 +103,14 @@ class Thermo:
                 else:
                     raise DeckError(f"thermo_modify format: expected line, int, float, N or none, got '{what}'")
                 i += 3
-            elif kw in ("lost", "lost/bond", "warn", "temp", "press", "line", "every"):
+            elif kw == "line":
+                if i + 1 >= len(args) or args[i + 1] not in LINES + ("multi",):
+                    raise DeckError("thermo_modify line: expected one or yaml")
+                if args[i + 1] == "multi":
+                    raise NotImplementedInPshell("thermo_modify line multi", "use one or yaml")
+                self.line = args[i + 1]
+                i += 2
+            elif kw in ("lost", "lost/bond", "warn", "temp", "press", "every"):
                 raise NotImplementedInPshell(f"thermo_modify {kw}")
             else:
                 raise DeckError(f"thermo_modify: unknown keyword '{kw}'")
@@ -167,15 +180,30 @@ class Thermo:
         return kw in tk.INT_KEYWORDS
 
     def header(self):
+        """Column names (``one``), or the start of LAMMPS's YAML block (``yaml``)::
+
+            ---
+            keywords: ['Step', 'Temp', ]
+            data:
+        """
         self.last_row = None
-        cols = []
-        for kw in self.keywords:
-            name = tk.HEADERS.get(kw, kw)
-            cols.append(f"{name:^10} " if self._is_int(kw) else f"{name:^14} ")
+        names = [tk.HEADERS.get(kw, kw) for kw in self.keywords]
+        if self.line == "yaml":
+            self.sim.out.print("---\nkeywords: [" + "".join(f"'{n}', " for n in names) + "]\ndata:")
+            return
+        cols = [f"{n:^10} " if self._is_int(kw) else f"{n:^14} " for kw, n in zip(self.keywords, names)]
         self.sim.out.print("".join(cols).rstrip())
 
+    def footer(self):
+        """End of a run's thermo block: ``...`` closes the YAML document (nothing for ``one``)."""
+        if self.line == "yaml":
+            self.sim.out.print("...")
+
     def row(self):
+        """One row of values (collective; rank 0 prints).  ``yaml``: ``  - [v1, v2, ]`` with LAMMPS's
+        YAML defaults %d and %.15g unless thermo_modify format says otherwise."""
         vals = self.values()
+        yaml = self.line == "yaml"
         parts = []
         for k, (kw, v) in enumerate(zip(self.keywords, vals)):
             fmt = self.format_col.get(k + 1)
@@ -183,13 +211,16 @@ class Thermo:
                 fmt = self.format_line[k]
             if fmt is None:
                 fmt = self.format_int if self._is_int(kw) else self.format_float
+            if fmt is None and yaml:
+                fmt = "%d" if self._is_int(kw) else "%.15g"
             if fmt is not None:
-                parts.append(c_format(fmt, v) + " ")
+                parts.append(c_format(fmt, v) + (", " if yaml else " "))
             elif self._is_int(kw):
                 parts.append(f"{int(v):10d} ")
             else:
                 parts.append(f"{v:<14.8g} ")
-        self.sim.out.print("".join(parts).rstrip())
+        text = "  - [" + "".join(parts) + "]" if yaml else "".join(parts).rstrip()
+        self.sim.out.print(text)
         self.last_values = {tk.HEADERS.get(kw, kw): v for kw, v in zip(self.keywords, vals)}
         self.last_row = (time.perf_counter(), self.sim.step, self.sim.time)
         if self.flush:

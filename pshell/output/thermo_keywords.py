@@ -16,7 +16,8 @@ INT_KEYWORDS = {"step", "elapsed", "elaplong", "atoms", "bonds", "nbuild"}
 EXTENSIVE = {"pe", "ke", "etotal", "evdwl", "ecoul", "epair", "ebond", "eangle", "edihed", "eimp", "emol",
              "elong", "etail", "enthalpy"}
 HEADERS = {"step": "Step", "elapsed": "Elapsed", "elaplong": "Elaplong", "dt": "Dt", "time": "Time",
-           "cpu": "CPU", "tpcpu": "T/CPU", "spcpu": "S/CPU", "atoms": "Atoms", "temp": "Temp", "press": "Press",
+           "cpu": "CPU", "tpcpu": "T/CPU", "spcpu": "S/CPU", "cpuremain": "CPULeft", "atoms": "Atoms",
+           "temp": "Temp", "press": "Press",
            "pe": "PotEng", "ke": "KinEng", "etotal": "TotEng", "evdwl": "E_vdwl", "ecoul": "E_coul",
            "epair": "E_pair", "ebond": "E_bond", "eangle": "E_angle", "edihed": "E_dihed", "eimp": "E_impro",
            "emol": "E_mol", "elong": "E_long", "bonds": "Bonds", "vol": "Volume", "lx": "Lx", "ly": "Ly",
@@ -75,7 +76,9 @@ def _fnorm(sim):
 
 
 def _cpu(sim):
-    return time.perf_counter() - sim.run_wall_start if sim.running else 0.0
+    """Wall seconds since the run started, the largest over the ranks (so every rank takes the same
+    branch in a deck formula that reads it; collective)."""
+    return sim.par.max(time.perf_counter() - sim.run_wall_start) if sim.running else 0.0
 
 
 def _rate(sim, per):
@@ -84,10 +87,19 @@ def _rate(sim, per):
     last = sim.thermo.last_row if sim.thermo is not None else None
     if not sim.running or last is None:
         return 0.0
-    wall = time.perf_counter() - last[0]
+    wall = sim.par.max(time.perf_counter() - last[0])
     if wall <= 0:
         return 0.0
     return ((sim.time - last[2]) if per == "time" else (sim.step - last[1])) / wall
+
+
+def _cpuremain(sim):
+    """Estimated wall seconds left in this run: time so far scaled by the steps left over the steps
+    done (LAMMPS's cpuremain; 0 at the run's first step)."""
+    done = sim.step - sim.run_first
+    if not sim.running or done <= 0:
+        return 0.0
+    return _cpu(sim) * (sim.run_last - sim.step) / done
 
 
 KEYWORDS = {
@@ -99,6 +111,7 @@ KEYWORDS = {
     "cpu": _cpu,
     "tpcpu": lambda s: _rate(s, "time"),
     "spcpu": lambda s: _rate(s, "step"),
+    "cpuremain": _cpuremain,
     "atoms": lambda s: s.natoms,
     "temp": temperature,
     "press": pressure,
@@ -137,7 +150,7 @@ def value(sim, name, normalize=None):
     setting) divides extensive energies by the atom count."""
     if name not in KEYWORDS:
         raise KeyError(name)
-    if name not in ("step", "elapsed", "elaplong", "dt", "time", "cpu", "tpcpu", "spcpu"):
+    if name not in ("step", "elapsed", "elaplong", "dt", "time", "cpu", "tpcpu", "spcpu", "cpuremain"):
         sim.require_box(f"thermo keyword '{name}'")
     v = KEYWORDS[name](sim)
     if normalize is None:

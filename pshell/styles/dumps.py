@@ -95,6 +95,10 @@ class Dump:
             else:
                 raise NotImplementedInPshell(f"dump_modify {kw}")
 
+    def init(self, sim):
+        """At run set-up (and before a write_dump): resolve references to computes and fixes, which
+        may be defined after the dump (collective)."""
+
     def due(self, sim):
         on_grid = sim.step % self.every == 0 or (self.first and sim.step == sim.run_first)
         return on_grid and sim.step != self.last_step
@@ -137,7 +141,9 @@ class Dump:
 
 
 def expand_wildcards(sim, fields, local):
-    """``c_ID[*]`` / ``f_ID[*]`` -> one field per column, as LAMMPS writes them in the header."""
+    """``c_ID[*]`` / ``f_ID[*]`` -> one field per column, as LAMMPS writes them in the header.  Called
+    when a run starts, so the compute or fix may be defined later in the deck than the dump (a
+    ``store/local`` fix exists only once its bond style is set)."""
     out = []
     for f in fields:
         m = REF.match(f)
@@ -197,10 +203,13 @@ class DumpCustom(Dump):
 
     def __init__(self, sim, did, group, args):
         super().__init__(sim, did, group, args)
-        self.fields = expand_wildcards(sim, self.fields, local=False)
+        self.requested = list(self.fields)
         for f in self.fields:
             if f not in PERATOM and f != "proc" and not REF.match(f):
                 raise DeckError(f"dump {did} custom: unknown field '{f}'")
+
+    def init(self, sim):
+        self.fields = expand_wildcards(sim, self.requested, local=False)
 
     def columns(self, sim):
         p = sim.particles
@@ -266,10 +275,13 @@ class DumpLocal(Dump):
 
     def __init__(self, sim, did, group, args):
         super().__init__(sim, did, group, args)
-        self.fields = expand_wildcards(sim, self.fields, local=True)
+        self.requested = list(self.fields)
         for f in self.fields:
             if f != "index" and not REF.match(f):
                 raise DeckError(f"dump {did} local: unknown field '{f}' (expected index, c_ID[i] or f_ID[i])")
+
+    def init(self, sim):
+        self.fields = expand_wildcards(sim, self.requested, local=True)
 
     def gather(self, sim):
         cols = []
