@@ -422,3 +422,17 @@ def test_cpuremain_and_progress_line(rundir, monkeypatch):
         assert m and float(m.group(5)) > 0
     assert all(ln.startswith("#   progress") for ln in progress[-2:])    # inside the YAML block: comments
     assert not any(ln.startswith("#") for ln in progress[:-2])
+
+
+def test_fix_ave_time_of_an_extensive_compute_is_normalised_by_thermo(rundir):
+    """LAMMPS: f_ID takes the extensive flag of what it averages; thermo norm yes divides it by N."""
+    text = LJ + """compute k all reduce sumsq vx
+variable k equal c_k
+fix a all ave/time 1 1 1 c_k
+fix b all ave/time 1 1 1 v_k
+thermo_style custom step c_k f_a f_b
+thermo_modify norm yes format float %.17g
+run 5
+"""
+    for step, ck, fa, fb in thermo_rows(run_deck(text)):
+        assert ck > 0 and fa == ck and fb == pytest.approx(ck * 64, rel=1e-14)

@@ -165,7 +165,11 @@ class Thermo:
             fix = sim.fix_by_id(name)
             if fix is None:
                 raise DeckError(f"thermo keyword {kw}: no fix with ID '{name}'")
-            return fix.value(sim, idx)
+            v = fix.value(sim, idx)
+            extensive = getattr(fix, "extensive_value", None)     # fix ave/time of an extensive compute
+            if extensive is not None and extensive(sim, idx) and self.norm and sim.natoms:
+                v /= sim.natoms
+            return v
         try:
             v = sim.variables.evaluate(name, SimContext(sim))
         except KeyError:

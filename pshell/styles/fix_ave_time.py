@@ -274,6 +274,15 @@ class FixAveTime(Fix):
             fh.write(text)
 
     # ---- f_ID references ---------------------------------------------------------------------------------
+    def extensive_value(self, sim, index):
+        """True if ``f_ID[index]`` averages an extensive compute value (``compute reduce sum``), which
+        thermo then divides by the atom count under ``thermo_modify norm yes``, as LAMMPS does."""
+        if self.values is None:
+            return False
+        k = 0 if (index is None or self.mode == "vector") else index - 1
+        kind, name, _ = self.values[min(k, len(self.values) - 1)]
+        return kind == "c" and name in sim.computes and sim.computes[name].extensive
+
     def value(self, sim, index):
         if self.mode == "vector":
             if len(self.requested) != 1 or index is None:
