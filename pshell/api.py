@@ -16,6 +16,7 @@ epsilon/sigma); the docstrings name the kind of unit.  See docs/python.md for a 
 """
 
 import os
+import re
 from contextlib import contextmanager
 
 import numpy as np
@@ -30,6 +31,7 @@ PER_ATOM = {
     "coordination": ("coord", "-"), "rsurface": ("rsurface", "length"), "xref": ("xref", "length"),
 }
 WRITABLE = ("x", "v", "image", "mass", "phase")
+REFERENCE = re.compile(r"^([cfv])_([A-Za-z0-9_]+)(?:\[(\d+)\])?$")     # c_ID, c_ID[i], f_ID, f_ID[i], v_name
 
 # columns of the gathered bond table: (name, bond-table column, dtype)
 BOND_COLUMNS = (("id1", "tag1", np.int64), ("id2", "tag2", np.int64), ("type", "btype", np.int32),
@@ -220,10 +222,12 @@ class Simulation:
     # ---- per-atom arrays: gathered -----------------------------------------------------------------------
     def gather(self, name):
         """Per-atom array ``name`` of every atom, sorted by atom id, on rank 0 (``None`` on the
-        others); a copy.  Collective.  Names and shapes as in :meth:`local`."""
+        others); a copy.  Collective.  Names and shapes as in :meth:`local`, or a per-atom value of
+        the deck: ``c_ID`` / ``c_ID[i]`` (a per-atom compute such as ``nbond/atom`` or
+        ``rheo/property/atom``), ``f_ID`` / ``f_ID[i]`` (a fix's per-atom values), ``v_name`` (an
+        atom-style variable), evaluated now."""
         p = self.engine.particles
-        field = _field(name)
-        arr = getattr(p, field)[:p.nlocal]
+        arr = self.peratom(name) if REFERENCE.match(name) else getattr(p, _field(name))[:p.nlocal]
         rows = np.zeros(p.nlocal, dtype=[("id", np.int64), ("v", arr.dtype, arr.shape[1:])])
         rows["id"] = p.tag[:p.nlocal]
         rows["v"] = arr
@@ -231,6 +235,37 @@ class Simulation:
         if full is None:
             return None
         return full["v"][np.argsort(full["id"], kind="stable")]
+
+    def peratom(self, ref):
+        """This rank's owned-atom values (rows as :meth:`local`) of the deck's per-atom reference
+        ``ref``: ``c_ID``, ``c_ID[i]``, ``f_ID``, ``f_ID[i]`` or ``v_name`` (a new array, in the units
+        of the quantity).  Collective: computes may reduce ghost contributions."""
+        from .deck.context import SimContext, compute_value
+        sim = self.engine
+        m = REFERENCE.match(ref)
+        if m is None:
+            raise DeckError(f"'{ref}' is not a per-atom reference (expected c_ID, c_ID[i], f_ID, f_ID[i], v_name)")
+        kind, name, idx = m.groups()
+        idx = int(idx) if idx else None
+        if kind == "c":
+            if name not in sim.computes:
+                raise DeckError(f"{ref}: no compute with ID '{name}'")
+            value = compute_value(sim, sim.computes[name], idx)
+        elif kind == "f":
+            fix = sim.fix_by_id(name)
+            if fix is None:
+                raise DeckError(f"{ref}: no fix with ID '{name}'")
+            value = fix.peratom(sim)
+            if value.ndim == 2:
+                value = value[:, (idx or 1) - 1]
+        else:
+            try:
+                value = sim.variables.evaluate(name, SimContext(sim))
+            except KeyError:
+                raise DeckError(f"{ref}: no variable '{name}'") from None
+        if not isinstance(value, np.ndarray) or len(value) != sim.particles.nlocal:
+            raise DeckError(f"{ref} is a global value, not a per-atom one: read it with thermo('{ref}')")
+        return np.array(value, dtype=np.float64)
 
     def gather_ids(self):
         """Atom ids of every atom, sorted, on rank 0 (``None`` elsewhere); the rows of :meth:`gather`.
@@ -273,6 +308,18 @@ class Simulation:
         if full is None:
             return None
         return full[np.lexsort((full["id2"], full["id1"]))]
+
+    def local_bonds(self):
+        """This rank's bonds (rank-local, zero copy, read-only): ``{column: view}`` with the columns of
+        :meth:`bonds` over the rows of the bond table this rank owns, those whose lower-id atom it
+        owns, in table order.  Valid until the next command or run."""
+        b = self.engine.bonds
+        out = {}
+        for name, col, _ in BOND_COLUMNS:
+            view = getattr(b, col)[:b.n].view()
+            view.flags.writeable = False
+            out[name] = view
+        return out
 
     def broken_bonds(self):
         """Every broken-bond record of the run so far, on rank 0 (``None`` elsewhere), as a numpy

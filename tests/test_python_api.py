@@ -291,3 +291,32 @@ def test_the_documented_example_runs_as_written(tmp_path):
     assert len(broke) == 2 and "4-5" in broke[0] and "6-7" in broke[1]
     xs = [float(ln.rsplit("= ", 1)[1]) for ln in broke]
     assert xs[0] + xs[1] == pytest.approx(9.0, abs=1e-3)       # printed to 4 decimals
+
+
+def test_per_atom_values_of_the_deck_and_local_bonds():
+    """c_ID of nbond/atom, an atom-style variable and the rank-local bond rows against the gathered
+    bond table: the chain 1-2-3-...-10 has 2 bonds at its inner atoms and 1 at its ends."""
+    with quiet() as sim:
+        sim.commands_string(TWO_ATOMS.replace("create_atoms   1 single  0.5 0 0\ncreate_atoms   1 single -0.5 0 0\n",
+                                              "".join(f"create_atoms 1 single {i - 4.5} 0 0\n" for i in range(10)))
+                            .replace("create_bonds   single/bond 1 1 2\n",
+                                     "".join(f"create_bonds single/bond 1 {i} {i + 1}\n" for i in range(1, 10))))
+        sim.commands_list(["compute nb all nbond/atom", "variable twice atom 2*x", "variable g equal 1.0"])
+        sim.run(1)
+        nb, twice, x = sim.gather("c_nb"), sim.gather("v_twice"), sim.gather("x")
+        mine = sim.local_bonds()
+        assert set(mine) == {"id1", "id2", "type", "r0", "timer", "enabled", "force"}
+        owned = set(sim.local("id").tolist())
+        assert all(int(t) in owned for t in mine["id1"])          # a bond lives with its lower id
+        rows = COMM.allgather(np.column_stack([mine["id1"], mine["id2"]]))
+        table = sim.bonds()
+        with pytest.raises(pshell.DeckError, match="global value, not a per-atom one"):
+            sim.peratom("v_g")
+        with pytest.raises(pshell.DeckError, match="no compute with ID 'nope'"):
+            sim.gather("c_nope")
+    if COMM.Get_rank() == 0:
+        assert nb.tolist() == [1.0] + [2.0] * 8 + [1.0]
+        assert np.array_equal(twice, 2 * x[:, 0])
+        together = np.concatenate(rows)
+        together = together[np.lexsort((together[:, 1], together[:, 0]))]
+        assert np.array_equal(together, np.column_stack([table["id1"], table["id2"]]))
