@@ -320,3 +320,12 @@ def test_per_atom_values_of_the_deck_and_local_bonds():
         together = np.concatenate(rows)
         together = together[np.lexsort((together[:, 1], together[:, 0]))]
         assert np.array_equal(together, np.column_stack([table["id1"], table["id2"]]))
+
+
+def test_loops_in_a_command_block_but_not_in_a_single_command():
+    with quiet() as sim:
+        sim.commands_string('variable a loop 4\nvariable sum equal 0\nlabel l\n'
+                            'variable sum equal ${sum}+$a\nnext a\njump SELF l\n')
+        assert sim.thermo("v_sum") == 10.0        # 1 + 2 + 3 + 4
+        with pytest.raises(pshell.DeckError, match="jump works inside a deck file or deck text"):
+            sim.command("jump SELF l")
