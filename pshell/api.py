@@ -156,7 +156,7 @@ class Simulation:
         ``v_name`` ...; any keyword ``thermo_style custom`` accepts), normalised as thermo prints it
         (``thermo_modify norm``), in the deck's units.  Collective; same value on all ranks."""
         self.engine.settle()
-        return self.session.sim.thermo.value_of(keyword)
+        return self.engine.thermo.value_of(keyword)
 
     def last_thermo(self):
         """The last thermo row printed: ``{header: value}`` in column order, keyed by the printed
@@ -183,7 +183,7 @@ class Simulation:
         of atoms owned by other ranks or of periodic images (positions shifted by a box length),
         as of the last step or list build, stale after a command that changed the state.  The view
         is valid until the next command or run (arrays may be reallocated).  Names: ``id type mask
-        x v f image mass phase status coordination rsurface xref``; ``x v f xref`` are (n, 3),
+        x v f image mass phase status coordination rsurface xref``; ``x v f image xref`` are (n, 3),
         the others (n,)."""
         p = self.engine.particles
         arr = getattr(p, _field(name))[:p.nall if ghosts else p.nlocal]
