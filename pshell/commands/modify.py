@@ -6,7 +6,9 @@ from ..deck.args import need, to_float, to_int, yes_no
 from ..deck.context import SimContext
 from ..deck.expression import ExpressionError
 from ..errors import DeckError, NotImplementedInPshell
+from ..random_park import GAUSSIAN, UNIFORM, check_seed, triples_by_coordinate, triples_by_tag, triples_in_sequence
 from ..state.atom_style import has_phase
+from ..styles.compute_temp import ComputeTemp, group_temperature
 from . import command
 from .setup import get_region
 
@@ -206,31 +208,79 @@ def displace_atoms(deck, args):
 
 
 # ---- velocity ------------------------------------------------------------------------------------------------
-def _splitmix(z):
-    """Counter-based 64-bit hash (splitmix64), vectorised over a uint64 array."""
-    z = z + np.uint64(0x9E3779B97F4A7C15)
-    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-    return z ^ (z >> np.uint64(31))
+# LAMMPS's velocity.cpp: loop local discards WARMUP draws; group.cpp: EPSILON decides whether the
+# inertia tensor is inverted or diagonalised in zero_rotation.
+LOCAL_WARMUP = 100
+INERTIA_EPSILON = 1.0e-6
+MAX_LOOP_ALL_ATOMS = 2**31 - 1
+VELOCITY_ARGS = {"set": 3, "create": 2, "ramp": 6, "zero": 1, "scale": 1}
 
 
-def _uniform(keys, seed, stream):
-    """Uniform [0, 1) numbers from keys (uint64 array): the same key gives the same number on any rank."""
-    with np.errstate(over="ignore"):
-        h = _splitmix(keys ^ _splitmix(np.array([seed * 7919 + stream], dtype=np.uint64)))
-    return (h >> np.uint64(11)).astype(np.float64) * (1.0 / 9007199254740992.0)
+def _velocity_options(deck, opts):
+    """The keyword/value pairs after the style's arguments, with LAMMPS's defaults and checks."""
+    o = {"dist": "uniform", "sum": False, "mom": True, "rot": False, "loop": "all", "units": "lattice",
+         "temp": None, "bias": False}
+    choices = {"dist": ("uniform", "gaussian"), "loop": ("all", "local", "geom"), "units": ("box", "lattice")}
+    for i in range(0, len(opts), 2):
+        kw = opts[i]
+        if i + 1 >= len(opts):
+            raise DeckError(f"velocity: keyword '{kw}' needs a value")
+        val = opts[i + 1]
+        if kw in choices:
+            if val not in choices[kw]:
+                raise DeckError(f"velocity: expected {' or '.join(choices[kw])} after {kw}, got '{val}'")
+            o[kw] = val
+        elif kw in ("sum", "mom", "rot", "bias"):
+            o[kw] = yes_no(val, f"velocity {kw}")
+        elif kw == "temp":
+            o["temp"] = _temperature_compute(deck.sim, val)
+        elif kw == "rigid":
+            raise NotImplementedInPshell("velocity keyword rigid")
+        else:
+            raise DeckError(f"velocity: unknown keyword '{kw}' (expected dist, sum, mom, rot, temp, bias, loop, "
+                            f"rigid or units)")
+    if o["bias"]:
+        if o["temp"] is None:
+            raise DeckError("velocity: bias yes needs a temperature compute given by the temp keyword")
+        raise DeckError(f"velocity: compute {o['temp'].id} ({o['temp'].style}) does not calculate a velocity bias "
+                        f"(pshell has no biased temperature computes)")
+    return o
 
 
-def _group_temperature(sim, sel):
-    p = sim.particles
-    v = p.v[:p.nlocal][sel]
-    mv2 = float(sim.par.sum(float((p.mass[:p.nlocal][sel] * (v * v).sum(axis=1)).sum())))
-    ngroup = int(sim.par.sum(int(np.count_nonzero(sel))))
-    dof = sim.dimension * ngroup - sim.dimension
-    return (sim.units.mvv2e * mv2 / (dof * sim.units.boltz) if dof > 0 else 0.0), ngroup
+def _temperature_compute(sim, cid):
+    """The compute named by ``velocity ... temp ID``; it must compute a temperature."""
+    c = sim.computes.get(cid)
+    if c is None:
+        raise DeckError(f"velocity temp: no compute with ID '{cid}'")
+    if not isinstance(c, ComputeTemp):
+        raise DeckError(f"velocity temp: compute {cid} ({c.style}) does not compute a temperature")
+    return c
+
+
+def _temperature(deck, o, group, groupbit):
+    """Temperature for rescaling: the ``temp`` compute's, or the velocity group's (collective)."""
+    c = o["temp"]
+    if c is None:
+        return group_temperature(deck.sim, groupbit)[0]
+    if c.group != group:
+        deck.out.warning("Mismatch between velocity and compute groups")
+    return c.scalar(deck.sim)
+
+
+def _rescale(sim, sel, t_old, t_new, what):
+    """Scale the selected velocities by sqrt(t_new / t_old), as LAMMPS (which refuses t_old = 0)."""
+    if t_old == 0.0:
+        raise DeckError(f"velocity {what}: cannot rescale a temperature of 0 (the group has no kinetic energy "
+                        f"or fewer than 2 atoms)")
+    sim.particles.v[:sim.particles.nlocal][sel] *= np.sqrt(t_new / t_old)
+
+
+def _group_count(sim, sel):
+    return int(sim.par.sum(int(np.count_nonzero(sel))))
 
 
 def _zero_momentum(sim, sel):
+    """Subtract the group's centre-of-mass velocity (collective)."""
     p = sim.particles
     n = p.nlocal
     m = p.mass[:n][sel]
@@ -238,8 +288,93 @@ def _zero_momentum(sim, sel):
     acc[0] = m.sum()
     acc[1:] = (m[:, None] * p.v[:n][sel]).sum(axis=0)
     acc = sim.par.sum(acc)
-    if acc[0] > 0:
-        p.v[:n][sel] -= acc[1:] / acc[0]
+    if acc[0] <= 0:
+        raise DeckError("velocity: cannot zero the momentum of a group with no atoms")
+    p.v[:n][sel] -= acc[1:] / acc[0]
+
+
+def _omega(angmom, inertia):
+    """Angular velocity from L = I w, as LAMMPS's Group::omega: I inverted when its determinant
+    exceeds INERTIA_EPSILON, otherwise w from the principal axes, ignoring moments below
+    INERTIA_EPSILON times the largest (a line of atoms)."""
+    det = np.linalg.det(inertia)
+    if det > INERTIA_EPSILON:
+        return np.linalg.solve(inertia, angmom)
+    moments, axes = np.linalg.eigh(inertia)
+    keep = moments >= INERTIA_EPSILON * moments.max()
+    w = np.zeros(3)
+    for k in np.flatnonzero(keep):
+        w += (angmom @ axes[:, k]) / moments[k] * axes[:, k]
+    return w
+
+
+def _zero_rotation(sim, sel):
+    """Subtract the group's rigid rotation w x (r - r_cm), with unwrapped positions (collective)."""
+    p = sim.particles
+    n = p.nlocal
+    m = p.mass[:n][sel]
+    xu = p.x[:n][sel] + p.image[:n][sel] * sim.box.prd
+    v = p.v[:n][sel]
+    acc = sim.par.sum(np.concatenate(([m.sum()], (m[:, None] * xu).sum(axis=0))))
+    if acc[0] <= 0:
+        raise DeckError("velocity: cannot zero the angular momentum of a group with no atoms")
+    d = xu - acc[1:] / acc[0]
+    md = m[:, None] * d
+    inertia_local = -(md[:, :, None] * d[:, None, :]).sum(axis=0)
+    inertia_local[np.diag_indices(3)] += (md * d).sum()
+    sums = sim.par.sum(np.concatenate((np.cross(md, v).sum(axis=0), inertia_local.ravel())))
+    w = _omega(sums[:3], sums[3:].reshape(3, 3))
+    p.v[:n][sel] -= np.cross(w, d)
+
+
+def _random_triples(sim, sel, seed, o):
+    """(count of sel, 3) LAMMPS random numbers for the selected owned atoms, in owned-row order."""
+    p = sim.particles
+    n = p.nlocal
+    dist = GAUSSIAN if o["dist"] == "gaussian" else UNIFORM
+    if o["loop"] == "all":
+        sim.update_natoms()
+        if sim.natoms > MAX_LOOP_ALL_ATOMS:
+            raise DeckError(f"velocity create loop all: {sim.natoms} atoms are more than {MAX_LOOP_ALL_ATOMS} "
+                            f"(use loop geom)")
+        if sim.maxtag != sim.natoms:
+            raise DeckError(f"velocity create loop all: atom IDs must be consecutive 1..N (largest ID {sim.maxtag}, "
+                            f"{sim.natoms} atoms); use loop geom")
+        return triples_by_tag(seed, sim.natoms, p.tag[:n], dist)[sel]
+    if o["loop"] == "geom":
+        return triples_by_coordinate(seed, p.x[:n][sel], dist)
+    rows = np.flatnonzero(sel)
+    by_tag = np.argsort(p.tag[:n][rows], kind="stable")
+    check_seed(seed + sim.par.rank, "velocity create loop local: seed + rank")
+    out = np.empty((len(rows), 3))
+    out[by_tag] = triples_in_sequence(seed + sim.par.rank, len(rows), dist, warmup=LOCAL_WARMUP)
+    return out
+
+
+def _create(deck, group, sel, pos, o):
+    """``velocity GROUP create T SEED``: LAMMPS's Velocity::create step by step (collective)."""
+    sim = deck.sim
+    p = sim.particles
+    n = p.nlocal
+    t_target = to_float(pos[0], "temperature")
+    if t_target < 0:
+        raise DeckError(f"velocity create: temperature must be >= 0, got {t_target:g}")
+    seed = to_int(pos[1], "random seed")
+    check_seed(seed, "velocity create")
+    if _group_count(sim, sel) == 0:
+        raise DeckError(f"velocity create: group {group} has no atoms")
+    vhold = p.v[:n].copy() if o["sum"] else None
+    new = _random_triples(sim, sel, seed, o) / np.sqrt(p.mass[:n][sel])[:, None]
+    if sim.dimension == 2:
+        new[:, 2] = 0.0
+    p.v[:n][sel] = new
+    if o["mom"]:
+        _zero_momentum(sim, sel)
+    if o["rot"]:
+        _zero_rotation(sim, sel)
+    _rescale(sim, sel, _temperature(deck, o, group, sim.groups.bit(group)), t_target, "create")
+    if vhold is not None:
+        p.v[:n][sel] += vhold[sel]
 
 
 @command("velocity")
@@ -249,35 +384,14 @@ def velocity(deck, args):
     sim.require_box("velocity")
     p = sim.particles
     n = p.nlocal
-    sel = (p.mask[:n] & sim.groups.bit(args[0])) != 0
+    group = args[0]
+    sel = (p.mask[:n] & sim.groups.bit(group)) != 0
     style = args[1]
-    nfixed = {"set": 3, "create": 2, "ramp": 6, "zero": 1, "scale": 1}.get(style)
+    nfixed = VELOCITY_ARGS.get(style)
     if nfixed is None:
         raise DeckError(f"velocity: expected set, create, ramp, zero or scale, got '{style}'")
     need(args, 2 + nfixed, f"velocity group {style} with {nfixed} values")
-    pos, opts = args[2:2 + nfixed], args[2 + nfixed:]
-    o = {"dist": "uniform", "sum": False, "mom": True, "rot": False, "loop": "all", "units": "lattice"}
-    i = 0
-    while i < len(opts):
-        kw = opts[i]
-        if i + 1 >= len(opts):
-            raise DeckError(f"velocity: keyword '{kw}' needs a value")
-        val = opts[i + 1]
-        if kw == "dist" and val in ("uniform", "gaussian"):
-            o["dist"] = val
-        elif kw in ("sum", "mom", "rot"):
-            o[kw] = yes_no(val, kw)
-        elif kw == "loop" and val in ("all", "local", "geom"):
-            o["loop"] = val
-        elif kw == "units" and val in ("box", "lattice"):
-            o["units"] = val
-        elif kw in ("temp", "bias", "rigid"):
-            raise NotImplementedInPshell(f"velocity keyword {kw}")
-        else:
-            raise DeckError(f"velocity: bad keyword or value '{kw} {val}'")
-        i += 2
-    if o["rot"]:
-        raise NotImplementedInPshell("velocity rot yes")
+    pos, o = args[2:2 + nfixed], _velocity_options(deck, args[2 + nfixed:])
     scale = sim.lattice.spacing() if o["units"] == "lattice" else np.ones(3)
     v = p.v[:n]
     if style == "set":
@@ -308,43 +422,14 @@ def velocity(deck, args):
         if pos[0] == "linear":
             _zero_momentum(sim, sel)
         elif pos[0] == "angular":
-            raise NotImplementedInPshell("velocity zero angular")
+            _zero_rotation(sim, sel)
         else:
             raise DeckError(f"velocity zero: expected linear or angular, got '{pos[0]}'")
-    elif style in ("create", "scale"):
+    elif style == "create":
+        _create(deck, group, sel, pos, o)
+    else:
         t_target = to_float(pos[0], "temperature")
         if t_target < 0:
-            raise DeckError(f"velocity {style}: temperature must be >= 0, got {t_target:g}")
-        if style == "create":
-            seed = to_int(pos[1], "random seed")
-            if seed <= 0:
-                raise DeckError(f"velocity create: seed must be a positive integer, got {seed}")
-            if o["loop"] == "geom":
-                keys = (np.ascontiguousarray(p.x[:n]).view(np.uint64) * np.uint64(0x100000001B3)).sum(axis=1) \
-                    if n else np.zeros(0, dtype=np.uint64)
-            elif o["loop"] == "all":
-                keys = p.tag[:n].astype(np.uint64)
-            else:
-                keys = (p.tag[:n].astype(np.uint64) + np.uint64(sim.par.rank) * np.uint64(1 << 40))
-            comps = []
-            for d in range(3):
-                if o["dist"] == "uniform":
-                    comps.append(_uniform(keys, seed, d) - 0.5)
-                else:
-                    u1 = np.maximum(_uniform(keys, seed, 10 + d), 1e-300)
-                    u2 = _uniform(keys, seed, 20 + d)
-                    comps.append(np.sqrt(-2.0 * np.log(u1)) * np.cos(2.0 * np.pi * u2))
-            new = np.stack(comps, axis=1) / np.sqrt(p.mass[:n])[:, None]
-            if sim.dimension == 2:
-                new[:, 2] = 0.0
-            if o["sum"]:
-                v[sel] += new[sel]
-            else:
-                v[sel] = new[sel]
-            if o["mom"]:
-                _zero_momentum(sim, sel)
-        t_now, _ = _group_temperature(sim, sel)
-        if t_now > 0:
-            v[sel] *= np.sqrt(t_target / t_now)
+            raise DeckError(f"velocity scale: temperature must be >= 0, got {t_target:g}")
+        _rescale(sim, sel, _temperature(deck, o, group, sim.groups.bit(group)), t_target, "scale")
     sim.invalidate(rebuild=False, forces=True)
-
