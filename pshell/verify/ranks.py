@@ -3,10 +3,14 @@
 
 Agreement against 1 rank: max |dx| of the final positions (last snapshot of the deck's atom dump, by
 id), the thermo rows (step and bond counts of every thermo line), and the broken-bond records of
-``broken_bonds.h5`` (id1, id2, step identical; midpoints within round-off).
+``broken_bonds.h5`` (id1, id2, step; midpoints).  A record that breaks on another step at N ranks is
+examined by :func:`near_ties`: the deck is run again at 1 and N ranks with both atoms of each such
+bond dumped every step, which gives the bond's strain against its eps_c at the steps in question and
+how far apart the two runs' positions of those atoms were then.
 """
 
 import os
+import re
 import tempfile
 
 import numpy as np
@@ -16,7 +20,8 @@ from . import common
 EXAMPLE_RUNS = {
     "oxidize_tear_3d": (common.OXIDIZE_DECK, "tear.atoms.dump",
                         dict(nx=10, ny=5, nz=5, tform=0.25, nform=60, npull=400, vpull=0.5, nthermo=10, ndump=460)),
-    "sheet_tear_2d": (common.SHEET_DECK, "sheet.atoms.dump", dict(nx=30, ny=12, nsteps=2000, ndump=100)),
+    # the deck's default size, as a user runs it
+    "sheet_tear_2d": (common.SHEET_DECK, "sheet.atoms.dump", dict(nx=60, ny=24, nsteps=4000, ndump=100)),
 }
 RANKS = (1, 2, 3, 4)
 
@@ -73,8 +78,115 @@ def compare(ref, r):
                    records_identical=(a is None and b is None), rec_dx=0.0)
     else:
         same = len(a) == len(b) and all(np.array_equal(a[c], b[c]) for c in ("id1", "id2", "time"))
-        dx = max(float(np.abs(a[c] - b[c]).max()) for c in ("x", "y", "z")) if same and len(a) else 0.0
-        out.update(nrec=len(a), nrec_ref=len(b), records_identical=same, rec_dx=dx)
+        out.update(nrec=len(a), nrec_ref=len(b), records_identical=same, rec_dx=midpoint_difference(b, a),
+                   differing=[] if same else differing_records(b, a))
+    return out
+
+
+def _breaks(rec):
+    """{(id1, id2, k): (step, midpoint (3,))} of the k-th break (in time) of each pair."""
+    out, seen = {}, {}
+    for row in np.sort(rec, order=["time", "id1", "id2"]):
+        pair = (int(row["id1"]), int(row["id2"]))
+        k = seen.get(pair, 0)
+        seen[pair] = k + 1
+        out[pair + (k,)] = (int(row["time"]), np.array([row["x"], row["y"], row["z"]]))
+    return out
+
+
+def midpoint_difference(ref, rec):
+    """Largest midpoint difference over the breaks both runs have on the same step (0 if none)."""
+    a, b = _breaks(ref), _breaks(rec)
+    return max((float(np.abs(a[k][1] - b[k][1]).max()) for k in a if k in b and a[k][0] == b[k][0]), default=0.0)
+
+
+def differing_records(ref, rec):
+    """[(id1, id2, step at 1 rank or None, step at N ranks or None)] for breaks that differ."""
+    a = {k: v[0] for k, v in _breaks(ref).items()}
+    b = {k: v[0] for k, v in _breaks(rec).items()}
+    return sorted(((i, j, a.get((i, j, k)), b.get((i, j, k))) for (i, j, k) in set(a) | set(b)
+                   if a.get((i, j, k)) != b.get((i, j, k))), key=lambda r: min(s for s in r[2:] if s is not None))
+
+
+# ---- near ties: why a break moved to another step -------------------------------------------------------------
+def _eps_c(deck):
+    """{bond type: eps_c} from the deck's literal ``bond_coeff T k eps_c gamma`` lines."""
+    out = {}
+    for m in re.finditer(r"^bond_coeff\s+(\d+)\s+\S+\s+(\S+)", open(deck).read(), flags=re.M):
+        out[int(m.group(1))] = float(m.group(2))
+    return out
+
+
+def _diagnostic_deck(deck, base, tags):
+    """A copy of ``deck`` that also dumps the atoms ``tags`` (positions) and their bonds (type, r0) every
+    step, from before its first run on."""
+    lines = (f"group near_ties id {' '.join(str(t) for t in sorted(tags))}\n"
+             "compute near_r0 near_ties bond/local b1\n"
+             "compute near_bt near_ties property/local batom1 batom2 btype\n"
+             "dump near_x near_ties custom 1 near_ties.atoms id x y z\n"
+             "dump_modify near_x sort id format float %.17g\n"
+             "dump near_b near_ties local 1 near_ties.bonds c_near_bt[1] c_near_bt[2] c_near_bt[3] c_near_r0\n"
+             "dump_modify near_b format float %.17g\n")
+    text = open(deck).read()
+    new, n = re.subn(r"^(run\s)", lambda m: lines + m.group(1), text, count=1, flags=re.M)
+    if n != 1:
+        raise RuntimeError(f"{deck}: expected a run command")
+    path = os.path.join(base, "near_ties_" + os.path.basename(deck))
+    with open(path, "w") as fh:
+        fh.write(new)
+    return path
+
+
+def _strain_series(d):
+    """{(id1, id2): {step: (strain, x1, x2)}} from a diagnostic run: the strain |r - r0| / r0 at every step
+    from the dumped positions, with r0 of the bond's last listing (it is no longer listed once broken)."""
+    from ..io.dumpfile import read_dump
+    xs = {step: {int(r[cols.index("id")]): r[[cols.index(c) for c in ("x", "y", "z")]] for r in rows}
+          for step, cols, rows in read_dump(os.path.join(d, "near_ties.atoms"))}
+    r0s, btypes, out = {}, {}, {}
+    for step, _, rows in read_dump(os.path.join(d, "near_ties.bonds")):
+        for i, j, t, r0 in rows[:, -4:]:
+            key = (int(i), int(j))
+            btypes[key] = int(t)
+            if r0 > 0:
+                r0s[key] = r0
+        for key in r0s:
+            x1, x2 = xs[step][key[0]], xs[step][key[1]]
+            out.setdefault(key, {})[step] = (abs(float(np.sqrt(((x1 - x2) ** 2).sum())) - r0s[key]) / r0s[key], x1, x2)
+    return out, btypes
+
+
+def near_ties(deck, variables, differing, base):
+    """``differing`` = {N: [(id1, id2, step1, stepN)]} of breaks that moved between 1 and N ranks.  For each:
+    the bond's strain minus eps_c at those steps, at 1 and at N ranks (``margin1``, ``marginN``, one value per
+    step in ``steps``), and ``dx``, the largest difference of its two atoms' positions between the runs at those
+    steps.  Runs the diagnostic deck once at 1 rank and once at each N."""
+    tags = {t for recs in differing.values() for rec in recs for t in rec[:2]}
+    deck = _diagnostic_deck(deck, base, tags)
+    series = {}
+    for n in [1] + sorted(differing):
+        d = os.path.join(base, f"near-ties-{os.path.basename(deck)}-n{n}")
+        os.makedirs(d)
+        proc, _ = common.run_cli(_args(deck, variables), n, d)
+        if proc.returncode != 0:
+            raise RuntimeError(f"near-tie run at {n} ranks failed: {proc.stderr[-2000:]}")
+        series[n] = _strain_series(d)
+    eps = _eps_c(deck)
+    out = {}
+    for n, recs in differing.items():
+        rows = []
+        for i, j, s1, sn in recs:
+            steps = sorted(s for s in (s1, sn) if s is not None)
+            ec = eps.get(series[1][1].get((i, j)))
+            row = dict(id1=i, id2=j, step1=s1, stepN=sn, steps=steps, eps_c=ec)
+            for m, tag in ((1, "1"), (n, "N")):
+                e = series[m][0].get((i, j), {})
+                row[f"margin{tag}"] = [None if s not in e or ec is None else e[s][0] - ec for s in steps]
+            a, b = series[1][0].get((i, j), {}), series[n][0].get((i, j), {})
+            row["dx"] = max((float(np.abs(np.concatenate(a[s][1:]) - np.concatenate(b[s][1:])).max())
+                             for s in steps if s in a and s in b), default=None)
+            rows.append(row)
+        out[n] = rows
     return out
 
 
@@ -116,6 +228,10 @@ def _collect(base, log):
             runs[n] = read_run(d, dumpname)
             walls[n] = wall
         rows = {n: dict(compare(runs[1], runs[n]), wall=walls[n]) for n in RANKS}
+        differing = {n: r["differing"] for n, r in rows.items() if r.get("differing")}
+        if differing:
+            for n, ties in near_ties(deck, variables, differing, base).items():
+                rows[n]["near_ties"] = ties
         # --check at 2 ranks
         d = os.path.join(base, f"{name}-check")
         os.makedirs(d)

@@ -480,6 +480,48 @@ bond and agree exactly).
     return "\n".join(out)
 
 
+def near_tie_sentences(rk):
+    """One sentence per break that moved to another step at some rank count, with its measured strain margins."""
+    out = []
+    for name, d in rk.items():
+        for n, r in d["rows"].items():
+            for t in r.get("near_ties", []):
+                steps = t["steps"]
+                m1 = ", ".join(f"{fmt(m)} at step {s}" for m, s in zip(t["margin1"], steps) if m is not None)
+                mn = ", ".join(f"{fmt(m)} at step {s}" for m, s in zip(t["marginN"], steps) if m is not None)
+                out.append(f"`{name}` at {n} ranks: bond {t['id1']}-{t['id2']} breaks at step {t['step1']} on 1 rank "
+                           f"and at step {t['stepN']} on {n} ranks; its strain minus eps_c (= {t['eps_c']}) is {m1} "
+                           f"on 1 rank and {mn} on {n} ranks, while the two runs' positions of its atoms differ by "
+                           f"{fmt(t['dx'])} at those steps.")
+    return out
+
+
+def ranks_discussion(rk):
+    """What holds across rank counts, built from the measured rows."""
+    L = []
+    exact = [name for name, d in rk.items() if all(r["max_dx"] == 0 for r in d["rows"].values())]
+    inexact = {name: max((r["max_dx"], n) for n, r in d["rows"].items()) for name, d in rk.items() if name not in exact}
+    if exact:
+        L.append(f"{', '.join(f'`{e}`' for e in exact)} agree{'s' if len(exact) == 1 else ''} bit for bit at every "
+                 f"rank count.")
+    for name, (dx, n) in inexact.items():
+        L.append(f"`{name}` agrees to round-off that its tear amplifies (final positions up to {fmt(dx)} apart, at "
+                 f"{n} ranks): the sum of the bond forces on an atom is taken in a different order when its bonds "
+                 f"are split between ranks (SPEC 9 promises agreement to round-off, not bitwise).")
+    ties = near_tie_sentences(rk)
+    nbad = sum(len(r.get("differing", [])) for d in rk.values() for r in d["rows"].values())
+    if not nbad:
+        L.append("Every record (which bond, which step) is identical at every rank count.")
+    else:
+        L.append(f"Records are identical except {nbad} break(s) that happened on another step. The break test "
+                 f"|r - r0| / r0 > eps_c is the same at every rank count, but it reads positions that differ between "
+                 f"decompositions by the round-off above, so a bond whose strain passes eps_c by less than that "
+                 f"difference can break one step earlier or later. Measured (`pshell/verify/ranks.py` re-runs the "
+                 f"deck at 1 and N ranks and dumps both atoms of each such bond every step):")
+        L += [f"* {t}" for t in ties]
+    return "\n".join(L)
+
+
 def section_ranks(rk, chk):
     out = ["## 5. Rank-count agreement\n",
            "Every deck in `examples/`, run as `mpirun -n N .venv/bin/python -m pshell DECK -var ...` at N = 1, 2, 3 "
@@ -499,11 +541,7 @@ def section_ranks(rk, chk):
     out.append(table(["deck", "ranks", "max abs(dx) final positions vs 1 rank", "thermo counts identical",
                       "thermo lines", "records identical (id1 id2 step)", "records (N / 1 rank)",
                       "max midpoint difference", "wall incl. MPI start (s)"], rows))
-    out.append("""
-The oxidized block agrees bit for bit at every rank count; the torn sheet agrees to round-off, which the
-tear amplifies to the numbers shown (the sum of the bond forces on an atom is taken in a different order when
-its bonds are split between ranks, SPEC 9), while every record (which bond, which step) is identical.
-""")
+    out.append("\n" + ranks_discussion(rk) + "\n")
     out.append("## 6. Invariant mode (`--check`)\n")
     rows = []
     for name, d in rk.items():
@@ -572,6 +610,10 @@ def summary(conv, stab, lam, rk, ext):
     ox = [max(r["unchanged"]["dx"], r["unchanged"]["dv"], r["unchanged"]["df"]) for r in lam if "shifted" not in r]
     worst = max((r["max_dx"], name, n) for name, d in rk.items() for n, r in d["rows"].items())
     recs = all(r["records_identical"] for d in rk.values() for r in d["rows"].values())
+    moved = sum(len(r.get("differing", [])) for d in rk.values() for r in d["rows"].values())
+    # the margins at the first of the two steps, where one run breaks the bond and the other does not
+    tie = max((abs(m) for d in rk.values() for r in d["rows"].values() for t in r.get("near_ties", [])
+               for m in (t["margin1"][0], t["marginN"][0]) if m is not None), default=None)
     r1 = ext.get(("velocity_ghosts", 1), {}).get("result") or {}
     r2 = ext.get(("velocity_ghosts", 2), {}).get("result") or {}
     bug = ""
@@ -594,7 +636,7 @@ def summary(conv, stab, lam, rk, ext):
 * **LAMMPS** (section 4): bit-for-bit agreement (largest difference {fmt(max(sh + ox))}) wherever both codes enable
   on the same step; the remaining differences are the documented one-step enabling offset of `create_bonds`
   bonds and pshell keeping pending bonds with a solid end.
-* **Ranks** (section 5): records identical at 1-4 ranks: {'yes' if recs else 'NO'}; largest final-position
+* **Ranks** (section 5): records identical at 1-4 ranks: {'yes' if recs else f'all but {moved} break(s) that moved by a step, each within {fmt(tie)} of eps_c'}; largest final-position
   difference {fmt(worst[0])} (`{worst[1]}`, {worst[2]} ranks).
 {bug}"""
 
