@@ -194,3 +194,14 @@ def test_velocity_zero_angular_removes_the_angular_momentum():
         assert np.abs(angmom).max() < 1e-13
     finally:
         s.close()
+
+
+def test_loop_local_accepts_the_largest_seed_at_any_rank_count():
+    """LAMMPS seeds rank r with SEED + r; pshell wraps past 2147483646, so the verdict does not depend on the
+    rank count (rank 0 still uses SEED itself, as LAMMPS)."""
+    s = session(cases.SCENES["sc"] + "velocity all create 1.0 2147483646 loop local\n")
+    try:
+        v = velocities_by_tag(s.sim)
+        assert len(np.unique(v, axis=0)) == len(v) == 24
+    finally:
+        s.close()

@@ -6,7 +6,8 @@ from ..deck.args import need, to_float, to_int, yes_no
 from ..deck.context import SimContext
 from ..deck.expression import ExpressionError
 from ..errors import DeckError, NotImplementedInPshell
-from ..random_park import GAUSSIAN, UNIFORM, check_seed, triples_by_coordinate, triples_by_tag, triples_in_sequence
+from ..random_park import (GAUSSIAN, LARGEST_SEED, UNIFORM, check_seed, triples_by_coordinate, triples_by_tag,
+                           triples_in_sequence)
 from ..state.atom_style import has_phase
 from ..styles.compute_temp import ComputeTemp, group_temperature
 from . import command
@@ -345,9 +346,10 @@ def _random_triples(sim, sel, seed, o):
         return triples_by_coordinate(seed, p.x[:n][sel], dist)
     rows = np.flatnonzero(sel)
     by_tag = np.argsort(p.tag[:n][rows], kind="stable")
-    check_seed(seed + sim.par.rank, "velocity create loop local: seed + rank")
+    # LAMMPS seeds rank r with SEED + r; wrapping past the largest seed keeps every seed valid at any rank count
+    rank_seed = (seed + sim.par.rank - 1) % LARGEST_SEED + 1
     out = np.empty((len(rows), 3))
-    out[by_tag] = triples_in_sequence(seed + sim.par.rank, len(rows), dist, warmup=LOCAL_WARMUP)
+    out[by_tag] = triples_in_sequence(rank_seed, len(rows), dist, warmup=LOCAL_WARMUP)
     return out
 
 
