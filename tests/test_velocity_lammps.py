@@ -2,7 +2,7 @@
 
 The references (tests/data/velocity_lammps/refs.npz) are LAMMPS 22 Jul 2025 update 4's velocities
 for the scenes and commands of tests/data/velocity_lammps/cases.py (fcc 500 atoms, sc 24 atoms with
-two masses, 2d sq 30 atoms; two seeds; loop all/local/geom, dist uniform/gaussian, mom, rot, sum,
+two masses, 2d sq 30 atoms, a 6-atom line whose inertia tensor is singular; two seeds; loop all/local/geom, dist uniform/gaussian, mom, rot, sum,
 temp, a sub-group), made by make_refs.py there.  Tolerance 1e-14 absolute on velocities of order 1:
 the random numbers are bit-identical, so what remains is the order of the global sums behind the
 momentum, angular momentum and temperature (a few ulp).  Under ``--with-mpi`` (2 ranks) the

@@ -37,6 +37,16 @@ create_atoms 1 box
 mass 1 2.0
 region low block INF INF INF 2.4 INF INF
 """,
+    # 6 atoms on a line: a singular inertia tensor (rot yes takes LAMMPS's principal-axes branch)
+    "line": """units lj
+atom_style atomic
+lattice sc 1.0
+region box block 0 6 0 1 0 1
+create_box 1 box
+create_atoms 1 box
+mass 1 1.0
+region low block INF 2.5 INF INF INF INF
+""",
 }
 GROUPS = """group low region low
 compute tlow low temp
@@ -60,10 +70,11 @@ CASES = {
 }
 # the 500-atom scene is checked on fewer cases to keep the stored references small
 FCC_CASES = ("all_uniform", "all_gaussian_nomom", "local_uniform", "geom_uniform", "geom_gaussian_nomom")
+LINE_CASES = ("all_gaussian_rot", "local_gaussian_rot", "geom_uniform_rot", "group_geom_gaussian_rot")
 
 
 def cases_of(scene):
-    return FCC_CASES if scene == "fcc" else tuple(CASES)
+    return {"fcc": FCC_CASES, "line": LINE_CASES}.get(scene, tuple(CASES))
 
 
 def case_commands(case, seed):
