@@ -6,7 +6,10 @@ reads it and broadcasts it), and without one there either (a terminal, an empty 
 the built-in default scene (``pshell/scenes/oxidize_tear.in``).  Works the same under
 ``mpirun -n N`` and ``python -m mpi4py -m pshell``.  Errors print one line (``ERROR: file:line:
 command: what was expected``) and every rank exits with status 1; an unexpected exception on one rank
-prints its traceback and aborts the MPI job, so nothing hangs.
+prints its traceback and aborts the MPI job, so nothing hangs.  Before any output file is opened,
+:mod:`pshell.launch` stops a launch that cannot be right (mpi4py without its MPI library, or N
+singletons where the launcher asked for one N-rank job) and a deck with restart commands is refused at
+more than one rank when h5py has no parallel HDF5 (:mod:`pshell.io.parallel_hdf5`).
 """
 
 import sys
@@ -138,7 +141,14 @@ def main(argv=None):
         opts, usage_error = parse_args(argv), None
     except UsageError as e:
         opts, usage_error = None, str(e)
-    from mpi4py import MPI
+    from . import launch
+    try:
+        MPI = launch.import_mpi()
+    except launch.LaunchError as e:
+        if opts is not None and opts["help"]:
+            print(USAGE)
+            return 0
+        return launch.fail(str(e))
 
     rank = MPI.COMM_WORLD.Get_rank()
     if opts is not None and opts["version"] and not opts["help"]:
@@ -152,9 +162,14 @@ def main(argv=None):
             else:
                 print(USAGE)
         return 2 if usage_error else 0
+    try:
+        launch.check_world(MPI.COMM_WORLD)
+    except launch.LaunchError as e:
+        return launch.fail(str(e))
 
     from .deck.reader import stdin_deck
     from .errors import PshellError
+    from .io.parallel_hdf5 import check_deck_file
     from .parallel.comm import Parallel
     par = Parallel(MPI.COMM_WORLD)
     _install_abort_hook(par)
@@ -163,6 +178,8 @@ def main(argv=None):
 
     session = None
     try:
+        if opts["deck"] is not None:
+            check_deck_file(par, opts["deck"])
         session = Session(par, logfile=opts["log"], echo=opts["echo"], screen=opts["screen"],
                           variables=dict(opts["vars"]), check=opts["check"])
         stdin = stdin_deck(par) if opts["deck"] is None else None

@@ -4,6 +4,7 @@
 from ..deck.args import to_int
 from ..errors import DeckError
 from ..io import restart as rio
+from ..io.parallel_hdf5 import require_parallel_hdf5
 from . import command
 
 
@@ -15,6 +16,7 @@ def _name(template, step):
 def write_restart(deck, args):
     if len(args) != 1:
         raise DeckError("write_restart: expected one file name (a * becomes the step)")
+    require_parallel_hdf5(deck.par.size)
     sim = deck.sim
     path = _name(args[0], sim.step)
     sec = rio.write_restart(sim, path)
@@ -55,6 +57,7 @@ def restart(deck, args):
         return
     if n < 0 or len(args) not in (2, 3):
         raise DeckError("restart: expected a positive interval N and one or two file names")
+    require_parallel_hdf5(deck.par.size)
     sim.restart_writer = RestartWriter(n, args[1:])
 
 
@@ -62,6 +65,7 @@ def restart(deck, args):
 def read_restart(deck, args):
     if len(args) != 1:
         raise DeckError("read_restart: expected one file name")
+    require_parallel_hdf5(deck.par.size)
     sim = deck.sim
     sec, same = rio.read_restart(sim, args[0])
     how = "exact continuation" if same else "redistributed over a different rank count"
