@@ -22,6 +22,8 @@
 #   PSHELL_WARMUP    once | node | no               (default once: compile the kernels in one process
 #                    before srun; 'node' = one process per node, for a node-local NUMBA_CACHE_DIR)
 #   PSHELL_NPROCS    ranks for srun                 (default: srun's own, i.e. --ntasks)
+#   PSHELL_LAUNCHER  auto | srun | mpirun           (default auto: plain srun if SLURM_MPI_TYPE or the site's
+#                    MpiDefault names an MPI plugin, else srun --mpi=pmi2 if available, else mpirun -n N)
 #   PSHELL_DECK, PSHELL_ARGS   deck and options when the script gets no arguments
 #
 # Continuing a run in a chained job (the second starts only if the first exits 0):
@@ -74,9 +76,32 @@ fi
 
 srun_n=()
 if [ -n "${PSHELL_NPROCS:-}" ]; then srun_n=(--ntasks="$PSHELL_NPROCS"); fi
+
+# --- launcher: srun must connect the tasks into one MPI job ---------------------------------------------------
+# Under Slurm's default MpiDefault=none, plain srun starts N unconnected 1-rank copies (pshell refuses
+# them at start-up).  Unless the site or the user chose an MPI plugin (SLURM_MPI_TYPE, or MpiDefault other
+# than none), use srun --mpi=pmi2 if this Slurm has it, else mpirun inside the allocation.
+launch=(srun ${srun_n[@]+"${srun_n[@]}"})
+case "${PSHELL_LAUNCHER:-auto}" in
+  srun) ;;
+  mpirun) launch=(mpirun -n "${PSHELL_NPROCS:-${SLURM_NTASKS:-1}}") ;;
+  auto)
+    mpi_default=$(scontrol show config 2>/dev/null | sed -n 's/^MpiDefault *= *//p')
+    if [ -z "${SLURM_MPI_TYPE:-}" ] && [ "${mpi_default:-none}" = none ]; then
+      if srun --mpi=list 2>&1 | grep -qw pmi2; then
+        launch=(srun --mpi=pmi2 ${srun_n[@]+"${srun_n[@]}"})
+      elif command -v mpirun >/dev/null 2>&1; then
+        launch=(mpirun -n "${PSHELL_NPROCS:-${SLURM_NTASKS:-1}}")
+      else
+        say "srun has no pmi2 plugin and there is no mpirun: set SLURM_MPI_TYPE to your MPI's plugin (srun --mpi=list)"
+        exit 2
+      fi
+    fi ;;
+  *) say "PSHELL_LAUNCHER must be auto, srun or mpirun (got '$PSHELL_LAUNCHER')"; exit 2 ;;
+esac
 say "job ${SLURM_JOB_ID:-?} on ${SLURM_JOB_NUM_NODES:-?} node(s) ${SLURM_JOB_NODELIST:-}, ranks ${PSHELL_NPROCS:-${SLURM_NTASKS:-?}}"
 say "venv $PSHELL_VENV; numba cache $NUMBA_CACHE_DIR; cwd $PWD"
-say "command: python -m pshell $*"
+say "command: ${launch[*]} python -m pshell $*"
 
 # --- warm the kernel cache: compile once, so no two ranks compile (and write the cache) at the same time ---
 case "${PSHELL_WARMUP:-once}" in
@@ -89,6 +114,6 @@ esac
 
 # --- run ------------------------------------------------------------------------------------------------------
 rc=0
-srun ${srun_n[@]+"${srun_n[@]}"} "$py" -m pshell "$@" || rc=$?
+"${launch[@]}" "$py" -m pshell "$@" || rc=$?
 say "pshell exited with status $rc"
 exit "$rc"
