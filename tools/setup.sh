@@ -71,7 +71,7 @@ then
 fi
 
 # --- 3. build tools, then mpi4py and h5py from source against the system MPI ------------------------------
-pipq --upgrade pip "setuptools>=69" wheel
+pipq --upgrade pip "setuptools>=77" wheel
 pipq "numpy>=1.22" "numba>=0.59" "cython>=3" pkgconfig
 if ! "$vpy" -c "import mpi4py.MPI" 2>/dev/null; then
   say "building mpi4py against $MPICC (about 30 s)"
