@@ -8,9 +8,9 @@ line of each log (pshell prints it like LAMMPS) and prints markdown tables with 
 second.  Each case runs ``--repeat`` times (default 3), pshell and LAMMPS alike, and the best run
 counts: on a shared virtual machine a single run can lose a third of its speed to other guests,
 and the best of several is the figure that depends least on them.  With ``--lammps`` the same decks also run in the real LAMMPS
-(``pip install lammps==2025.7.22.4.0 mpich`` in a separate venv, see SPEC.md) on the same machine in
-the same session, so the ratios compare like with like.  The perf decks are
-``shared/ref/lammps/perf/in.perf_rheo`` and ``in.perf_bpm``, unchanged.
+(``pip install lammps==2025.7.22.4.0 mpich`` in a separate venv, docs/performance.md) on the same
+machine in the same session, so the ratios compare like with like.  The perf decks are LAMMPS's
+``tests/data/lammps_shared/perf/in.perf_rheo`` and ``in.perf_bpm``, unchanged.
 """
 
 import argparse

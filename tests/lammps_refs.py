@@ -17,6 +17,27 @@ EXTRA_REF = os.path.join(HERE, "data", "lammps")
 TWO_PARTICLE = os.path.join(SHARED_REF, "a_two_particle", "in.two_particle")
 TIMER = os.path.join(SHARED_REF, "b_timer", "in.timer")
 
+LAMMPS_VARIABLE = "PSHELL_LAMMPS"
+LAMMPS_HOWTO = (f"no reference LAMMPS: set {LAMMPS_VARIABLE} to a venv made with 'python3 -m venv lmp && "
+                f"lmp/bin/pip install lammps==2025.7.22.4.0 mpich' (docs/performance.md), or make it as lmp/ "
+                f"in the checkout")
+
+
+def find_lammps():
+    """The reference LAMMPS (the ``lammps==2025.7.22.4.0`` wheel, docs/performance.md) as
+    ``(lmp executable, environment for running it)``, or None.  Looked for in ``$PSHELL_LAMMPS`` (the
+    venv holding the wheel, or the ``lmp`` executable itself), then in the venv ``lmp/`` of the checkout."""
+    root = os.path.dirname(HERE)
+    given = os.environ.get(LAMMPS_VARIABLE, "")
+    candidates = [given] if given else [os.path.join(root, "lmp")]
+    for path in candidates:
+        exe = path if os.path.isfile(path) else os.path.join(path, "bin", "lmp")
+        if os.access(exe, os.X_OK):
+            lib = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(exe))), "lib")
+            ld = os.pathsep.join(p for p in (lib, os.environ.get("LD_LIBRARY_PATH", "")) if p)
+            return exe, dict(os.environ, LD_LIBRARY_PATH=ld)
+    return None
+
 
 def run_deck(path, variables, text=None):
     """Run a deck on MPI.COMM_WORLD in the current directory, quietly; returns the Session."""

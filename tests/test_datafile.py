@@ -20,7 +20,7 @@ import pytest
 from mpi4py import MPI
 
 import conftest
-from lammps_refs import run_deck
+from lammps_refs import LAMMPS_HOWTO, find_lammps, run_deck
 from pshell.commands import datafile as cdata
 from pshell.errors import DeckError, NotImplementedInPshell
 from pshell.io import datafile as dio
@@ -28,7 +28,7 @@ from pshell.io import datafile as dio
 COMM = MPI.COMM_WORLD
 HERE = os.path.dirname(os.path.abspath(__file__))
 LMP_DATA = os.path.join(HERE, "data", "lammps_data")
-LMP = "/work/lmp"
+LAMMPS = find_lammps()
 
 PDTYPE = np.dtype([("tag", np.int64), ("type", np.int32), ("x", np.float64, (3,)), ("v", np.float64, (3,)),
                    ("image", np.int32, (3,)), ("mass", np.float64), ("phase", np.int32), ("status", np.int32),
@@ -275,7 +275,7 @@ def test_write_keeps_old_file_on_failure(rundir, monkeypatch):
 
 
 @conftest.serial_only()
-@pytest.mark.skipif(not os.path.exists(f"{LMP}/bin/lmp"), reason="LAMMPS not installed at /work/lmp")
+@pytest.mark.skipif(LAMMPS is None, reason=LAMMPS_HOWTO)
 def test_lammps_reads_pshell_file(rundir):
     """LAMMPS reads what pshell writes, and writes back the same atoms and bonds."""
     deck = ROUND_TRIP.format(style="hybrid rheo bond", zb="f", bondtypes="bond/types 2",
@@ -283,9 +283,8 @@ def test_lammps_reads_pshell_file(rundir):
     run_deck("in.write", {}, text=deck)
     put("in.lmp", "units lj\natom_style hybrid rheo bond\nboundary p p f\nread_data data.rt\n"
                   "write_data data.lmp nofix\n")
-    env = dict(os.environ, LD_LIBRARY_PATH=f"{LMP}/lib")
-    r = subprocess.run([f"{LMP}/bin/lmp", "-in", "in.lmp", "-log", "none"], capture_output=True, text=True,
-                       timeout=60, env=env)
+    exe, env = LAMMPS
+    r = subprocess.run([exe, "-in", "in.lmp", "-log", "none"], capture_output=True, text=True, timeout=60, env=env)
     assert r.returncode == 0, r.stdout + r.stderr
     bnd = [("p", "p"), ("p", "p"), ("f", "f")]
     ours = dio.parse(dio.read_text("data.rt"), "data.rt", "rheo/bond", 3, bnd)

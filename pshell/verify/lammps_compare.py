@@ -1,7 +1,7 @@
 """Section 4: the LAMMPS decks side by side with LAMMPS.
 
-Trajectories: pshell runs each shared deck (``/work/shared/ref/lammps/{a_two_particle,b_timer}`` and the
-free-oxidation variants of tests/data/lammps) in this process, serially; its per-step atom dump is
+Trajectories: pshell runs each LAMMPS reference deck (``tests/data/lammps_shared/{a_two_particle,b_timer}``
+and the free-oxidation variants of tests/data/lammps) in this process, serially; its per-step atom dump is
 compared with the stored LAMMPS references (positions, velocities, applied forces at every step).
 Decks whose bonds come from ``create_bonds`` are also run with ``-var tform`` lowered by one timestep,
 which moves pshell's enabling onto LAMMPS's step (SPEC 3).
