@@ -42,12 +42,17 @@ class LaunchError(Exception):
     """A launch that cannot give a correct run; the message is one line naming the fix."""
 
 
+class MpiUnavailable(LaunchError, ImportError):
+    """mpi4py is missing or cannot load its MPI library (raised when :mod:`pshell.parallel` is
+    imported, so the Python interface gets the same one-line reason as the command line)."""
+
+
 def import_mpi():
-    """``mpi4py.MPI``, initialised; raises :class:`LaunchError` with the fix when it cannot load."""
+    """``mpi4py.MPI``, initialised; raises :class:`MpiUnavailable` with the fix when it cannot load."""
     try:
         from mpi4py import MPI
     except ImportError as e:
-        raise LaunchError(mpi_import_message(e)) from None
+        raise MpiUnavailable(mpi_import_message(e)) from None
     return MPI
 
 

@@ -207,3 +207,18 @@ def test_missing_parallel_hdf5_message_is_one_line(serial_h5py):
     message = parallel_hdf5.missing_parallel_hdf5(2)
     assert "\n" not in message and "HDF5_MPI=ON" in message and "1 rank" in message
 
+
+
+@conftest.serial_only()
+def test_python_interface_gets_the_same_reason(tmp_path):
+    """Importing pshell's MPI layer from Python with an mpi4py that cannot load its library raises an
+    ImportError whose message names the fix."""
+    fake = tmp_path / "fake"
+    (fake / "mpi4py").mkdir(parents=True)
+    (fake / "mpi4py" / "__init__.py").write_text("")
+    (fake / "mpi4py" / "MPI.py").write_text("raise ImportError('libmpi.so.12: cannot open shared object file')\n")
+    proc = subprocess.run([conftest.PYTHON, "-c", "import pshell.parallel"], env=clean_env(PYTHONPATH=f"{fake}{os.pathsep}{conftest.ROOT}"),
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 1
+    last = proc.stderr.strip().splitlines()[-1]
+    assert last.startswith("pshell.launch.MpiUnavailable: mpi4py cannot load an MPI library") and "pip install mpich" in last
