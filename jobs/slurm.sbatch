@@ -30,7 +30,7 @@
 #   jid=$(sbatch --parsable jobs/slurm.sbatch in.first)        # deck ends with: write_restart run.restart
 #   sbatch --dependency=afterok:$jid jobs/slurm.sbatch in.next  # deck starts with: read_restart run.restart
 #
-# The script exits with pshell's exit status (srun's), so afterok chains and job accounting see failures.
+# The script exits with pshell's exit status (the launcher's), so afterok chains and job accounting see failures.
 
 # --- modules: load the MPI and parallel HDF5 that mpi4py and h5py were built against -------------------
 # module purge
