@@ -222,3 +222,51 @@ def test_python_interface_gets_the_same_reason(tmp_path):
     assert proc.returncode == 1
     last = proc.stderr.strip().splitlines()[-1]
     assert last.startswith("pshell.launch.MpiUnavailable: mpi4py cannot load an MPI library") and "pip install mpich" in last
+
+
+# ---- jobs/slurm.sbatch picks a launcher that makes one MPI job ----------------------------------------------
+
+FAKE_SRUN = """#!/bin/sh
+if [ "$1" = --mpi=list ]; then echo "MPI plugin types are..."; for p in $FAKE_PLUGINS; do echo "	$p"; done; exit 0; fi
+echo "srun $*" >> "$FAKE_LOG"
+"""
+FAKE_MPIRUN = """#!/bin/sh
+echo "mpirun $*" >> "$FAKE_LOG"
+"""
+FAKE_SCONTROL = """#!/bin/sh
+echo "MpiDefault              = $FAKE_MPIDEFAULT"
+"""
+
+
+@conftest.serial_only()
+@pytest.mark.parametrize("plugins, mpi_default, mpi_type, launcher, expected", [
+    ("none pmi2 pmix", "none", "", "", "srun --mpi=pmi2 "),         # Slurm's default configuration
+    ("none cray_shasta", "none", "", "", "mpirun -n 2 "),            # no pmi2: mpirun in the allocation
+    ("none pmi2", "pmix", "", "", "srun "),                          # the site chose a plugin
+    ("none pmi2", "none", "pmix", "", "srun "),                      # the user chose one
+    ("none pmi2", "none", "", "mpirun", "mpirun -n 2 "),             # forced
+])
+def test_slurm_script_launcher(tmp_path, plugins, mpi_default, mpi_type, launcher, expected):
+    """With fake srun/scontrol/mpirun recording their arguments, the batch script's launch line is the
+    one that gives a single 2-rank MPI job under each Slurm configuration."""
+    fake = tmp_path / "bin"
+    venv = tmp_path / "venv"
+    (venv / "bin").mkdir(parents=True)
+    fake.mkdir()
+    (venv / "bin" / "activate").write_text("")
+    for name, text in (("srun", FAKE_SRUN), ("mpirun", FAKE_MPIRUN), ("scontrol", FAKE_SCONTROL)):
+        (fake / name).write_text(text)
+        (fake / name).chmod(0o755)
+    (tmp_path / "in.deck").write_text(DECK)
+    env = clean_env(PATH=f"{fake}{os.pathsep}{os.environ['PATH']}", PSHELL_VENV=str(venv), PSHELL_WARMUP="no",
+                    NUMBA_CACHE_DIR=str(tmp_path / "cache"), SLURM_NTASKS="2", FAKE_PLUGINS=plugins,
+                    FAKE_MPIDEFAULT=mpi_default, FAKE_LOG=str(tmp_path / "launch.log"))
+    if mpi_type:
+        env["SLURM_MPI_TYPE"] = mpi_type
+    if launcher:
+        env["PSHELL_LAUNCHER"] = launcher
+    proc = subprocess.run(["bash", os.path.join(conftest.ROOT, "jobs", "slurm.sbatch"), "in.deck"], cwd=tmp_path,
+                          env=env, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    lines = (tmp_path / "launch.log").read_text().splitlines()
+    assert lines == [f"{expected}{venv}/bin/python -m pshell in.deck"]
