@@ -169,7 +169,7 @@ def main(argv=None):
 
     from .deck.reader import stdin_deck
     from .errors import PshellError
-    from .io.parallel_hdf5 import check_deck_file
+    from .io.parallel_hdf5 import check_deck_file, check_deck_text
     from .parallel.comm import Parallel
     par = Parallel(MPI.COMM_WORLD)
     _install_abort_hook(par)
@@ -184,6 +184,7 @@ def main(argv=None):
                           variables=dict(opts["vars"]), check=opts["check"])
         stdin = stdin_deck(par) if opts["deck"] is None else None
         if stdin is not None:
+            check_deck_text(par, stdin, "stdin")
             session.run_text(stdin, "stdin")
         elif opts["deck"] is None:
             with resources.as_file(resources.files("pshell") / "scenes" / DEFAULT_SCENE) as path:

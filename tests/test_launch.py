@@ -180,6 +180,35 @@ def test_restart_deck_refused_before_the_run_at_several_ranks(rundir, serial_h5p
         assert not os.path.exists("log.run") and not os.path.exists("end.h5")
 
 
+SERIAL_H5PY_SITE = """import pshell.io.parallel_hdf5 as support
+support.h5py_has_mpi = lambda: False   # as with the serial h5py wheel
+"""
+
+
+@conftest.serial_only()
+@pytest.mark.parametrize("how", ["file", "stdin"])
+def test_two_rank_restart_deck_refused_before_its_first_step(tmp_path, how):
+    """mpirun -n 2 with a (simulated) serial h5py: the deck is refused with one line naming its
+    write_restart line, before any step (no Loop time in the log), and writes no restart file."""
+    site = tmp_path / "site"
+    site.mkdir()
+    (site / "sitecustomize.py").write_text(SERIAL_H5PY_SITE)
+    (tmp_path / "in.deck").write_text(DECK + "write_restart end.h5\n")
+    env = clean_env(PYTHONPATH=f"{site}{os.pathsep}{conftest.ROOT}", MPIEXEC_TIMEOUT="100")
+    cmd = [conftest.mpirun(), "-n", "2", conftest.PYTHON, "-m", "pshell"] + (["in.deck"] if how == "file" else [])
+    with open(tmp_path / "in.deck") as deck:
+        proc = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=110,
+                              stdin=deck if how == "stdin" else subprocess.DEVNULL)
+    assert proc.returncode == 1
+    errors = [line for line in proc.stderr.splitlines() if line.startswith("ERROR")]
+    name = "in.deck" if how == "file" else "stdin"
+    assert len(errors) == 1 and errors[0].startswith(f"ERROR: {name}:11: write_restart: restart files at 2 ranks")
+    assert "Traceback" not in proc.stderr
+    assert not (tmp_path / "end.h5").exists()
+    log = tmp_path / "log.pshell"
+    assert not log.exists() or "Loop time" not in log.read_text()
+
+
 def test_restart_command_refused_when_reached_another_way(rundir, serial_h5py):
     """A restart command met at run time (here through include) is refused by the command itself."""
     from pshell.errors import DeckError

@@ -67,7 +67,19 @@ def check_deck_file(par, path):
                 found = first_restart_command(fh.read())
         except (OSError, UnicodeDecodeError):
             found = None
-    found = par.bcast(found)
+    _refuse(reason, par.bcast(found), path)
+
+
+def check_deck_text(par, text, name):
+    """As :func:`check_deck_file` for deck ``text`` held by every rank (a deck read from standard
+    input), named ``name`` in the message."""
+    reason = missing_parallel_hdf5(par.size)
+    if reason is not None:
+        _refuse(reason, first_restart_command(text), name)
+
+
+def _refuse(reason, found, name):
+    """Raise the DeckError for ``found`` = (command, line) of deck ``name``; nothing if None."""
     if found:
         command, lineno = found
-        raise DeckError(reason, where=f"{path}:{lineno}: {command}")
+        raise DeckError(reason, where=f"{name}:{lineno}: {command}")
