@@ -323,10 +323,10 @@ class Simulation:
 
     def broken_bonds(self):
         """Every broken-bond record of the run so far, on rank 0 (``None`` elsewhere), as a numpy
-        structured array sorted by (time, id1, id2): the records already published to the broken-bond
+        structured array sorted by (step, id1, id2): the records already published to the broken-bond
         log (read back from it, so a run continued from a restart includes the earlier jobs' records)
         followed by those still waiting for the next ``step % N == 0``.  Columns are those of the log
-        (``id1 id2 time x y z x_ref y_ref z_ref`` and any the log adds; units in docs/broken-bonds.md).
+        (``id1 id2 type step time r0 strain x y z x_ref y_ref z_ref``; units in docs/broken-bonds.md).
         Published records live only in the log: with ``bond_style ... log none`` this raises a
         DeckError.  Collective."""
         style = self.engine.bond_style
@@ -346,7 +346,7 @@ class Simulation:
             out = np.concatenate([published, _log_layout(waiting, published.dtype)])
         else:
             out = _log_layout(waiting, None)
-        return out[np.lexsort((out["id2"], out["id1"], out["time"]))]
+        return out[np.lexsort((out["id2"], out["id1"], out["step"]))]
 
     def broken_bonds_frame(self):
         """:meth:`broken_bonds` as a pandas DataFrame on rank 0 (``None`` elsewhere), one column per

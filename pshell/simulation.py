@@ -108,6 +108,7 @@ class Simulation:
         self.dumps = []
         self.variables = None                 # set by the deck executor
         self.thermo = None                    # set by the deck executor
+        self.deck_name = ""                   # the outermost deck run (set by the deck executor)
         self.restart_writer = None
         self.dt = self.units.dt
         self.step = 0

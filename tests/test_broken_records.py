@@ -27,7 +27,7 @@ def test_two_particle_deck_logs_three_generations(rundir):
     generation, at LAMMPS's break steps 808, 1737, 2806, and the next bonds appear at 809 and 1738."""
     run_deck(TWO_PARTICLE, dict(tag="p", oxgrp="all", mode="pull", v0=0.01, gam=0.0, nstep=3000))
     log = read_log("broken_bonds.h5")
-    assert log["time"].tolist() == [808, 1737, 2806]
+    assert log["step"].tolist() == [808, 1737, 2806]
     assert log["id1"].tolist() == [1, 1, 1] and log["id2"].tolist() == [2, 2, 2]
     # symmetric pull about x = 0: every midpoint, and the reference midpoint, is the origin
     assert np.all(log["x"] == 0.0) and np.all(log["x_ref"] == 0.0)
@@ -45,7 +45,7 @@ def test_dump_every_n_holds_each_record_once(rundir):
     rows = np.concatenate([r for _, _, r in snaps])
     log = read_log("broken_bonds.h5")
     assert len(rows) == len(log) > 0
-    assert np.array_equal(rows[:, 1:4].astype(np.int64), np.stack([log["id1"], log["id2"], log["time"]], 1))
+    assert np.array_equal(rows[:, 1:4].astype(np.int64), np.stack([log["id1"], log["id2"], log["step"]], 1))
     keys = set(map(tuple, rows[:, 1:4].astype(np.int64)))
     assert len(keys) == len(rows)                               # no record twice
     for step, _, r in snaps:                                    # each block: this interval only, sorted
@@ -99,9 +99,9 @@ def test_record_straddling_periodic_and_rank_boundary(rundir):
     # the bond breaks at the first step with (r - r0)/r0 > 0.1
     r = [np.hypot(0.5 + 0.001 * s, 0.2) for s in range(200)]
     expected = next(s for s in range(2, 200) if (r[s] - r[1]) / r[1] > 0.1)
-    assert abs(rec["time"] - expected) <= 1        # +-1: r = 0.5 + 0.001 s accumulates round-off
+    assert abs(rec["step"] - expected) <= 1        # +-1: r = 0.5 + 0.001 s accumulates round-off
     dumped = np.concatenate([r for _, _, r in read_dump("brk.dump")])
-    assert len(dumped) == 1 and dumped[0, 3] == rec["time"]
+    assert len(dumped) == 1 and dumped[0, 3] == rec["step"]
 
 
 SHEET = os.path.join(os.path.dirname(__file__), "..", "examples", "sheet_tear_2d", "in.sheet_tear")
@@ -118,7 +118,7 @@ def test_log_survives_sigkill(tmp_path):
     full.mkdir()
     subprocess.run([PYTHON, "-m", "pshell"] + args, cwd=full, check=True, timeout=300)
     ref = read_log(str(full / "broken_bonds.h5"))
-    middle = int(np.median(ref["time"]))
+    middle = int(np.median(ref["step"]))
     killed = tmp_path / "killed"
     killed.mkdir()
     proc = subprocess.Popen([PYTHON, "-m", "pshell"] + args, cwd=killed)
@@ -139,13 +139,13 @@ def test_log_survives_sigkill(tmp_path):
         through = int(f.attrs["complete_through_step"])
     assert 0 < len(got) < len(ref), "the kill must land while bonds are still breaking"
     assert np.array_equal(got, ref[:len(got)])
-    assert np.array_equal(got, ref[ref["time"] <= through])
+    assert np.array_equal(got, ref[ref["step"] <= through])
 
 
 def _block(times):
     """A block of records in the layout BrokenBondLog.write takes, one per time."""
     block = np.zeros(len(times), dtype=RECORD_DTYPE)
-    block["time"] = times
+    block["step"] = times
     block["id1"], block["id2"] = 1, 2
     return block
 
@@ -173,7 +173,7 @@ def test_log_waits_for_a_reader_holding_the_file(tmp_path, monkeypatch):
     waited = time.monotonic() - t0
     reader.wait()
     assert waited > 0.3
-    assert read_log(str(path))["time"].tolist() == [5, 12, 13]
+    assert read_log(str(path))["step"].tolist() == [5, 12, 13]
     monkeypatch.setattr(bl, "LOCK_WAIT", 0.2)
     reader = _hold_open(path, 3.0)
     with pytest.raises(OSError, match=r"brk.h5' stayed locked by another process for 0.2 s"):
@@ -182,7 +182,7 @@ def test_log_waits_for_a_reader_holding_the_file(tmp_path, monkeypatch):
     reader.wait()
     with h5py.File(path, "r") as f:
         assert int(f.attrs["complete_through_step"]) == 20
-    assert read_log(str(path))["time"].tolist() == [5, 12, 13]
+    assert read_log(str(path))["step"].tolist() == [5, 12, 13]
 
 
 @pytest.mark.mpi(min_size=2)
@@ -219,7 +219,7 @@ run 1
         # a homogeneous expansion: every bond is stretched by 0.7 % (> eps_c 0.1 %) in step 2
         assert nbond > 10 ** 6
         assert len(log) == nbond
-        assert np.all(log["time"] == 2)
+        assert np.all(log["step"] == 2)
         assert len(np.unique(log["id1"] * 10 ** 7 + log["id2"])) == nbond
 
 
@@ -265,4 +265,4 @@ def test_records_survive_a_run_that_stops_with_an_error(rundir, monkeypatch, cap
         log = read_log("broken_bonds.h5")
         # velocity 2 stretches bond 2-3 by 0.02 per step from r0 = 1.02 (enabled at step 1): strain
         # (0.02 (s - 1)) / 1.02 > 0.1 first at s = 7
-        assert log[["id1", "id2", "time"]].tolist() == [(2, 3, 7)]
+        assert log[["id1", "id2", "step"]].tolist() == [(2, 3, 7)]

@@ -171,7 +171,7 @@ def test_tiny_eps_c_breaks_at_the_first_stretch(rundir):
     deck = pair_deck(ec=1e-8) + "set atom 1 vx -0.0005\nset atom 2 vx 0.0005\nfix 1 all nve\nrun 20\n"
     s = run(deck)
     log = records()
-    assert log["time"].tolist() == [2] and (log["id1"][0], log["id2"][0]) == (1, 2)
+    assert log["step"].tolist() == [2] and (log["id1"][0], log["id2"][0]) == (1, 2)
     b = bond_rows(s)
     assert b["btype"].tolist() == [0]
     p = particles(s)
@@ -194,7 +194,7 @@ def test_tiny_eps_c_exactly_at_the_limit_does_not_break(rundir):
         assert b["r0"].tolist() == [1.0]
         assert b["btype"].tolist() == ([0] if broken else [1]), (ec, x2)
         if broken:
-            assert records()["time"].tolist() == [2]        # broken in the first step after the move
+            assert records()["step"].tolist() == [2]        # broken in the first step after the move
 
 
 def elastic_energy(dr, k, ec, r0=1.0):
@@ -213,7 +213,7 @@ def test_huge_eps_c_static_stretch_and_compression(rundir):
         b = bond_rows(s)
         assert b["r0"].tolist() == [1.0]
         if broken:
-            assert b["btype"].tolist() == [0] and records()["time"].tolist() == [2]
+            assert b["btype"].tolist() == [0] and records()["step"].tolist() == [2]
             continue
         dr = x2 - 1.0
         expected = 2 * k * (-dr + dr * dr * dr / (1.0 * 1.0 * ec * ec))
@@ -558,7 +558,7 @@ def test_bond_exactly_at_the_break_strain_is_not_broken(rundir):
     assert b["fbond"][0] != 0.0 and abs(b["fbond"][0]) < 1e-15          # about -8.9e-17: at the limit
     s = run(pair_deck(ec=0.2) + "run 1\nset atom 2 x 1.2\nrun 5\nset atom 2 x 1.2000001\nrun 5\n")
     assert bond_rows(s)["btype"].tolist() == [0]
-    assert records()["time"].tolist() == [7]
+    assert records()["step"].tolist() == [7]
 
 
 # ---- periodic + rank boundary --------------------------------------------------------------------------------
@@ -672,7 +672,7 @@ run            1
     after = bond_rows(s)
     log = records()
     assert len(log) == 100000
-    assert np.all(log["time"] == 2)
+    assert np.all(log["step"] == 2)
     keys = log["id1"] * 10 ** 6 + log["id2"]
     assert len(np.unique(keys)) == 100000
     assert np.array_equal(np.sort(keys), np.sort(before["tag1"] * 10 ** 6 + before["tag2"]))
@@ -795,7 +795,7 @@ def test_all_particles_on_one_rank(rundir):
         serial_log = read_log("broken_bonds.h5")
         os.chdir("..")
         assert np.allclose(world, serial, rtol=0, atol=1e-12)
-        assert np.array_equal(world_log[["id1", "id2", "time"]], serial_log[["id1", "id2", "time"]])
+        assert np.array_equal(world_log[["id1", "id2", "step"]], serial_log[["id1", "id2", "step"]])
     COMM.Barrier()
     # independent: the reference from the initial state (re-run 0 steps to read it)
     os.chdir("world")
@@ -810,7 +810,7 @@ def test_all_particles_on_one_rank(rundir):
     assert np.allclose(world[:, 1:4], xr, rtol=0, atol=1e-10)
     assert np.allclose(world[:, 4:7], vr, rtol=0, atol=1e-10)
     assert 0 < len(breaks) < len(pairs)
-    got = sorted(zip(world_log["id1"].tolist(), world_log["id2"].tolist(), world_log["time"].tolist()))
+    got = sorted(zip(world_log["id1"].tolist(), world_log["id2"].tolist(), world_log["step"].tolist()))
     want = sorted((int(b0["tag1"][n]), int(b0["tag2"][n]), t) for n, t in breaks.items())
     assert got == want
 
@@ -854,7 +854,7 @@ def test_all_particles_on_one_rank_at_3_and_4_ranks(tmp_path):
         assert (mx, mn) == (27.0, 0.0), "one rank owns everything"
         assert np.array_equal(rows[:, 0], ref_rows[:, 0])
         assert np.allclose(rows[:, 1:], ref_rows[:, 1:], rtol=0, atol=1e-12), f"{n} ranks"
-        assert np.array_equal(log[["id1", "id2", "time"]], ref_log[["id1", "id2", "time"]])
+        assert np.array_equal(log[["id1", "id2", "step"]], ref_log[["id1", "id2", "step"]])
 
 
 TWO_ATOMS = """

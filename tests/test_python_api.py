@@ -226,12 +226,12 @@ def test_broken_bond_records_as_arrays_and_dataframe(rundir):
     expect = next(n for n in range(51, 1000) if (r(n) - r0) / r0 > 0.15)
     for recs in (early, late):
         assert len(recs) == 1
-        assert (recs["id1"][0], recs["id2"][0], recs["time"][0]) == (1, 2, expect)
+        assert (recs["id1"][0], recs["id2"][0], recs["step"][0]) == (1, 2, expect)
         assert abs(recs["x"][0]) < 1e-12 and recs["y"][0] == 0.0
     assert "x_ref" in late.dtype.names
     if have_pandas:
         assert list(frame.columns) == list(late.dtype.names)
-        assert frame["time"].tolist() == [expect]
+        assert frame["step"].tolist() == [expect]
 
 
 def test_create_from_file_text_and_restart(rundir):

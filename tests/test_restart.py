@@ -158,7 +158,7 @@ def test_written_at_2_read_at_1_3_4(tmp_path):
         rows, log = results[n]
         assert np.array_equal(rows[:, 0], ref_rows[:, 0])
         assert np.allclose(rows[:, 1:], ref_rows[:, 1:], rtol=0, atol=1e-12), f"{n} ranks"
-        assert np.array_equal(log[["id1", "id2", "time"]], ref_log[["id1", "id2", "time"]]), f"{n} ranks"
+        assert np.array_equal(log[["id1", "id2", "step"]], ref_log[["id1", "id2", "step"]]), f"{n} ranks"
 
 
 @pytest.mark.skipif(MPI.COMM_WORLD.Get_size() > 1, reason="fault injected in-process on one rank; "

@@ -28,14 +28,16 @@ def one_bond(d, dv=(0.0, 0.0, 0.0), r0=1.0, enabled=1, timer=0.0, k=K, ec=EC, ga
     fb = np.zeros(1)
     events = np.zeros(4, dtype=np.int64)
     counts = np.zeros(5, dtype=np.int64)
+    broken_type = np.zeros(4, dtype=np.int32)
     i1, i2 = np.array([0]), np.array([1])
     ks.shell_bonds(x, v, f, np.array(phase, dtype=np.int32), np.array(rsurface, dtype=np.float64),
                    i1, i2, btype, r0a, timera, en, fb, 1,
                    np.array([0.0, k]), np.array([0.0, ec]), np.array([0.0, gamma]), dt, tform, tick, law,
-                   np.array([cut, cut]), np.array([rsurf, rsurf]), events, counts)
+                   np.array([cut, cut]), np.array([rsurf, rsurf]), events, broken_type, counts)
     tally = np.zeros(7)
     ks.bond_virial(x, i1, i2, fb, 1, tally)
-    return f, fb[0], dict(btype=int(btype[0]), r0=r0a[0], timer=timera[0], enabled=int(en[0])), counts, tally
+    return f, fb[0], dict(btype=int(btype[0]), r0=r0a[0], timer=timera[0], enabled=int(en[0]),
+                                 broken_type=int(broken_type[0])), counts, tally
 
 
 # SPEC 3 table (k = 0.2, eps_c = 0.2, gamma = 0.1; f1 = force on the lower tag).  Tolerance 1e-15
@@ -63,6 +65,7 @@ def test_at_the_limit_is_not_broken():
 def test_just_over_breaks():
     f, fb, state, counts, _ = one_bond((1.2000001, 0, 0))
     assert state["btype"] == 0 and counts[0] == 1
+    assert state["broken_type"] == 1             # the type it had, for the broken-bond record
     assert not f.any() and fb == 0.0
 
 
@@ -163,7 +166,7 @@ def test_pending_deletion_rules():
 def test_setup_pass_changes_no_state():
     """tick = 0 (the force evaluation at the start of a run): no timer tick, no deletion, no break."""
     _, fb, st, c, _ = one_bond((2.0, 0, 0), enabled=0, cut=1.5, tick=0)
-    assert st == dict(btype=1, r0=1.0, timer=0.0, enabled=0) and fb == 0.0
+    assert st == dict(btype=1, r0=1.0, timer=0.0, enabled=0, broken_type=0) and fb == 0.0
     f, fb, st, c, _ = one_bond((1.3, 0, 0), tick=0)
     assert st["btype"] == 1 and not f.any() and c[0] == 0
 

@@ -12,7 +12,7 @@ from pshell.verify import ranks, report
 def records(rows):
     out = np.zeros(len(rows), dtype=LOG_DTYPE)
     for k, (i, j, t) in enumerate(rows):
-        out[k]["id1"], out[k]["id2"], out[k]["time"] = i, j, t
+        out[k]["id1"], out[k]["id2"], out[k]["step"] = i, j, t
     return out
 
 

@@ -54,4 +54,4 @@ with pshell.Simulation(log="none", screen=False) as sim:
     records = sim.broken_bonds()                   # numpy structured array on rank 0
     if sim.rank == 0:
         for r in records:
-            print(f"bond {r['id1']}-{r['id2']} broke at step {r['time']} at x = {r['x']:.4f}")
+            print(f"bond {r['id1']}-{r['id2']} broke at step {r['step']} (time {r['time']:.4g}) at x = {r['x']:.4f}")

@@ -175,6 +175,8 @@ class Deck:
         self.run_text(text, label or path)
 
     def run_text(self, text, name):
+        if not self.files:
+            self.sim.deck_name = name
         self.files.append(name)
         frame = Frame(name, text)
         self.frames.append(frame)

@@ -1,6 +1,6 @@
 """Restart files: one HDF5 file written collectively by all ranks (parallel HDF5, h5py ``mpio``).
 
-Layout (version 1, documented for other readers in ``docs/restart-format.md``):
+Layout (version 2, documented for other readers in ``docs/restart-format.md``):
 
 * root attributes ``format = "pshell-restart"``, ``version``, ``pshell_version``, ``step``, ``time``,
   ``dt``, ``units``, ``dimension``, ``atom_style``, ``natoms``, ``nbonds``, ``nprocs`` (ranks that
@@ -11,7 +11,9 @@ Layout (version 1, documented for other readers in ``docs/restart-format.md``):
   rsurface xref xhold);
 * ``/bonds``: every bond, sorted by (tag1, tag2): tag1 tag2 btype r0 timer enabled fbond, plus
   ``slot``, the bond's row in its owner's table (so the same rank count restores the same order);
-* ``/broken_records``: broken-bond records not yet published.
+* ``/broken_records``: broken-bond records not yet published (columns of
+  :data:`pshell.output.broken_log.LOG_DTYPE`).  Version 1 files (records without type, step, r0,
+  strain) are still read: see :func:`_records_of`.
 
 Writing: rows are redistributed so that rank r holds the r-th range of tags, sorted; datasets and
 attributes are created collectively; each rank writes its slab at the offset of an exclusive scan.
@@ -34,13 +36,14 @@ import numpy as np
 
 from .. import __version__
 from ..errors import DeckError
+from ..output.broken_log import from_layout_1
 from ..state.bonds import BOND_DTYPE
 from ..state.box import Box
 from ..state.particles import MIGRATE_DTYPE
 from ..styles.broken_records import RECORD_DTYPE
 
 FORMAT = "pshell-restart"
-VERSION = 1
+VERSION = 2               # 2: broken-bond records with type, step, time, r0, strain
 BOND_FILE_DTYPE = np.dtype(BOND_DTYPE.descr + [("slot", np.int64)])
 
 
@@ -206,7 +209,7 @@ def read_restart(sim, path):
         state = json.loads(attrs["state"])
         prows = _read_slab(par, f["particles"])
         brows = _read_slab(par, f["bonds"])
-        recs = _read_slab(par, f["broken_records"])
+        recs = _records_of(_read_slab(par, f["broken_records"]), attrs)
     same = int(attrs["nprocs"]) == par.size and state["lists"]["valid"]
     _apply_state(sim, attrs, state)
     # particles go where they were at the last neighbour build; bonds follow their tag1 particle
@@ -226,6 +229,17 @@ def read_restart(sim, path):
     sim.forces_valid = bool(state["forces_valid"])
     sim.from_restart = True
     return time.perf_counter() - t0, same
+
+
+def _records_of(rows, attrs):
+    """Unpublished broken-bond records of the file in this pshell's layout.  A version-1 file's
+    records get type -1 (unknown), r0 and strain NaN, and the time of their step at the file's dt
+    (they are all from the last publication interval, which one dt spans)."""
+    if int(attrs["version"]) >= 2:
+        return rows
+    out = from_layout_1(rows)
+    out["time"] = float(attrs["time"]) - (int(attrs["step"]) - out["step"]) * float(attrs["dt"])
+    return out
 
 
 def _apply_state(sim, attrs, state):

@@ -32,14 +32,15 @@ TIMER_TOLERANCE = 1e-6  # fraction of dt by which the timer may fall short of t/
 @kernel("int64(float64[:, ::1], float64[:, ::1], float64[:, ::1], int32[::1], float64[::1], "
         "int64[::1], int64[::1], int32[::1], float64[::1], float64[::1], int8[::1], float64[::1], "
         "int64, float64[::1], float64[::1], float64[::1], float64, float64, int64, int64, float64[::1], "
-        "float64[::1], int64[::1], int64[::1])")
+        "float64[::1], int64[::1], int32[::1], int64[::1])")
 def shell_bonds(x, v, f, phase, rsurface, i1, i2, btype, r0, timer, enabled, fbond,
                 nb, k, ecrit, gamma, dt, tform, tick, law, cut, rsurf,
-                events, counts):
+                events, broken_type, counts):
     """Process bonds [0, nb).  Writes ``fbond`` (scalar F) per bond.
 
     ``events`` (>= 2 nb) receives bond indices: broken ones from the front, newly enabled ones from
-    the back.  ``counts`` = [n broken, n enabled, n deleted, n coincident, first coincident bond]: a
+    the back; ``broken_type[j]`` is the type the j-th broken bond had before it became 0 (the
+    broken-bond record needs it).  ``counts`` = [n broken, n enabled, n deleted, n coincident, first coincident bond]: a
     bond whose atoms coincide (r = 0) when it would enable, or while enabled, applies no force and
     is reported (the caller stops the run: the direction of the force is undefined).  The virial is
     left to :func:`bond_virial`, called only when a pressure is asked for.  Returns 0.
@@ -96,6 +97,7 @@ def shell_bonds(x, v, f, phase, rsurface, i1, i2, btype, r0, timer, enabled, fbo
         e = (r - rr0) / rr0
         if abs(e) > ec:
             if tick:
+                broken_type[nbroken] = t
                 btype[n] = 0
                 events[nbroken] = n
                 nbroken += 1

@@ -3,18 +3,23 @@
 Written by rank 0 only.  Two formats, chosen by the file name:
 
 * ``*.h5`` / ``*.hdf5`` (default ``broken_bonds.h5``): one HDF5 dataset ``/broken_bonds``, a table
-  with named columns (compound dtype) ``id1 id2 time x y z x_ref y_ref z_ref``; the attribute
-  ``units`` of the dataset gives each column's unit, ``columns`` describes them, and the file
-  attributes ``pshell_broken_log`` (layout version), ``complete_through_step`` (every break up to and
-  including this step is in the file) and ``blocks`` (publications so far).  Read it with plain h5py:
-  ``h5py.File("broken_bonds.h5")["broken_bonds"][:]``.
-* ``*.csv``: a header line with the column names and units, then one line per record.
+  with named columns (compound dtype) ``id1 id2 type step time r0 strain x y z x_ref y_ref z_ref``;
+  the attribute ``units`` of the dataset gives each column's unit, ``columns`` describes them, and
+  the file attributes ``pshell_broken_log`` (layout version), ``unit_style``, ``dt`` (the timestep
+  size at the last publication), ``pshell_version``, ``deck`` (the deck that wrote it),
+  ``complete_through_step`` (every break up to and including this step is in the file) and
+  ``blocks`` (publications so far).  Read it with plain h5py:
+  ``h5py.File("broken_bonds.h5")["broken_bonds"][:]``, or with :func:`read_log`.
+* ``*.csv``: a header line with the column names and units, ``#name=value`` lines with the same file
+  attributes, then one line per record.
 
 The file is created at the first publication that holds a record, then opened, appended to and
 closed at every publication (and ``fsync``-ed), so a run killed
 at any moment leaves every block published before the kill readable.  A fresh run starts a new file;
 a run continued from a restart appends to the existing one, skipping records up to the file's
 ``complete_through_step`` (so records published, then carried by a restart, are not logged twice).
+Layout version 1 (pshell before the ``type step r0 strain`` columns; its ``time`` was the step) is
+still read by :func:`read_log`, but a run does not append to it.
 """
 
 import errno
@@ -24,13 +29,19 @@ import time
 import h5py
 import numpy as np
 
-LAYOUT_VERSION = 1
+from .. import __version__
+
+LAYOUT_VERSION = 2
 LOCK_WAIT = 60.0          # seconds an append waits for readers that hold the HDF5 file open
-COLUMNS = ("id1", "id2", "time", "x", "y", "z", "x_ref", "y_ref", "z_ref")
+COLUMNS = ("id1", "id2", "type", "step", "time", "r0", "strain", "x", "y", "z", "x_ref", "y_ref", "z_ref")
 DESCRIPTION = {
     "id1": "lower atom id of the bond",
     "id2": "higher atom id of the bond",
-    "time": "timestep number of the break",
+    "type": "bond type the bond had when it broke",
+    "step": "timestep number of the break",
+    "time": "simulation time of the break",
+    "r0": "equilibrium length of the bond (its length when it enabled)",
+    "strain": "strain (r - r0) / r0 at the break (|strain| > eps_c of its type)",
     "x": "x of the pair midpoint at the break (minimum image, not wrapped)",
     "y": "y of the pair midpoint at the break",
     "z": "z of the pair midpoint at the break",
@@ -38,22 +49,29 @@ DESCRIPTION = {
     "y_ref": "y of the reference midpoint",
     "z_ref": "z of the reference midpoint",
 }
-LOG_DTYPE = np.dtype([("id1", np.int64), ("id2", np.int64), ("time", np.int64)] +
-                     [(c, np.float64) for c in COLUMNS[3:]])
+LOG_DTYPE = np.dtype([("id1", np.int64), ("id2", np.int64), ("type", np.int32), ("step", np.int64)] +
+                     [(c, np.float64) for c in COLUMNS[4:]])
+FILE_ATTRS = ("unit_style", "dt", "pshell_version", "deck")
+UNKNOWN_TYPE = -1         # type of a record read from a layout-1 file (it had no type column)
 
 
 def units_of(unit_style):
-    length = "sigma" if unit_style == "lj" else "m"
-    return {"id1": "", "id2": "", "time": "step", **{c: length for c in COLUMNS[3:]}}
+    """Unit of each column in ``unit_style`` (lj: sigma, tau; si: m, s)."""
+    length, time_unit = ("sigma", "tau") if unit_style == "lj" else ("m", "s")
+    positions = {c: length for c in COLUMNS[7:]}
+    return {"id1": "", "id2": "", "type": "", "step": "step", "time": time_unit, "r0": length, "strain": "",
+            **positions}
 
 
 class BrokenBondLog:
     """Appends published blocks to one file (call methods on rank 0 only)."""
 
-    def __init__(self, path, unit_style, continuing):
+    def __init__(self, path, unit_style, continuing, dt=0.0, deck=""):
         self.path = path
         self.csv = path.lower().endswith(".csv")
         self.units = units_of(unit_style)
+        self.attrs = {"unit_style": unit_style, "dt": float(dt), "pshell_version": __version__, "deck": deck or ""}
+        self.dt = float(dt)       # timestep size of the next publication (set by the caller)
         self.continuing = continuing and os.path.exists(path)
         self.started = False
         self.complete_through = -1
@@ -68,9 +86,13 @@ class BrokenBondLog:
         if self.csv:
             with open(tmp, "w") as fh:
                 fh.write(",".join(f"{c}[{self.units[c]}]" if self.units[c] else c for c in COLUMNS) + "\n")
+                fh.write(f"#pshell_broken_log={LAYOUT_VERSION}\n")
+                fh.write("".join(f"#{k}={self.attrs[k]}\n" for k in FILE_ATTRS))
         else:
             with h5py.File(tmp, "w") as f:
                 f.attrs["pshell_broken_log"] = LAYOUT_VERSION
+                for k in FILE_ATTRS:
+                    f.attrs[k] = self.attrs[k]
                 f.attrs["complete_through_step"] = -1
                 f.attrs["blocks"] = 0
                 ds = f.create_dataset("broken_bonds", shape=(0,), maxshape=(None,), dtype=LOG_DTYPE,
@@ -78,6 +100,17 @@ class BrokenBondLog:
                 ds.attrs["units"] = [self.units[c] for c in COLUMNS]
                 ds.attrs["columns"] = [f"{c}: {DESCRIPTION[c]}" for c in COLUMNS]
         os.replace(tmp, self.path)
+
+    def check_appendable(self):
+        """Raise OSError unless a continued run can append to the existing file: it must have this
+        layout (a layout-1 log lacks the type, step, r0 and strain columns)."""
+        if not self.continuing:
+            return
+        version = _layout_of(self.path)
+        if version != LAYOUT_VERSION:
+            raise OSError(errno.EINVAL, f"'{self.path}' has broken-bond log layout {version}, this pshell "
+                                        f"appends layout {LAYOUT_VERSION} only (its columns differ): move it "
+                                        f"aside, or give bond_style rheo/shell another 'log FILE'")
 
     def _read_complete_through(self):
         if self.csv:
@@ -92,20 +125,21 @@ class BrokenBondLog:
             return int(f.attrs.get("complete_through_step", -1))
 
     def write(self, block, through_step):
-        """Append ``block`` (records with the fields of RECORD_DTYPE, sorted) and mark the file
-        complete through ``through_step``."""
-        rows = np.zeros(len(block), dtype=LOG_DTYPE)
-        for c in COLUMNS:
-            rows[c] = block[c.replace("_ref", "/ref")]
+        """Append ``block`` (records of LOG_DTYPE, sorted) and mark the file complete through
+        ``through_step``; the file's ``dt`` becomes ``self.dt``."""
+        rows = np.asarray(block, dtype=LOG_DTYPE)
         if not self.started:
             if not len(rows):      # no file until the first break
                 return
             self._start()
-        rows = rows[rows["time"] > self.complete_through]
+        rows = rows[rows["step"] > self.complete_through]
         if self.csv:
             with open(self.path, "a") as fh:
+                if self.dt != self.attrs["dt"]:
+                    fh.write(f"#dt={self.dt}\n")
+                    self.attrs["dt"] = self.dt
                 for r in rows.tolist():
-                    fh.write(f"{r[0]},{r[1]},{r[2]}," + ",".join(f"{v:.17g}" for v in r[3:]) + "\n")
+                    fh.write(f"{r[0]},{r[1]},{r[2]},{r[3]}," + ",".join(f"{v:.17g}" for v in r[4:]) + "\n")
                 fh.write(f"#complete_through_step={through_step}\n")
                 fh.flush()
                 os.fsync(fh.fileno())
@@ -118,6 +152,7 @@ class BrokenBondLog:
                     ds[n0:] = rows
                 f.attrs["complete_through_step"] = through_step
                 f.attrs["blocks"] = int(f.attrs.get("blocks", 0)) + 1
+                f.attrs["dt"] = self.dt
                 f.flush()
         self.complete_through = through_step
 
@@ -147,14 +182,43 @@ def _is_lock_conflict(exc):
     return getattr(exc, "errno", None) in (errno.EAGAIN, errno.EWOULDBLOCK) or "unable to lock file" in str(exc)
 
 
-def read_log(path):
-    """All records of a broken-bond log (HDF5 or CSV) as a LOG_DTYPE array."""
+def _layout_of(path):
+    """Layout version of an existing log (1 for files written before the attribute was 2)."""
     if path.lower().endswith(".csv"):
-        lines = [ln for ln in open(path).read().splitlines()[1:] if ln and not ln.startswith("#")]
-        out = np.zeros(len(lines), dtype=LOG_DTYPE)
-        for k, ln in enumerate(lines):
-            w = ln.split(",")
-            out[k] = (int(w[0]), int(w[1]), int(w[2]), *map(float, w[3:]))
-        return out
+        with open(path) as fh:
+            header = fh.readline().strip().split(",")
+        return LAYOUT_VERSION if [h.split("[")[0] for h in header] == list(COLUMNS) else 1
     with h5py.File(path, "r") as f:
-        return f["broken_bonds"][:]
+        return int(f.attrs.get("pshell_broken_log", 1))
+
+
+def from_layout_1(old):
+    """Layout-1 records (a log's, or a layout-1 restart's ``/broken_records`` with ``x/ref`` names;
+    ``time`` was the step and there was no type, r0 or strain) in LOG_DTYPE: ``type`` =
+    UNKNOWN_TYPE, ``r0`` ``strain`` ``time`` = NaN."""
+    out = np.zeros(len(old), dtype=LOG_DTYPE)
+    out["type"] = UNKNOWN_TYPE
+    out["step"] = old["time"]
+    for c in ("time", "r0", "strain"):
+        out[c] = np.nan
+    for c in COLUMNS[7:]:
+        out[c] = old[c if c in old.dtype.names else c.replace("_ref", "/ref")]
+    return out
+
+
+def read_log(path):
+    """All records of a broken-bond log (HDF5 or CSV, layout 1 or 2) as a LOG_DTYPE array."""
+    if path.lower().endswith(".csv"):
+        with open(path) as fh:
+            lines = fh.read().splitlines()
+        names = [h.split("[")[0] for h in lines[0].split(",")]
+        rows = [ln.split(",") for ln in lines[1:] if ln and not ln.startswith("#")]
+        table = np.zeros(len(rows), dtype=[(c, np.float64) for c in names])
+        for k, w in enumerate(rows):
+            table[k] = tuple(float(v) for v in w)
+        if "step" not in names:
+            return from_layout_1(table)
+        return table.astype(LOG_DTYPE)
+    with h5py.File(path, "r") as f:
+        rows = f["broken_bonds"][:]
+    return rows if "step" in rows.dtype.names else from_layout_1(rows)

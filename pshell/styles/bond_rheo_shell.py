@@ -104,6 +104,7 @@ class BondRheoShell:
         self.records = BrokenBondRecords(self.store_attrs or list(RECORD_ATTRS),
                                          self.store_every or DEFAULT_EVERY, self.log)
         self._events = np.zeros(16, dtype=np.int64)
+        self._broken_type = np.zeros(16, dtype=np.int32)   # type of each broken bond of a step (kernel output)
         self._counts = np.zeros(5, dtype=np.int64)
         self.cut_t = np.full(n + 1, -1.0)
         self.rsurf_t = np.full(n + 1, -1.0)
@@ -195,11 +196,12 @@ class BondRheoShell:
         nb = b.n
         if len(self._events) < 2 * nb:
             self._events = np.zeros(2 * nb + 64, dtype=np.int64)
+            self._broken_type = np.zeros(2 * nb + 64, dtype=np.int32)
         ev, cnt = self._events, self._counts
         law = 0 if self.law == "soften" else 1
         kshell.shell_bonds(p.x, p.v, p.f, p.phase, p.rsurface, b.i1, b.i2, b.btype, b.r0, b.timer, b.enabled,
                            b.fbond, nb, self.k, self.ecrit, self.gamma, sim.dt, self.tform,
-                           1 if tick else 0, law, self.cut_t, self.rsurf_t, ev, cnt)
+                           1 if tick else 0, law, self.cut_t, self.rsurf_t, ev, self._broken_type, cnt)
         nbroken, nenabled, ndeleted, ncoincident = cnt[:4].tolist()
         if ncoincident and tick:
             n = int(cnt[4])
@@ -219,7 +221,7 @@ class BondRheoShell:
                                    f"step {sim.step} (r = {b.lengths(p.x, [n])[0]:.10g}, r0 = {b.r0[n]:.10g}), and "
                                    f"bond_style rheo/shell has 'break no'")
             else:
-                self.records.record(sim, broken)
+                self.records.record(sim, broken, self._broken_type[:nbroken])
         if ndeleted:
             b.keep(b.btype[:nb] >= 0)
 

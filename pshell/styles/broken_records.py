@@ -10,25 +10,28 @@ run's broken-bond log (:mod:`pshell.output.broken_log`).  N and FIXID come from
 ``DEFAULT_EVERY`` steps.  Records not yet published travel in restarts; those still unpublished when
 the deck ends are written to the log then.  Buffers grow as needed.
 
-Record columns (all kept; the attributes chosen in the deck select what ``f_FIXID`` shows):
-``id1 < id2`` (tags), ``time`` (the timestep number of the break), ``x y z`` (midpoint of the pair at
-the break, minimum image, not wrapped; length) and ``x/ref y/ref z/ref`` (midpoint of the two
-reference positions, minimum image; length).
+Record columns (:data:`pshell.output.broken_log.COLUMNS`, all kept and logged): ``id1 < id2``
+(tags), ``type`` (the bond's type before it broke), ``step`` (timestep number of the break), ``time``
+(simulation time of the break; time), ``r0`` (length) and ``strain`` = (r - r0) / r0 at the break,
+``x y z`` (midpoint of the pair at the break, minimum image, not wrapped; length) and
+``x_ref y_ref z_ref`` (midpoint of the two reference positions, minimum image; length).  The
+``store/local`` attributes chosen in the deck (LAMMPS's names, :data:`STORE_ATTRS`) select what
+``f_FIXID`` shows; its ``time`` is the step, as in LAMMPS.
 """
 
 import numpy as np
 
 from ..errors import DeckError, RunError
-from ..output.broken_log import BrokenBondLog
+from ..output.broken_log import LOG_DTYPE, BrokenBondLog
 from .base import Fix
 
 DEFAULT_EVERY = 1000
 DEFAULT_LOG = "broken_bonds.h5"
 
-RECORD_ATTRS = ("id1", "id2", "time", "x", "y", "z", "x/ref", "y/ref", "z/ref")
-RECORD_DTYPE = np.dtype([("id1", np.int64), ("id2", np.int64), ("time", np.int64),
-                         ("x", np.float64), ("y", np.float64), ("z", np.float64),
-                         ("x/ref", np.float64), ("y/ref", np.float64), ("z/ref", np.float64)])
+RECORD_DTYPE = LOG_DTYPE
+STORE_ATTRS = {"id1": "id1", "id2": "id2", "time": "step", "x": "x", "y": "y", "z": "z",
+               "x/ref": "x_ref", "y/ref": "y_ref", "z/ref": "z_ref"}   # store/local attribute -> column
+RECORD_ATTRS = tuple(STORE_ATTRS)
 
 
 class BrokenBondRecords:
@@ -67,7 +70,10 @@ class BrokenBondRecords:
             existing.records = self
             self.fix = existing
         if self.log is None and self.log_path != "none" and sim.par.is_root:
-            self.log = BrokenBondLog(self.log_path, sim.units.style, continuing=sim.from_restart)
+            self.log = BrokenBondLog(self.log_path, sim.units.style, continuing=sim.from_restart, dt=sim.dt,
+                                     deck=sim.deck_name)
+        log = self.log
+        sim.par.root_io(lambda: log.check_appendable() if log is not None else None, "broken-bond log")
         self.made_this_run = 0
 
     def append(self, rows):
@@ -79,19 +85,26 @@ class BrokenBondRecords:
         self.buffer[self.n:need] = rows
         self.n = need
 
-    def record(self, sim, idx):
-        """Make records for bonds ``idx`` of the table that broke in this step (vectorised)."""
+    def record(self, sim, idx, types):
+        """Make records for bonds ``idx`` of the table that broke in this step, of types ``types``
+        (their type before the break; vectorised, rank-local)."""
         p, b, box = sim.particles, sim.bonds, sim.box
         a, c = b.i1[idx], b.i2[idx]
         rows = np.zeros(len(idx), dtype=RECORD_DTYPE)
         rows["id1"] = b.tag1[idx]
         rows["id2"] = b.tag2[idx]
-        rows["time"] = sim.step
+        rows["type"] = types
+        rows["step"] = sim.step
+        rows["time"] = sim.time
+        d = p.x[a] - p.x[c]
+        r = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2])   # the kernel's operation order
+        rows["r0"] = b.r0[idx]
+        rows["strain"] = (r - b.r0[idx]) / b.r0[idx]
         mid = 0.5 * (p.x[a] + p.x[c])
         ref = p.xref[a] + 0.5 * box.minimum_image(p.xref[c] - p.xref[a])
         for k, name in enumerate("xyz"):
             rows[name] = mid[:, k]
-            rows[name + "/ref"] = ref[:, k]
+            rows[name + "_ref"] = ref[:, k]
         self.append(rows)
         self.made_this_run += len(rows)
 
@@ -102,10 +115,12 @@ class BrokenBondRecords:
         rows = sim.par.gather_rows(self.buffer[:self.n])
         self.n = 0
         if rows is not None:
-            rows = rows[np.lexsort((rows["id2"], rows["id1"], rows["time"]))]
+            rows = rows[np.lexsort((rows["id2"], rows["id1"], rows["step"]))]
             if visible:
                 self.block = rows
         log = self.log
+        if log is not None:
+            log.dt = sim.dt
         sim.par.root_io(lambda: log.write(rows, sim.step) if log is not None else None, "broken-bond log", RunError)
         count = sim.par.bcast(len(rows) if rows is not None else 0)
         if visible:
@@ -138,7 +153,7 @@ class StoreLocalFix(Fix):
 
     def local(self, sim):
         block = self.records.current_block(sim)
-        cols = [block[a].astype(np.float64) for a in self.records.attrs]
+        cols = [block[STORE_ATTRS[a]].astype(np.float64) for a in self.records.attrs]
         if len(cols) == 1:
             return cols[0]
         return np.stack(cols, axis=1) if len(block) else np.zeros((0, len(cols)))

@@ -54,7 +54,7 @@ def pair_job(dt, ec, gamma, v1, v2, T, check=False):
         return dict(error=run.error)
     out = common.pair_state(run.sim)
     rec = common.broken_records()
-    out["breaks"] = [[int(r["id1"]), int(r["id2"]), int(r["time"]), float(r["x"])] for r in rec]
+    out["breaks"] = [[int(r["id1"]), int(r["id2"]), int(r["step"]), float(r["x"])] for r in rec]
     out["steps"] = int(run.sim.step)
     out["warnings"] = run.warnings
     out["wall_deck"] = run.wall
@@ -85,7 +85,7 @@ def block_job(dt, check=False):
     p = common.particles(run.sim)
     rec = common.broken_records()
     out = dict(tag=p["tag"].tolist(), x=p["x"].tolist(), steps=int(run.sim.step), wall_deck=run.wall,
-               records=[[int(r["id1"]), int(r["id2"]), int(r["time"])] for r in rec], natoms=len(p["tag"]),
+               records=[[int(r["id1"]), int(r["id2"]), int(r["step"])] for r in rec], natoms=len(p["tag"]),
                warnings=run.warnings)
     if check:
         out["steps_checked"] = int(run.sim.checks.steps_checked)

@@ -32,7 +32,7 @@ def eps_tiny():
                 error=run.error)
     run = common.run_text(common.pair_deck(ec=1e-8, nsteps=10, v2=(1e-5, 0, 0)))
     rec = common.broken_records()
-    return dict(rest=rest, moving_break_step=int(rec["time"][0]) if len(rec) else None,
+    return dict(rest=rest, moving_break_step=int(rec["step"][0]) if len(rec) else None,
                 strain_after_one_step=1e-5 * 0.01, nrecords=len(rec), error=run.error)
 
 
@@ -41,7 +41,7 @@ def eps_huge():
     r > 11 r0, i.e. 1000 steps after enabling; the 11-long bond must stay within the ghost reach."""
     run = common.run_text(common.pair_deck(ec=10.0, nsteps=1100, v1=(-0.5, 0, 0), v2=(0.5, 0, 0), setforce=True))
     rec = common.broken_records()
-    step = int(rec["time"][0]) if len(rec) else None
+    step = int(rec["step"][0]) if len(rec) else None
     return dict(break_step=step, r_at_break=1.0 + (step - 1) * 0.01 if step else None,
                 expected_step=1 + int(math.floor(10.0 / 0.01)) + 1, error=run.error, nrecords=len(rec))
 
@@ -103,7 +103,7 @@ def coincident():
                 error=run.error)
     run = common.run_text(common.pair_deck(x1=(0, 0, 0), x2=(1e-9, 0, 0), nsteps=10, v2=(1e-3, 0, 0)))
     rec = common.broken_records()
-    near_moving = dict(break_step=int(rec["time"][0]) if len(rec) else None, error=run.error)
+    near_moving = dict(break_step=int(rec["step"][0]) if len(rec) else None, error=run.error)
     run = common.run_text(common.pair_deck(x1=(0, 0, 0), x2=(0, 0, 0), nsteps=10))
     return dict(near=near, near_moving=near_moving, exact_error=run.error)
 
@@ -133,7 +133,7 @@ def at_break_strain():
     live.do("set atom 2 x 0.7000001\nrun 5")
     live.finish()
     rec = common.broken_records()
-    return dict(held=held, over_break_step=int(rec["time"][0]) if len(rec) else None,
+    return dict(held=held, over_break_step=int(rec["step"][0]) if len(rec) else None,
                 error=live.error, repr_strain=repr(held["strain"]))
 
 
@@ -162,7 +162,7 @@ def periodic_rank():
                                            processors="* 1 1", nsteps=300, v1=(0.2, 0, 0), v2=(-0.2, 0, 0)))
     rec = common.broken_records()
     return dict(r_cross=sc["r"], r_mid=sm["r"], max_dx=diff, drift=sc["xcm"] - 0.0, owned_at_start=nown, errors=[cross.error, mid.error, brk.error],
-                record=[float(rec["x"][0]), float(rec["x_ref"][0]), int(rec["time"][0])] if len(rec) else None,
+                record=[float(rec["x"][0]), float(rec["x_ref"][0]), int(rec["step"][0])] if len(rec) else None,
                 x=xc.tolist())
 
 
@@ -209,7 +209,7 @@ run 1
     rec = common.broken_records()
     pairs = {(int(a), int(b)) for a, b in zip(rec["id1"], rec["id2"])}
     return dict(natoms=int(live.sim.natoms), nbonds=nbonds, nrecords=len(rec), unique=len(pairs),
-                steps=sorted({int(t) for t in rec["time"]}), step=step, quiet_step=quiet, break_step=t_break,
+                steps=sorted({int(t) for t in rec["step"]}), step=step, quiet_step=quiet, break_step=t_break,
                 error=live.error)
 
 

@@ -77,7 +77,7 @@ def compare(ref, r):
         out.update(nrec=0 if a is None else len(a), nrec_ref=0 if b is None else len(b),
                    records_identical=(a is None and b is None), rec_dx=0.0)
     else:
-        same = len(a) == len(b) and all(np.array_equal(a[c], b[c]) for c in ("id1", "id2", "time"))
+        same = len(a) == len(b) and all(np.array_equal(a[c], b[c]) for c in ("id1", "id2", "step"))
         out.update(nrec=len(a), nrec_ref=len(b), records_identical=same, rec_dx=midpoint_difference(b, a),
                    differing=[] if same else differing_records(b, a))
     return out
@@ -86,11 +86,11 @@ def compare(ref, r):
 def _breaks(rec):
     """{(id1, id2, k): (step, midpoint (3,))} of the k-th break (in time) of each pair."""
     out, seen = {}, {}
-    for row in np.sort(rec, order=["time", "id1", "id2"]):
+    for row in np.sort(rec, order=["step", "id1", "id2"]):
         pair = (int(row["id1"]), int(row["id2"]))
         k = seen.get(pair, 0)
         seen[pair] = k + 1
-        out[pair + (k,)] = (int(row["time"]), np.array([row["x"], row["y"], row["z"]]))
+        out[pair + (k,)] = (int(row["step"]), np.array([row["x"], row["y"], row["z"]]))
     return out
 
 
