@@ -167,7 +167,7 @@ def undump(deck, args):
 @command("write_dump")
 def write_dump(deck, args):
     """``write_dump group style file fields ... [modify keyword value ...]``"""
-    need(args, 4, "write_dump group style file fields ...")
+    need(args, 3, "write_dump group style file fields ...")
     sim = deck.sim
     sim.require_box("write_dump")
     words = list(args)

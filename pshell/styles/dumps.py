@@ -4,7 +4,9 @@
 ``dump ID group custom N FILE field ...`` / ``dump ID group local N FILE field ...``; a ``*`` in FILE
 becomes the step (one file per snapshot), otherwise snapshots are appended to one file.
 ``dump_modify ID sort id|off``, ``format float|int|line|N FMT``, ``header yes|no``, ``first yes|no``,
-``every N``, ``flush yes|no``, ``append yes|no``.
+``every N``, ``flush yes|no``, ``append yes|no``, ``time yes|no`` (an ``ITEM: TIME`` line with the
+simulation time before each ``ITEM: TIMESTEP``) and ``units yes|no`` (``ITEM: UNITS`` and the unit
+style at the top of each file), as LAMMPS writes them.
 """
 
 import re
@@ -25,10 +27,11 @@ class Dump:
     """Common settings and the writing of one snapshot (rank 0)."""
 
     default_float = "%g"
+    min_fields = 1
 
     def __init__(self, sim, did, group, args):
-        if len(args) < 3:
-            raise DeckError(f"dump {did}: expected N FILE and at least one field")
+        if len(args) < 2 + self.min_fields:
+            raise DeckError(f"dump {did}: expected N FILE{' and at least one field' if self.min_fields else ''}")
         self.id = did
         self.group = group
         self.groupbit = sim.groups.bit(group)
@@ -42,6 +45,8 @@ class Dump:
         self.first = False
         self.flush = True
         self.append = False
+        self.time_header = False
+        self.units_header = False
         self.format_float = None
         self.format_int = None
         self.format_line = None
@@ -87,6 +92,9 @@ class Dump:
             elif kw in ("header", "first", "flush", "append"):
                 setattr(self, kw, yes_no(val, f"dump_modify {kw}"))
                 i += 2
+            elif kw in ("time", "units"):
+                setattr(self, f"{kw}_header", yes_no(val, f"dump_modify {kw}"))
+                i += 2
             elif kw == "every":
                 self.every = to_int(val, "every")
                 if self.every < 1:
@@ -123,6 +131,7 @@ class Dump:
     def _write_text(self, sim, data):
         """Rank 0: append (or write) the snapshot ``data`` to the dump file."""
         fname = self.file.replace("*", str(sim.step))
+        new_file = not self._opened or "*" in self.file
         mode = "a" if (self._opened and "*" not in self.file) or (self.append and not self._opened) else "w"
         self._opened = True
         fmts = self.column_formats()
@@ -130,6 +139,10 @@ class Dump:
         bnd = " ".join("".join(b) for b in box.boundary)
         with open(fname, mode) as fh:
             if self.header:
+                if self.units_header and new_file:
+                    fh.write(f"ITEM: UNITS\n{sim.units.style}\n")
+                if self.time_header:
+                    fh.write(f"ITEM: TIME\n{sim.time:.16g}\n")
                 fh.write(f"ITEM: TIMESTEP\n{sim.step}\n")
                 fh.write(f"ITEM: {self.count_label}\n{len(data)}\n")
                 fh.write(f"ITEM: BOX BOUNDS {bnd}\n")
