@@ -174,7 +174,7 @@ def test_dump_modify_keywords_that_do_not_apply(rundir):
         run_deck("gas.in", {}, deck)
     with pytest.raises(DeckError, match="'format' does not apply to dump gsd"):
         run_deck("gas.in", {}, GAS.replace("run            400", "dump_modify 3 every 10 format float %g"))
-    with pytest.raises(DeckError, match="dump 9 custom: unknown field 'c_nb\\]'"):
+    with pytest.raises(DeckError, match="dump 9 gsd: unknown field 'c_nb\\]'"):
         run_deck("gas.in", {}, GAS.replace("run            400", "dump 9 all gsd 10 x.gsd c_nb]"))
 
 

@@ -219,7 +219,7 @@ class DumpCustom(Dump):
         self.requested = list(self.fields)
         for f in self.fields:
             if f not in PERATOM and f != "proc" and not REF.match(f):
-                raise DeckError(f"dump {did} custom: unknown field '{f}'")
+                raise DeckError(f"dump {did} {self.style}: unknown field '{f}'")
 
     def init(self, sim):
         self.fields = expand_wildcards(sim, self.requested, local=False)
