@@ -234,7 +234,7 @@ def read_restart(sim, path):
 def _records_of(rows, attrs):
     """Unpublished broken-bond records of the file in this pshell's layout.  A version-1 file's
     records get type -1 (unknown), r0 and strain NaN, and the time of their step at the file's dt
-    (they are all from the last publication interval, which one dt spans)."""
+    (exact unless ``timestep`` changed between the record's step and the file's)."""
     if int(attrs["version"]) >= 2:
         return rows
     out = from_layout_1(rows)
