@@ -165,6 +165,7 @@ def main(argv=None):
     try:
         session = Session(par, logfile=opts["log"], echo=opts["echo"], screen=opts["screen"],
                           variables=dict(opts["vars"]), check=opts["check"])
+        session.out.claims.clean_directory(".")
         stdin = stdin_deck(par) if opts["deck"] is None else None
         if stdin is not None:
             session.run_text(stdin, "stdin")
@@ -183,16 +184,33 @@ def main(argv=None):
         if session is not None:
             session.out.error(str(e))
         elif par.is_root:
-            sys.stderr.write(f"ERROR: {e}\n")
+            _write_stderr(f"ERROR: {e}\n")
         _stop_together(par)
         if session is not None:
             _save_broken_bond_records(session)
             session.close()
+        from .io.h5close import exit_if_poisoned
+        exit_if_poisoned(1)
         return 1
     except KeyboardInterrupt:
-        sys.stderr.write("ERROR: interrupted\n")
+        _write_stderr("ERROR: interrupted\n")
+        if session is not None:
+            session.out.claims.release()
         par.comm.Abort(130)
+    except BaseException:
+        if session is not None:
+            session.out.claims.release()    # the traceback is printed (and the job aborted) by the hook
+        raise
     return 0
+
+
+def _write_stderr(text):
+    """Write an error line; a standard error that cannot be written (full disk) is not an error."""
+    try:
+        sys.stderr.write(text)
+        sys.stderr.flush()
+    except OSError:
+        pass
 
 
 def _install_abort_hook(par):
@@ -220,7 +238,7 @@ def _save_broken_bond_records(session):
     try:
         sim.bond_style.finish(sim)
     except PshellError as e:
-        session.out.error(f"broken-bond records could not be logged: {e}")
+        session.out.warning(f"broken-bond records could not be logged: {e}")
 
 
 def _stop_together(par, seconds=5.0):
@@ -232,8 +250,7 @@ def _stop_together(par, seconds=5.0):
     deadline = time.monotonic() + seconds
     while not req.Test():
         if time.monotonic() > deadline:
-            sys.stderr.write(f"pshell: rank {par.rank} stopped on an error the other ranks did not see; "
-                             f"aborting all ranks\n")
-            sys.stderr.flush()
+            _write_stderr(f"pshell: rank {par.rank} stopped on an error the other ranks did not see; "
+                          f"aborting all ranks\n")
             par.comm.Abort(1)
         time.sleep(0.01)

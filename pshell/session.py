@@ -19,6 +19,7 @@ class Session:
         self.par = par
         self.out = Output(par, logfile=logfile, echo=echo, screen=screen)
         self.sim = Simulation(par, self.out)
+        self.out.current_step = lambda: self.sim.step
         self.sim.variables = Variables(variables)
         self.sim.thermo = Thermo(self.sim)
         if check:
@@ -37,6 +38,7 @@ class Session:
         if self.sim.bond_style is not None:
             self.sim.bond_style.finish(self.sim)
         self.out.flush()
+        self.out.raise_faults()
         self.close()
 
     def close(self):

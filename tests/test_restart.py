@@ -16,6 +16,7 @@ from mpi4py import MPI
 
 from conftest import PYTHON, mpirun, run_pshell, serial_only
 from lammps_refs import run_deck
+from pshell.errors import RunError
 from pshell.io import restart as rio
 from pshell.io.dumpfile import read_dump
 from pshell.output.broken_log import read_log
@@ -165,7 +166,9 @@ def test_written_at_2_read_at_1_3_4(tmp_path):
                     "the SIGKILL test covers 2 ranks")
 def test_crash_before_rename_keeps_the_previous_file(rundir, monkeypatch):
     """A failure after the new file is written but before it replaces the old one (injected by making
-    the rename fail) leaves the previous restart readable, and the run continues from it."""
+    the rename fail) stops the run with one error, removes the temporary file and leaves the previous
+    restart readable, and the run continues from it.  (A kill at that moment leaves the temporary
+    file: tests/test_output_lock.py checks that the next run removes it.)"""
     run_deck("a.in", {}, text=COMMON + STYLES + "run 100\nwrite_restart r.h5\n")
     with h5py.File("r.h5", "r") as f:
         assert int(f.attrs["step"]) == 100
@@ -173,11 +176,11 @@ def test_crash_before_rename_keeps_the_previous_file(rundir, monkeypatch):
     def crash(src, dst):
         raise OSError("injected crash before rename")
 
-    monkeypatch.setattr(rio, "_commit", crash)
-    with pytest.raises(OSError, match="injected"):
+    monkeypatch.setattr(rio, "_rename", crash)
+    with pytest.raises(RunError, match="write_restart 'r.h5' at step 150: cannot rename .*injected"):
         run_deck("b.in", {}, text=COMMON + STYLES + "run 150\nwrite_restart r.h5\n")
     monkeypatch.undo()
-    assert any(name.startswith("r.h5.tmp") for name in os.listdir("."))
+    assert not any(name.startswith("r.h5.tmp") for name in os.listdir("."))
     assert rio.check_file("r.h5") is None
     with h5py.File("r.h5", "r") as f:
         assert int(f.attrs["step"]) == 100

@@ -1,5 +1,7 @@
 """Restart commands: write_restart, restart, read_restart (SPEC 8; file layout in
-:mod:`pshell.io.restart` and docs/restart-format.md)."""
+:mod:`pshell.io.restart` and docs/restart-format.md).  The files named are claimed when the
+command runs (a directory or an unwritable place is an error at that line; a second run writing
+them is refused, :mod:`pshell.io.outfiles`)."""
 
 from ..deck.args import to_int
 from ..errors import DeckError
@@ -17,6 +19,7 @@ def write_restart(deck, args):
         raise DeckError("write_restart: expected one file name (a * becomes the step)")
     sim = deck.sim
     path = _name(args[0], sim.step)
+    deck.out.claims.claim(path, "write_restart")
     sec = rio.write_restart(sim, path)
     deck.out.print(f"Wrote restart file {path} at step {sim.step} ({sim.natoms} atoms, {sec:.3g} s)")
 
@@ -55,6 +58,8 @@ def restart(deck, args):
         return
     if n < 0 or len(args) not in (2, 3):
         raise DeckError("restart: expected a positive interval N and one or two file names")
+    for name in args[1:]:
+        deck.out.claims.claim(name, "restart")
     sim.restart_writer = RestartWriter(n, args[1:])
 
 

@@ -15,8 +15,15 @@ Layout (version 1, documented for other readers in ``docs/restart-format.md``):
 
 Writing: rows are redistributed so that rank r holds the r-th range of tags, sorted; datasets and
 attributes are created collectively; each rank writes its slab at the offset of an exclusive scan.
-The file is written under a temporary name and renamed by rank 0 after every rank closed it, so a
-crash or kill mid-write leaves the previous file intact.  Writing changes nothing in the run.
+The file is written under a temporary name (``NAME.tmpPID``) and renamed by rank 0 after every
+rank closed it, so a crash or kill mid-write leaves the previous file intact (the next run in that
+directory removes the temporary of a killed run, :mod:`pshell.io.outfiles`).  Writing changes
+nothing in the run.
+
+Faults: rank 0 first allocates the file's estimated size for real (so a full disk or a quota is
+found before HDF5 is asked to write: HDF5 reports ENOSPC only at its final flush, on some ranks,
+and h5py crashed on such a file); a write that fails anyway is reported on every rank as one line
+naming the file and the step, the temporary file is removed and the previous file is untouched.
 
 Reading works on any number of ranks: rank 0 first checks the file with the serial driver (so a
 damaged, foreign or newer file gives one clear error on every rank, never a hang), then every rank
@@ -25,6 +32,7 @@ rebuilt from the positions of the last neighbour build, which reproduces ghosts,
 order exactly: the continuation is bitwise identical to the uninterrupted run.
 """
 
+import errno
 import json
 import os
 import time
@@ -33,7 +41,9 @@ import h5py
 import numpy as np
 
 from .. import __version__
-from ..errors import DeckError
+from ..errors import DeckError, RunError
+from . import h5close
+from .outfiles import failure_reason, path_problem, remove_quietly, reserve_space, tmp_name
 from ..state.bonds import BOND_DTYPE
 from ..state.box import Box
 from ..state.particles import MIGRATE_DTYPE
@@ -41,6 +51,7 @@ from ..styles.broken_records import RECORD_DTYPE
 
 FORMAT = "pshell-restart"
 VERSION = 1
+OVERHEAD_BYTES = 65536     # HDF5 superblock, object headers and attributes besides ``state``
 BOND_FILE_DTYPE = np.dtype(BOND_DTYPE.descr + [("slot", np.int64)])
 
 
@@ -59,9 +70,11 @@ def _write_slab(par, f, name, rows, dtype):
     total = int(par.sum(len(rows)))
     offset = par.exscan(len(rows))
     ds = f.create_dataset(name, shape=(total,), dtype=dtype)
-    if len(rows):
-        ds[offset:offset + len(rows)] = rows
-    return ds
+    try:
+        if len(rows):
+            ds[offset:offset + len(rows)] = rows
+    finally:
+        h5close.close(ds.id)
 
 
 def simulation_state(sim):
@@ -110,39 +123,89 @@ def write_restart(sim, path):
     records = (sim.bond_style.records.unpublished() if sim.bond_style is not None
                else np.zeros(0, dtype=RECORD_DTYPE))
     state = json.dumps(simulation_state(sim))
-    tmp = par.bcast(f"{path}.tmp{os.getpid()}" if par.is_root else None)
+    size = (OVERHEAD_BYTES + len(state) + int(par.sum(prows.nbytes)) + int(par.sum(brows.nbytes))
+            + int(par.sum(records.nbytes)))
+    tmp = par.bcast(tmp_name(path) if par.is_root else None)
+    what = f"write_restart '{path}' at step {sim.step}"
+    par.root_io(lambda: _prepare(path, size), what, RunError)
     error = None
     try:
-        kw = {"driver": "mpio", "comm": par.comm} if par.size > 1 else {}
-        with h5py.File(tmp, "w", **kw) as f:
-            f.attrs["format"] = FORMAT
-            f.attrs["version"] = VERSION
-            f.attrs["pshell_version"] = __version__
-            f.attrs["step"] = sim.step
-            f.attrs["time"] = sim.time
-            f.attrs["dt"] = sim.dt
-            f.attrs["units"] = sim.units.style
-            f.attrs["dimension"] = sim.dimension
-            f.attrs["atom_style"] = sim.atom_style or "atomic"
-            f.attrs["natoms"] = int(par.sum(len(prows)))
-            f.attrs["nbonds"] = int(par.sum(len(brows)))
-            f.attrs["nprocs"] = par.size
-            f.attrs["state"] = state
-            _write_slab(par, f, "particles", prows, MIGRATE_DTYPE)
-            _write_slab(par, f, "bonds", brows, BOND_FILE_DTYPE)
-            _write_slab(par, f, "broken_records", records, RECORD_DTYPE)
-    except OSError as e:
-        error = " ".join(f"write_restart {path}: cannot write the file ({e})".split())
-    par.check(error, DeckError)
+        _write_file(sim, tmp, state, prows, brows, records)
+    except (OSError, RuntimeError, ValueError) as e:
+        error = " ".join(f"{what}: cannot write the file ({failure_reason(e)}); the temporary file was removed, "
+                         f"'{path}' is as it was before".split())
+    error = _first_error(par, error)
+    if error:
+        if par.is_root:
+            remove_quietly(tmp)
+        par.barrier()
+        raise RunError(error)
     par.barrier()
-    if par.is_root:
-        _commit(tmp, path)
+    par.root_io(lambda: _commit(tmp, path), what, RunError)
     par.barrier()
     return time.perf_counter() - t0
 
 
 def _commit(tmp, path):
-    """Replace ``path`` by the complete temporary file (atomic on POSIX file systems)."""
+    """Replace ``path`` by the complete temporary file (atomic on POSIX file systems); a failed
+    rename removes the temporary file and leaves ``path`` as it was."""
+    try:
+        _rename(tmp, path)
+    except OSError as e:
+        remove_quietly(tmp)
+        raise OSError(e.errno, f"cannot rename the complete temporary file onto it ({failure_reason(e)}); "
+                               f"the temporary file was removed, '{path}' is as it was before") from None
+
+
+def _prepare(path, nbytes):
+    """Rank 0, before any HDF5 call: the name must be a file name in a writable directory, and the
+    file's size must fit on the disk (allocated for real, then released)."""
+    problem = path_problem(path)
+    if problem:
+        raise OSError(errno.EISDIR if os.path.isdir(path) else errno.EACCES, problem)
+    try:
+        reserve_space(path, nbytes)
+    except OSError as e:
+        raise OSError(e.errno, f"not enough space for the file: {e.strerror}; '{path}' is as it was "
+                               f"before") from None
+
+
+def _write_file(sim, tmp, state, prows, brows, records):
+    """Collective: the HDF5 file ``tmp``.  No h5py object outlives the call, also on an error (h5py
+    crashed at exit on a dataset left open by a failed close)."""
+    par = sim.par
+    kw = {"driver": "mpio", "comm": par.comm} if par.size > 1 else {}
+    f = h5py.File(tmp, "w", **kw)
+    try:
+        f.attrs["format"] = FORMAT
+        f.attrs["version"] = VERSION
+        f.attrs["pshell_version"] = __version__
+        f.attrs["step"] = sim.step
+        f.attrs["time"] = sim.time
+        f.attrs["dt"] = sim.dt
+        f.attrs["units"] = sim.units.style
+        f.attrs["dimension"] = sim.dimension
+        f.attrs["atom_style"] = sim.atom_style or "atomic"
+        f.attrs["natoms"] = int(par.sum(len(prows)))
+        f.attrs["nbonds"] = int(par.sum(len(brows)))
+        f.attrs["nprocs"] = par.size
+        f.attrs["state"] = state
+        _write_slab(par, f, "particles", prows, MIGRATE_DTYPE)
+        _write_slab(par, f, "bonds", brows, BOND_FILE_DTYPE)
+        _write_slab(par, f, "broken_records", records, RECORD_DTYPE)
+        f.flush()
+    finally:
+        h5close.close(f)
+
+
+def _first_error(par, error):
+    """The error of the lowest failing rank, on every rank (None if all wrote their part)."""
+    if par.size == 1:
+        return error
+    return next((m for m in par.allgather(error) if m is not None), None)
+
+
+def _rename(tmp, path):
     os.replace(tmp, path)
 
 

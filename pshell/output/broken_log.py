@@ -10,11 +10,19 @@ Written by rank 0 only.  Two formats, chosen by the file name:
   ``h5py.File("broken_bonds.h5")["broken_bonds"][:]``.
 * ``*.csv``: a header line with the column names and units, then one line per record.
 
-The file is created at the first publication that holds a record, then opened, appended to and
-closed at every publication (and ``fsync``-ed), so a run killed
-at any moment leaves every block published before the kill readable.  A fresh run starts a new file;
-a run continued from a restart appends to the existing one, skipping records up to the file's
-``complete_through_step`` (so records published, then carried by a restart, are not logged twice).
+The file is created at the first publication that holds a record (under the temporary name
+``NAME.tmpPID``, renamed when complete), then opened, appended to and closed at every publication
+(and ``fsync``-ed), so a run killed at any moment leaves every block published before the kill
+readable.  A fresh run starts a new file; a run continued from a restart appends to the existing
+one, skipping records up to the file's ``complete_through_step`` (so records published, then carried
+by a restart, are not logged twice).
+
+Faults: the rows of a block are written and flushed before ``complete_through_step`` (and
+``complete_rows``, the rows that step covers) is updated, so the attributes never claim rows that
+are not in the file.  Before an HDF5 append the space it needs is allocated for real
+(:func:`pshell.io.outfiles.reserve_space`): HDF5 reports a full disk only when it flushes, and the
+file can then neither be written nor closed.  A failed write raises OSError with a one-line message
+naming the file, the step and what the file holds; the log then takes no more writes.
 """
 
 import errno
@@ -24,8 +32,13 @@ import time
 import h5py
 import numpy as np
 
+from ..io import h5close
+from ..io.outfiles import failure_reason, remove_quietly, reserve_space, tmp_name
+
 LAYOUT_VERSION = 1
 LOCK_WAIT = 60.0          # seconds an append waits for readers that hold the HDF5 file open
+CHUNK_ROWS = 4096         # rows per HDF5 chunk of a new log
+METADATA_BYTES = 16384    # upper bound of the HDF5 metadata one append adds (chunk index, header)
 COLUMNS = ("id1", "id2", "time", "x", "y", "z", "x_ref", "y_ref", "z_ref")
 DESCRIPTION = {
     "id1": "lower atom id of the bond",
@@ -57,70 +70,149 @@ class BrokenBondLog:
         self.continuing = continuing and os.path.exists(path)
         self.started = False
         self.complete_through = -1
+        self.nrows = 0                 # rows in the file, all complete
+        self.chunk_rows = CHUNK_ROWS
+        self.row_bytes = LOG_DTYPE.itemsize
+        self.failed = False            # a write failed: the file takes no more writes
 
     def _start(self):
         """First write of this process: a new file, or (continuing a restart) the existing one."""
-        self.started = True
         if self.continuing:
+            self._resume()
+        else:
+            self._create()
+        self.started = True
+
+    def _create(self):
+        """A new, empty log under a temporary name, renamed onto the log's name when complete."""
+        tmp = tmp_name(self.path)
+        try:
+            if self.csv:
+                with open(tmp, "w") as fh:
+                    fh.write(",".join(f"{c}[{self.units[c]}]" if self.units[c] else c for c in COLUMNS) + "\n")
+            else:
+                reserve_space(self.path, METADATA_BYTES)
+                f, ds = h5py.File(tmp, "w"), None
+                try:
+                    f.attrs["pshell_broken_log"] = LAYOUT_VERSION
+                    f.attrs["complete_through_step"] = -1
+                    f.attrs["complete_rows"] = 0
+                    f.attrs["blocks"] = 0
+                    ds = f.create_dataset("broken_bonds", shape=(0,), maxshape=(None,), dtype=LOG_DTYPE,
+                                          chunks=(CHUNK_ROWS,))
+                    ds.attrs["units"] = [self.units[c] for c in COLUMNS]
+                    ds.attrs["columns"] = [f"{c}: {DESCRIPTION[c]}" for c in COLUMNS]
+                    f.flush()
+                finally:
+                    _close_all(ds, f)
+            os.replace(tmp, self.path)
+        except BaseException:
+            remove_quietly(tmp)
+            raise
+
+    def _resume(self):
+        """Continue the existing log: where it is complete, its size, and (HDF5) its chunking.
+        Rows past ``complete_rows`` (left by a failed append of an older run) are cut off."""
+        if self.csv:
             self.complete_through = self._read_complete_through()
             return
-        tmp = self.path + ".tmp"
-        if self.csv:
-            with open(tmp, "w") as fh:
-                fh.write(",".join(f"{c}[{self.units[c]}]" if self.units[c] else c for c in COLUMNS) + "\n")
-        else:
-            with h5py.File(tmp, "w") as f:
-                f.attrs["pshell_broken_log"] = LAYOUT_VERSION
-                f.attrs["complete_through_step"] = -1
-                f.attrs["blocks"] = 0
-                ds = f.create_dataset("broken_bonds", shape=(0,), maxshape=(None,), dtype=LOG_DTYPE,
-                                      chunks=(4096,))
-                ds.attrs["units"] = [self.units[c] for c in COLUMNS]
-                ds.attrs["columns"] = [f"{c}: {DESCRIPTION[c]}" for c in COLUMNS]
-        os.replace(tmp, self.path)
+        with h5py.File(self.path, "r") as f:
+            ds = f["broken_bonds"]
+            self.complete_through = int(f.attrs.get("complete_through_step", -1))
+            self.nrows = int(f.attrs.get("complete_rows", ds.shape[0]))
+            self.chunk_rows = ds.chunks[0] if ds.chunks else CHUNK_ROWS
+            self.row_bytes = ds.dtype.itemsize
+            extra = ds.shape[0] > self.nrows
+            ds = None
+        if extra:
+            with h5py.File(self.path, "a") as f:
+                f["broken_bonds"].resize((self.nrows,))
 
     def _read_complete_through(self):
-        if self.csv:
-            last = -1
-            with open(self.path) as fh:
-                next(fh, None)
-                for line in fh:
-                    if line.startswith("#complete_through_step="):
-                        last = int(line.split("=", 1)[1])
-            return last
-        with h5py.File(self.path, "r") as f:
-            return int(f.attrs.get("complete_through_step", -1))
+        last = -1
+        with open(self.path) as fh:
+            next(fh, None)
+            for line in fh:
+                if line.startswith("#complete_through_step="):
+                    last = int(line.split("=", 1)[1])
+        return last
 
     def write(self, block, through_step):
         """Append ``block`` (records with the fields of RECORD_DTYPE, sorted) and mark the file
-        complete through ``through_step``."""
+        complete through ``through_step``.  A failure raises OSError with the one-line story (file,
+        step, what the file holds); after it the log takes no more writes."""
+        if self.failed:
+            return
         rows = np.zeros(len(block), dtype=LOG_DTYPE)
         for c in COLUMNS:
             rows[c] = block[c.replace("_ref", "/ref")]
+        try:
+            if not self.started:
+                if not len(rows):      # no file until the first break
+                    return
+                self._start()
+            rows = rows[rows["time"] > self.complete_through]
+            if self.csv:
+                self._append_csv(rows, through_step)
+            else:
+                self._append_h5(rows, through_step)
+        except (OSError, RuntimeError) as e:
+            self.failed = True
+            raise OSError(getattr(e, "errno", None) or errno.EIO, self._failure(e, through_step)) from None
+        self.complete_through = through_step
+        self.nrows += len(rows)
+
+    def _failure(self, exc, step):
+        """The one-line message of a failed write of the block of ``step``."""
+        reason = failure_reason(exc)
         if not self.started:
-            if not len(rows):      # no file until the first break
-                return
-            self._start()
-        rows = rows[rows["time"] > self.complete_through]
-        if self.csv:
+            return (f"'{self.path}': cannot create the log for the block of step {step} ({reason}); "
+                    f"no log file was written (no temporary file is left)")
+        held = (f"is complete through step {self.complete_through} ({self.nrows} records)"
+                if self.complete_through >= 0 else "holds no records yet")
+        return (f"'{self.path}': cannot append the block of step {step} ({reason}); the file "
+                f"{held}, later breaks are not in it")
+
+    def _append_csv(self, rows, through_step):
+        """Append the rows and the completion marker; a failed write is cut off again."""
+        size0 = os.path.getsize(self.path)
+        try:
             with open(self.path, "a") as fh:
                 for r in rows.tolist():
                     fh.write(f"{r[0]},{r[1]},{r[2]}," + ",".join(f"{v:.17g}" for v in r[3:]) + "\n")
                 fh.write(f"#complete_through_step={through_step}\n")
                 fh.flush()
                 os.fsync(fh.fileno())
-        else:
-            with self._open_for_append() as f:
-                ds = f["broken_bonds"]
-                n0 = ds.shape[0]
-                if len(rows):
-                    ds.resize((n0 + len(rows),))
-                    ds[n0:] = rows
-                f.attrs["complete_through_step"] = through_step
-                f.attrs["blocks"] = int(f.attrs.get("blocks", 0)) + 1
-                f.flush()
-        self.complete_through = through_step
+        except OSError:
+            try:
+                os.truncate(self.path, size0)
+            except OSError:
+                pass
+            raise
 
+    def _append_h5(self, rows, through_step):
+        """Reserve the space, write and flush the rows, then update the completion attributes."""
+        chunks_before = -(-self.nrows // self.chunk_rows)
+        chunks_after = -(-(self.nrows + len(rows)) // self.chunk_rows)
+        reserve_space(self.path, (chunks_after - chunks_before) * self.chunk_rows * self.row_bytes
+                      + METADATA_BYTES)
+        f = self._open_for_append()
+        ds = None
+        try:
+            ds = f["broken_bonds"]
+            n0 = ds.shape[0]
+            if len(rows):
+                ds.resize((n0 + len(rows),))
+                ds[n0:] = rows
+            f.flush()                 # the rows are in the file (this raises if they are not) ...
+            h5close.close(ds.id)
+            ds = None
+            f.attrs["complete_through_step"] = through_step      # ... before the attributes say so
+            f.attrs["complete_rows"] = n0 + len(rows)
+            f.attrs["blocks"] = int(f.attrs.get("blocks", 0)) + 1
+            f.flush()
+        finally:
+            _close_all(ds, f)
 
     def _open_for_append(self):
         """The HDF5 log opened for appending.  A process reading the file (h5py's default file
@@ -142,6 +234,16 @@ class BrokenBondLog:
                 pause = min(2.0 * pause, 0.5)
 
 
+def _close_all(ds, f):
+    """Close the dataset ``ds`` (if any), then the file ``f``; an object whose close fails is kept
+    alive by :mod:`pshell.io.h5close` (freeing it would crash the process)."""
+    try:
+        if ds is not None and ds.id.valid:
+            h5close.close(ds.id)
+    finally:
+        h5close.close(f)
+
+
 def _is_lock_conflict(exc):
     """True for HDF5's 'unable to lock file' (another process holds the file open)."""
     return getattr(exc, "errno", None) in (errno.EAGAIN, errno.EWOULDBLOCK) or "unable to lock file" in str(exc)
@@ -157,4 +259,5 @@ def read_log(path):
             out[k] = (int(w[0]), int(w[1]), int(w[2]), *map(float, w[3:]))
         return out
     with h5py.File(path, "r") as f:
-        return f["broken_bonds"][:]
+        ds = f["broken_bonds"]
+        return ds[:int(f.attrs.get("complete_rows", ds.shape[0]))]

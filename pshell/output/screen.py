@@ -1,6 +1,18 @@
-"""Screen and log-file output.  Only rank 0 writes; every method may be called on all ranks."""
+"""Screen and log-file output.  Only rank 0 writes; every method may be called on all ranks.
 
+The log is line-buffered: every line printed is in the file when ``print`` returns, so a run that
+stops (an error, a kill, a full disk) leaves its log complete up to that moment.  A failing write
+of the log or of the screen (ENOSPC, EDQUOT, EIO, a closed pipe) never raises where it happens,
+on rank 0 alone: it is recorded as :attr:`Output.fault`, that output is closed, and the next
+collective :meth:`Output.raise_faults` (every thermo row and the end of the deck) stops the run on
+every rank with one ERROR line.
+"""
+
+import os
 import sys
+
+from ..errors import RunError
+from ..io.outfiles import OutputClaims
 
 
 class Output:
@@ -8,6 +20,8 @@ class Output:
 
     ``echo`` is ``screen``, ``log``, ``both`` or ``none`` (the ``echo`` command / ``-echo`` flag):
     where deck lines are echoed.  ``screen`` may be set False to silence the screen (``-screen none``).
+    ``claims`` holds the locks of every output file of the run (:mod:`pshell.io.outfiles`).
+    ``current_step`` (set by the session) gives the step named in a fault message.
     """
 
     def __init__(self, par, logfile="log.pshell", echo="none", screen=True):
@@ -16,33 +30,43 @@ class Output:
         self.screen = screen and par.is_root
         self.logfh = None
         self.logname = None
+        self.fault = None
+        self.current_step = lambda: None
+        self.claims = OutputClaims(par, self)
         if logfile and logfile != "none":
             self.open_log(logfile)
 
     def open_log(self, path, append=False):
-        """Switch the log file (``log`` command); ``none`` closes it."""
+        """Switch the log file (``log`` command); ``none`` closes it.  Collective."""
         if self.logfh:
-            self.logfh.close()
-            self.logfh = None
+            self._close_log()
         self.logname = None if path == "none" else path
         if self.logname:
-            self.logfh = self.par.root_io(lambda: open(path, "a" if append else "w"), "log")
+            self.claims.claim(path, "log")
+            self.logfh = self.par.root_io(lambda: open(path, "a" if append else "w", buffering=1), "log")
 
     def print(self, text="", screen=True, log=True):
         """One or more lines (a trailing newline is added)."""
         if not self.par.is_root:
             return
         if screen and self.screen:
-            sys.stdout.write(text + "\n")
+            try:
+                sys.stdout.write(text + "\n")
+            except OSError as e:
+                self._screen_failed(e)
         if log and self.logfh:
-            self.logfh.write(text + "\n")
+            try:
+                self.logfh.write(text + "\n")
+            except OSError as e:
+                self._log_failed(e)
 
     def flush(self):
-        if self.par.is_root:
-            if self.screen:
+        """Rank-local: push the screen's buffer out (the log is line-buffered)."""
+        if self.par.is_root and self.screen:
+            try:
                 sys.stdout.flush()
-            if self.logfh:
-                self.logfh.flush()
+            except OSError as e:
+                self._screen_failed(e)
 
     def echo_line(self, text):
         if self.echo in ("screen", "both"):
@@ -57,17 +81,72 @@ class Output:
         self.print(f"NOTE: {text}")
 
     def error(self, text):
-        """Error line: to stderr and the log (rank 0 only)."""
+        """Error line: to stderr and the log (rank 0 only).  Never raises: an error line that cannot
+        be written (the disk holding the log or the job's output is full) is dropped."""
         if not self.par.is_root:
             return
-        sys.stdout.flush()
-        sys.stderr.write(f"ERROR: {text}\n")
-        sys.stderr.flush()
+        if self.screen:
+            try:
+                sys.stdout.flush()
+            except OSError as e:
+                self._screen_failed(e)
+        try:
+            sys.stderr.write(f"ERROR: {text}\n")
+            sys.stderr.flush()
+        except OSError:
+            _discard_stream(sys.stderr)
         if self.logfh:
-            self.logfh.write(f"ERROR: {text}\n")
-            self.logfh.flush()
+            try:
+                self.logfh.write(f"ERROR: {text}\n")
+            except OSError as e:
+                self._log_failed(e)
+
+    def raise_faults(self):
+        """Collective: if the log or the screen could not be written, raise RunError on every rank."""
+        self.par.check(self.fault, RunError)
 
     def close(self):
+        """Close the log and release the locks of the run's output files (rank-local, never raises)."""
         if self.logfh:
-            self.logfh.close()
-            self.logfh = None
+            self._close_log()
+        self.claims.release()
+
+    # ---- faults (rank 0) -----------------------------------------------------------------------------
+    def _fault(self, what, exc):
+        if self.fault is None:
+            step = self.current_step()
+            at = f" at step {step}" if step is not None else ""
+            reason = exc.strerror or str(exc)
+            self.fault = f"{what}: cannot write{at} ({reason}); {self._safe()}"
+
+    def _safe(self):
+        return (f"the log '{self.logname}' holds every line printed before the failure"
+                if self.logname and self.logfh else "the other output files are unaffected")
+
+    def _log_failed(self, exc):
+        self._fault(f"log file '{self.logname}'", exc)
+        self._close_log()
+
+    def _screen_failed(self, exc):
+        self._fault("screen output (stdout)", exc)
+        self.screen = False
+        _discard_stream(sys.stdout)
+
+    def _close_log(self):
+        fh, self.logfh = self.logfh, None
+        try:
+            fh.close()
+        except OSError:
+            pass
+
+
+def _discard_stream(stream):
+    """Point the file descriptor of a failing standard stream at /dev/null, so the bytes Python still
+    buffers for it (flushed at exit) cannot fail again and change the exit status."""
+    try:
+        fd = stream.fileno()
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, fd)
+        os.close(null)
+    except (OSError, ValueError):
+        pass

@@ -229,6 +229,7 @@ class Thermo:
         self.last_row = (time.perf_counter(), self.sim.step, self.sim.time)
         if self.flush:
             self.sim.out.flush()
+        self.sim.out.raise_faults()
 
     def due(self, step):
         """True if a row is printed at ``step`` (every N steps, plus first and last of the run)."""

@@ -11,8 +11,6 @@ one bond is in :func:`pshell.kernels.shell.shell_bonds`; this module holds the s
 kernel, and turns its events into broken-bond records, warnings and errors.
 """
 
-import errno
-import os
 
 import numpy as np
 
@@ -94,7 +92,7 @@ class BondRheoShell:
         if self.tform is None:
             raise DeckError("bond_style rheo/shell: t/form is required")
         if self.log != "none":
-            sim.par.root_io(lambda: _writable_directory(self.log), "bond_style rheo/shell log")
+            sim.out.claims.claim(self.log, "bond_style rheo/shell log")
         self.args = list(args)
         n = sim.nbondtypes
         self.k = np.zeros(n + 1)
@@ -285,11 +283,3 @@ def _value(args, i, what):
         raise DeckError(f"bond_style rheo/shell: {what} needs a value")
     return to_float(args[i + 1], what)
 
-
-def _writable_directory(path):
-    """Raise OSError unless the directory that will hold ``path`` exists and is writable."""
-    folder = os.path.dirname(path) or "."
-    if not os.path.isdir(folder):
-        raise FileNotFoundError(errno.ENOENT, f"no directory '{folder}' for '{path}'")
-    if not os.access(folder, os.W_OK):
-        raise PermissionError(errno.EACCES, f"directory '{folder}' is not writable for '{path}'")

@@ -5,7 +5,15 @@
 becomes the step (one file per snapshot), otherwise snapshots are appended to one file.
 ``dump_modify ID sort id|off``, ``format float|int|line|N FMT``, ``header yes|no``, ``first yes|no``,
 ``every N``, ``flush yes|no``, ``append yes|no``.
+
+The dump file (the name with ``*``, if any, as given) is claimed at the dump command (a directory
+or an unwritable place is an error there; a second run writing it is refused: see
+:mod:`pshell.io.outfiles`).  A snapshot that cannot be written (ENOSPC, EDQUOT, EIO) is cut off
+again, so the file keeps only complete snapshots, and the run stops with one line naming the file,
+the step and the last complete snapshot.
 """
+
+import os
 
 import re
 
@@ -14,7 +22,7 @@ import numpy as np
 from ..deck.args import to_int, yes_no
 from ..deck.context import PERATOM, SimContext, compute_value
 from ..deck.expression import ExpressionError
-from ..errors import DeckError, NotImplementedInPshell
+from ..errors import DeckError, NotImplementedInPshell, RunError
 from .base import register
 
 REF = re.compile(r"^([cfv])_([A-Za-z0-9_]+)(?:\[(\d+|\*)\])?$")
@@ -48,6 +56,8 @@ class Dump:
         self.format_col = {}
         self.last_step = -1
         self._opened = False
+        self.last_complete = None      # step of the last snapshot known complete in the file (rank 0)
+        sim.out.claims.claim(self.file, f"dump {did}")
 
     def modify(self, args):
         i = 0
@@ -118,13 +128,39 @@ class Dump:
         """Gather and write one snapshot (collective)."""
         self.last_step = sim.step
         data = self.gather(sim)
-        sim.par.root_io(lambda: self._write_text(sim, data), f"dump {self.id}")
+        sim.par.root_io(lambda: self._write_snapshot(sim, data), f"dump {self.id}", RunError)
 
-    def _write_text(self, sim, data):
-        """Rank 0: append (or write) the snapshot ``data`` to the dump file."""
+    def _write_snapshot(self, sim, data):
+        """Rank 0: write the snapshot; on a failure cut the file back to its last complete snapshot
+        and raise OSError with the one-line story."""
         fname = self.file.replace("*", str(sim.step))
         mode = "a" if (self._opened and "*" not in self.file) or (self.append and not self._opened) else "w"
+        size0 = os.path.getsize(fname) if mode == "a" and os.path.exists(fname) else 0
+        try:
+            self._write_text(sim, data, fname, mode)
+        except OSError as e:
+            try:
+                if mode == "a":
+                    os.truncate(fname, size0)
+                else:
+                    os.unlink(fname)
+            except OSError:
+                pass
+            reason = e.strerror or str(e)
+            if "*" in self.file:
+                safe = "the snapshot's file was removed; the files of earlier steps are complete"
+            elif mode == "a":
+                last = f"through step {self.last_complete}" if self.last_complete is not None else "before this run"
+                safe = f"the file was cut back to its complete snapshots ({last})"
+            else:
+                safe = "the partial file was removed"
+            raise OSError(e.errno, f"cannot write '{fname}' at step {sim.step} ({reason}); {safe}") from None
         self._opened = True
+        if "*" not in self.file:
+            self.last_complete = sim.step
+
+    def _write_text(self, sim, data, fname, mode):
+        """Rank 0: append (or write) the snapshot ``data`` to ``fname``."""
         fmts = self.column_formats()
         box = sim.box
         bnd = " ".join("".join(b) for b in box.boundary)
