@@ -225,11 +225,11 @@ def reserve_space(path, nbytes):
             os.posix_fallocate(fd, 0, need)
         except OSError as e:
             if e.errno not in (errno.EOPNOTSUPP, errno.EINVAL, errno.ENOSYS):
-                raise OSError(e.errno, f"{os.strerror(e.errno)} (needs about {_kb(need)} for "
-                                       f"'{path}', {_kb(free_bytes(path))} free)") from None
+                raise OSError(e.errno, f"{os.strerror(e.errno)}: needs about {_kb(need)} for "
+                                       f"'{path}', {_kb(free_bytes(path))} free") from None
             if free_bytes(path) < need:
-                raise OSError(errno.ENOSPC, f"{os.strerror(errno.ENOSPC)} (needs about {_kb(need)} "
-                                            f"for '{path}', {_kb(free_bytes(path))} free)") from None
+                raise OSError(errno.ENOSPC, f"{os.strerror(errno.ENOSPC)}: needs about {_kb(need)} "
+                                            f"for '{path}', {_kb(free_bytes(path))} free") from None
     finally:
         os.close(fd)
         remove_quietly(probe)

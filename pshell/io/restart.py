@@ -70,11 +70,16 @@ def _write_slab(par, f, name, rows, dtype):
     total = int(par.sum(len(rows)))
     offset = par.exscan(len(rows))
     ds = f.create_dataset(name, shape=(total,), dtype=dtype)
+    failed = None
     try:
         if len(rows):
             ds[offset:offset + len(rows)] = rows
+    except (OSError, RuntimeError) as e:
+        failed = e                 # every rank must learn of it before the next collective call
     finally:
         h5close.close(ds.id)
+    if par.any(failed is not None):
+        raise failed or OSError(errno.EIO, "another rank could not write its part")
 
 
 def simulation_state(sim):

@@ -30,6 +30,7 @@ class Output:
         self.screen = screen and par.is_root
         self.logfh = None
         self.logname = None
+        self.log_bytes = 0             # bytes of whole lines in the log (rank 0)
         self.fault = None
         self.current_step = lambda: None
         self.claims = OutputClaims(par, self)
@@ -44,6 +45,7 @@ class Output:
         if self.logname:
             self.claims.claim(path, "log")
             self.logfh = self.par.root_io(lambda: open(path, "a" if append else "w", buffering=1), "log")
+            self.log_bytes = self.par.root_io(lambda: os.path.getsize(path), "log") if append else 0
 
     def print(self, text="", screen=True, log=True):
         """One or more lines (a trailing newline is added)."""
@@ -55,10 +57,7 @@ class Output:
             except OSError as e:
                 self._screen_failed(e)
         if log and self.logfh:
-            try:
-                self.logfh.write(text + "\n")
-            except OSError as e:
-                self._log_failed(e)
+            self._write_log(text + "\n")
 
     def flush(self):
         """Rank-local: push the screen's buffer out (the log is line-buffered)."""
@@ -96,10 +95,7 @@ class Output:
         except OSError:
             _discard_stream(sys.stderr)
         if self.logfh:
-            try:
-                self.logfh.write(f"ERROR: {text}\n")
-            except OSError as e:
-                self._log_failed(e)
+            self._write_log(f"ERROR: {text}\n")
 
     def raise_faults(self):
         """Collective: if the log or the screen could not be written, raise RunError on every rank."""
@@ -123,9 +119,18 @@ class Output:
         return (f"the log '{self.logname}' holds every line printed before the failure"
                 if self.logname and self.logfh else "the other output files are unaffected")
 
-    def _log_failed(self, exc):
-        self._fault(f"log file '{self.logname}'", exc)
-        self._close_log()
+    def _write_log(self, text):
+        """Write whole lines to the log; on a failure cut off the part of ``text`` that got out."""
+        try:
+            self.logfh.write(text)
+            self.log_bytes += len(text.encode())
+        except OSError as e:
+            self._fault(f"log file '{self.logname}'", e)
+            self._close_log()
+            try:
+                os.truncate(self.logname, self.log_bytes)
+            except OSError:
+                pass
 
     def _screen_failed(self, exc):
         self._fault("screen output (stdout)", exc)
