@@ -335,3 +335,75 @@ def test_io_error_in_a_dump_cuts_the_partial_snapshot(rundir, monkeypatch):
     COMM.Barrier()
     snaps = read_dump("e.dump")
     assert [s[0] for s in snaps] == [0, 100]
+
+
+# ---- the log file itself (rank-local: each rank works in its own directory) ----------------------------
+def _block(step, n, first_id=1):
+    from pshell.styles.broken_records import RECORD_DTYPE
+    rows = np.zeros(n, dtype=RECORD_DTYPE)
+    rows["id1"] = np.arange(first_id, first_id + n)
+    rows["id2"] = rows["id1"] + 1000
+    rows["time"] = step
+    rows["x"] = 0.5 * rows["id1"]
+    return rows
+
+
+def test_hdf5_log_growth_stays_within_the_reserved_space(tmp_path, monkeypatch):
+    """Each append grows the file by no more than the space reserved for it (the estimate that
+    stands between a full disk and HDF5's crash), over appends that open new chunks and that do not."""
+    from pshell.output import broken_log
+    monkeypatch.setattr(broken_log, "CHUNK_ROWS", 64)
+    asked = []
+    monkeypatch.setattr(broken_log, "reserve_space", lambda path, nbytes: asked.append(nbytes))
+    log = broken_log.BrokenBondLog(str(tmp_path / "b.h5"), "lj", continuing=False)
+    sizes = []
+    for k, n in enumerate([1, 30, 64, 200, 0, 5, 700]):
+        log.write(_block(100 * (k + 1), n, first_id=1 + 1000 * k), 100 * (k + 1))
+        sizes.append(os.path.getsize(tmp_path / "b.h5"))
+    growth = np.diff(sizes)
+    assert np.all(growth <= np.array(asked[2:])), (growth, asked)   # asked[0:2]: creation, first block
+    assert len(read_log(str(tmp_path / "b.h5"))) == 1000
+
+
+def test_rows_past_complete_rows_are_ignored_and_cut_on_continuing(tmp_path):
+    """A failed append of an older run can leave rows (zeros) past ``complete_rows``: ``read_log``
+    does not return them, and a run continuing the log cuts them off before it appends."""
+    from pshell.output.broken_log import BrokenBondLog
+    path = str(tmp_path / "b.h5")
+    log = BrokenBondLog(path, "lj", continuing=False)
+    log.write(_block(100, 10), 100)
+    with h5py.File(path, "a") as f:                       # what a failed append leaves
+        f["broken_bonds"].resize((25,))
+    assert len(read_log(path)) == 10
+    cont = BrokenBondLog(path, "lj", continuing=True)
+    cont.write(_block(200, 4, first_id=50), 200)
+    got = read_log(path)
+    with h5py.File(path, "r") as f:
+        assert f["broken_bonds"].shape == (14,) and int(f.attrs["complete_rows"]) == 14
+        assert int(f.attrs["complete_through_step"]) == 200
+    assert got["time"].tolist() == [100] * 10 + [200] * 4 and got["id1"].min() == 1
+
+
+def test_csv_log_failure_is_cut_back_to_the_last_block(tmp_path, monkeypatch):
+    """A CSV append that fails half-way (EIO at fsync) is cut back to the previous block's marker;
+    the message names the step and the records the file holds; later writes are refused quietly."""
+    from pshell.output.broken_log import BrokenBondLog
+    path = str(tmp_path / "b.csv")
+    log = BrokenBondLog(path, "lj", continuing=False)
+    log.write(_block(100, 3), 100)
+    before = open(path).read()
+
+    def eio(fd):
+        raise OSError(errno.EIO, os.strerror(errno.EIO))
+
+    monkeypatch.setattr(os, "fsync", eio)
+    with pytest.raises(OSError, match=r"'.*b.csv': cannot append the block of step 200 \(Input/output error\); "
+                                      r"the file is complete through step 100 \(3 records\)"):
+        log.write(_block(200, 5, first_id=10), 200)
+    monkeypatch.undo()
+    assert open(path).read() == before
+    log.write(_block(300, 2, first_id=20), 300)         # the log takes no more writes
+    assert open(path).read() == before
+    resumed = BrokenBondLog(path, "lj", continuing=True)
+    resumed.write(_block(400, 1, first_id=30), 400)
+    assert resumed.nrows == 4 and len(read_log(path)) == 4

@@ -38,7 +38,8 @@ from ..io.outfiles import failure_reason, remove_quietly, reserve_space, tmp_nam
 LAYOUT_VERSION = 1
 LOCK_WAIT = 60.0          # seconds an append waits for readers that hold the HDF5 file open
 CHUNK_ROWS = 4096         # rows per HDF5 chunk of a new log
-METADATA_BYTES = 16384    # upper bound of the HDF5 metadata one append adds (chunk index, header)
+METADATA_BYTES = 16384    # upper bound of the HDF5 metadata one append adds (object header, heap)
+CHUNK_INDEX_BYTES = 1024  # upper bound of the chunk-index (B-tree) bytes per new chunk (measured ~500)
 COLUMNS = ("id1", "id2", "time", "x", "y", "z", "x_ref", "y_ref", "z_ref")
 DESCRIPTION = {
     "id1": "lower atom id of the bond",
@@ -114,7 +115,7 @@ class BrokenBondLog:
         """Continue the existing log: where it is complete, its size, and (HDF5) its chunking.
         Rows past ``complete_rows`` (left by a failed append of an older run) are cut off."""
         if self.csv:
-            self.complete_through = self._read_complete_through()
+            self.complete_through, self.nrows = self._read_csv_marks()
             return
         with h5py.File(self.path, "r") as f:
             ds = f["broken_bonds"]
@@ -128,14 +129,17 @@ class BrokenBondLog:
             with h5py.File(self.path, "a") as f:
                 f["broken_bonds"].resize((self.nrows,))
 
-    def _read_complete_through(self):
-        last = -1
+    def _read_csv_marks(self):
+        """(complete_through_step, records before that mark) of the CSV log."""
+        last, rows, done = -1, 0, 0
         with open(self.path) as fh:
             next(fh, None)
             for line in fh:
                 if line.startswith("#complete_through_step="):
-                    last = int(line.split("=", 1)[1])
-        return last
+                    last, done = int(line.split("=", 1)[1]), rows
+                elif line.strip():
+                    rows += 1
+        return last, done
 
     def write(self, block, through_step):
         """Append ``block`` (records with the fields of RECORD_DTYPE, sorted) and mark the file
@@ -194,7 +198,8 @@ class BrokenBondLog:
         """Reserve the space, write and flush the rows, then update the completion attributes."""
         chunks_before = -(-self.nrows // self.chunk_rows)
         chunks_after = -(-(self.nrows + len(rows)) // self.chunk_rows)
-        reserve_space(self.path, (chunks_after - chunks_before) * self.chunk_rows * self.row_bytes
+        new_chunks = chunks_after - chunks_before
+        reserve_space(self.path, new_chunks * (self.chunk_rows * self.row_bytes + CHUNK_INDEX_BYTES)
                       + METADATA_BYTES)
         f = self._open_for_append()
         ds = None
