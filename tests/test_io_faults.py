@@ -177,6 +177,20 @@ def test_dump_on_a_full_disk_keeps_its_complete_snapshots(tmp_path, small_disk, 
 
 
 @serial_only()
+def test_dump_and_log_on_one_full_disk(tmp_path, small_disk):
+    """The dump fills the disk that also holds the log: one ERROR line (before: the error handler
+    raised its own traceback on the full log and log.pshell was empty); the log keeps whole lines
+    with the thermo rows up to the stop."""
+    disk = small_disk(1024)
+    proc = run(tmp_path, ["-log", f"{disk}/log.pshell", "-var", "dump", f"{disk}/sheet.dump"])
+    line = one_error(proc, "dump 1: cannot write", "No space left on device")
+    step = int(re.search(r"at step (\d+)", line).group(1))
+    text = (disk / "log.pshell").read_text()
+    assert text.endswith("\n") and re.search(rf"^\s+{step - 100} ", text, re.M)
+    assert leftovers(disk, tmp_path) == []
+
+
+@serial_only()
 @pytest.mark.parametrize("nprocs", [1, 2])
 def test_log_on_a_full_disk(tmp_path, small_disk, nprocs):
     """The log fills its disk: the run stops at the next thermo row with one line on stderr (the

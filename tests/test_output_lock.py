@@ -124,17 +124,22 @@ def test_lock_of_another_host_is_never_taken_over(tmp_path):
 
 
 def test_stale_temporaries(tmp_path):
-    """A temporary of a dead pid is stale; of a live pid, or of a name a live run holds locked
-    (a run of another host writing it), it is not."""
-    dead = tmp_path / f"r.h5.tmp{dead_pid()}"
-    live = tmp_path / f"s.h5.tmp{os.getppid()}"
-    other = tmp_path / f"t.h5.tmp{dead_pid()}"
+    """A temporary of a dead pid holding HDF5, the CSV log or zeros is stale; of a live pid, of a
+    name a live run holds locked (a run of another host writing it), or holding anything else
+    (another program's ``*.tmpNNN``), it is not."""
+    hdf5 = b"\x89HDF\r\n\x1a\n" + b"\0" * 92
+    dead = {tmp_path / f"r.h5.tmp{dead_pid()}": hdf5,
+            tmp_path / f"b.csv.tmp{dead_pid()}": b"id1,id2,time[step],x[sigma]\n",
+            tmp_path / f"z.h5.tmp{dead_pid()}": b"\0" * 100}
+    kept = {tmp_path / f"s.h5.tmp{os.getppid()}": hdf5,
+            tmp_path / f"t.h5.tmp{dead_pid()}": hdf5,
+            tmp_path / f"notes.txt.tmp{dead_pid()}": b"my notes\n"}
     (tmp_path / "t.h5.lock").write_text("pshell-lock host=other-node-17 pid=4 start=1\n")
-    for f in (dead, live, other):
-        f.write_bytes(b"x" * 100)
+    for f, data in {**dead, **kept}.items():
+        f.write_bytes(data)
     removed = outfiles.remove_stale_temporaries(str(tmp_path / "*.tmp*"))
-    assert removed == [(str(dead), 100)]
-    assert live.exists() and other.exists() and not dead.exists()
+    assert sorted(removed) == sorted((str(f), len(d)) for f, d in dead.items())
+    assert all(f.exists() for f in kept) and not any(f.exists() for f in dead)
 
 
 # ---- whole runs -----------------------------------------------------------------------------------
@@ -190,6 +195,7 @@ def test_dead_runs_lock_and_temporary_are_cleaned_at_the_next_start(tmp_path):
     assert proc.returncode == 0, proc.stderr
     log = (tmp_path / "log.pshell").read_text()
     assert f"NOTE: removed './a.1000.restart.tmp{pid}' (5 kB), the temporary file of a run that is gone" in log
+    assert f"NOTE: removed './a.h5.lock', the lock file of pid {pid} (a run that is gone)" in log
     assert sorted(os.listdir(tmp_path)) == ["a.dump", "in.deck", "log.pshell"]
 
 

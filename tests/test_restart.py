@@ -275,5 +275,10 @@ write_restart r.h5
     assert rio.check_file(str(tmp_path / "r.h5")) is None
     with h5py.File(tmp_path / "r.h5", "r") as f:
         assert int(f.attrs["step"]) == 0 and f["particles"].shape[0] == 64 ** 3
+    assert [p for p in os.listdir(tmp_path) if p.startswith("r.h5.tmp")]    # the killed write's file
     (tmp_path / "c.in").write_text("read_restart r.h5\nbond_coeff 1 1.0 0.1 0.0\nfix 1 all nve\nrun 1\n")
     assert run_pshell(["c.in", "-echo", "none", "-screen", "none"], nprocs=2, cwd=tmp_path).returncode == 0
+    # the next run in the directory removed the killed run's temporary file and its locks, naming them
+    assert not [p for p in os.listdir(tmp_path) if ".tmp" in p or p.endswith(".lock")], os.listdir(tmp_path)
+    log = (tmp_path / "log.pshell").read_text()
+    assert "NOTE: removed './r.h5.tmp" in log and "the lock file of pid" in log

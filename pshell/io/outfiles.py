@@ -12,7 +12,8 @@ names it (:meth:`OutputClaims.claim`, rank 0, collective error):
   released when the session closes, on every exit path the interpreter survives; a killed run
   leaves a stale lock that the next run takes over;
 * temporary files ``NAME.tmpPID`` left by a killed run (a restart or a log being created) are
-  removed, with a NOTE naming them, when their process is gone and no live run holds ``NAME.lock``.
+  removed, with a NOTE naming them, when their process is gone, no live run holds ``NAME.lock``
+  and they hold what pshell writes there (HDF5, the CSV log, or zeros).
 
 :func:`reserve_space` makes sure a write of a known size fits on the disk before HDF5 is asked to
 do it: HDF5 reports ENOSPC only when it flushes its caches, after which the open file can neither
@@ -34,6 +35,7 @@ from ..errors import DeckError
 LOCK_SUFFIX = ".lock"
 TMP_PATTERN = re.compile(r"\.tmp(\d+)$")
 SPACE_MARGIN = 64 * 1024          # bytes kept free beyond an estimate (HDF5 metadata, file system)
+HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 
 
 def tmp_name(path):
@@ -162,14 +164,26 @@ def release_lock(lock):
 
 
 # ---- stale temporaries ----------------------------------------------------------------------------
+def _holds_pshell_temporary(path):
+    """True for what a pshell temporary can hold: an HDF5 file (a restart, a broken-bond log), a
+    broken-bond CSV log, or nothing yet (zeros: a write killed early, the space reservation), so
+    that another program's ``*.tmpNNN`` file is never removed."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(512)
+    except OSError:
+        return False
+    return head.startswith(HDF5_SIGNATURE) or head.startswith(b"id1,id2,") or not head.strip(b"\0")
+
+
 def stale_temporaries(pattern):
     """Files matching the glob ``pattern`` named ``NAME.tmpPID`` whose process is gone from this
-    host and whose ``NAME`` is not locked by a live run (a run of another host holds the lock while
-    it writes ``NAME.tmpPID``)."""
+    host, whose ``NAME`` is not locked by a live run (a run of another host holds the lock while it
+    writes ``NAME.tmpPID``) and whose content is what pshell writes there."""
     stale = []
     for tmp in sorted(glob.glob(pattern)):
         m = TMP_PATTERN.search(tmp)
-        if not m or not os.path.isfile(tmp):
+        if not m or not os.path.isfile(tmp) or not _holds_pshell_temporary(tmp):
             continue
         pid = int(m.group(1))
         if pid == os.getpid() or pid_alive(pid):
@@ -272,9 +286,19 @@ class OutputClaims:
         self.note_removed(removed)
 
     def clean_directory(self, folder="."):
-        """Remove the stale temporaries of dead runs in ``folder`` (rank 0 only, NOTE lines)."""
-        if self.par.is_root:
-            self.note_removed(remove_stale_temporaries(os.path.join(glob.escape(folder), "*.tmp*")))
+        """Remove the stale temporaries and lock files of dead runs in ``folder`` (rank 0 only, a
+        NOTE for each)."""
+        if not self.par.is_root:
+            return
+        self.note_removed(remove_stale_temporaries(os.path.join(glob.escape(folder), "*.tmp*")))
+        for lock in sorted(glob.glob(os.path.join(glob.escape(folder), "*" + LOCK_SUFFIX))):
+            owner = _read_lock(lock)
+            if owner is not None and not _lock_is_live(owner):
+                try:
+                    os.unlink(lock)
+                    self.out.note(f"removed '{lock}', the lock file of pid {owner[1]} (a run that is gone)")
+                except OSError:
+                    pass
 
     def note_removed(self, removed):
         for name, size in removed:
