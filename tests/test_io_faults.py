@@ -421,3 +421,38 @@ def test_csv_log_failure_is_cut_back_to_the_last_block(tmp_path, monkeypatch):
     resumed = BrokenBondLog(path, "lj", continuing=True)
     resumed.write(_block(400, 1, first_id=30), 400)
     assert resumed.nrows == 4 and len(read_log(path)) == 4
+
+
+RESTART_DECK = SMALL.replace("run            ${nsteps}", "run ${nsteps}\nwrite_restart ${rst}")
+
+
+def test_write_restart_to_a_directory_leaves_nothing(rundir):
+    """write_restart on a directory name: one DeckError naming the deck line, before any file is
+    made (before: a traceback and a 'NAME.tmpPID' file left behind)."""
+    from pshell.errors import DeckError
+    if COMM.Get_rank() == 0:
+        os.mkdir("out.h5")
+    COMM.Barrier()
+    with pytest.raises(DeckError, match=r"^d.in:36: write_restart: cannot write 'out.h5': it is a directory"):
+        run_deck("d.in", {"nsteps": "10", "dump": "d.dump", "blog": "none", "rst": "out.h5"}, text=RESTART_DECK)
+    COMM.Barrier()
+    assert not [n for n in os.listdir(".") if ".tmp" in n] and os.listdir("out.h5") == []
+
+
+def test_quota_on_write_restart_keeps_the_previous_file(rundir, monkeypatch):
+    """EDQUOT when the restart's space is reserved: a RunError on every rank naming the file and the
+    step, no temporary file, and the restart written before under that name unchanged."""
+    run_deck("a.in", {"nsteps": "10", "dump": "a.dump", "blog": "none", "rst": "r.h5"}, text=RESTART_DECK)
+
+    def quota(fd, offset, length):
+        raise OSError(errno.EDQUOT, os.strerror(errno.EDQUOT))
+
+    monkeypatch.setattr(os, "posix_fallocate", quota)
+    with pytest.raises(RunError, match=r"write_restart 'r.h5' at step 20: not enough space for the file: "
+                                       r"Disk quota exceeded.*'r.h5' is as it was before"):
+        run_deck("b.in", {"nsteps": "20", "dump": "b.dump", "blog": "none", "rst": "r.h5"}, text=RESTART_DECK)
+    monkeypatch.undo()
+    COMM.Barrier()
+    assert not [n for n in os.listdir(".") if ".tmp" in n]
+    with h5py.File("r.h5", "r") as f:
+        assert int(f.attrs["step"]) == 10
