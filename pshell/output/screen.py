@@ -45,7 +45,7 @@ class Output:
         if self.logname:
             self.claims.claim(path, "log")
             self.logfh = self.par.root_io(lambda: open(path, "a" if append else "w", buffering=1), "log")
-            self.log_bytes = self.par.root_io(lambda: os.path.getsize(path), "log") if append else 0
+            self.log_bytes = (self.par.root_io(lambda: os.path.getsize(path), "log") or 0) if append else 0
 
     def print(self, text="", screen=True, log=True):
         """One or more lines (a trailing newline is added)."""
