@@ -79,8 +79,7 @@ def if_(deck, args):
             break
     for cond, cmds in branches:
         if cond is None or evaluate_condition(deck, cond):
-            for c in cmds:
-                deck.execute(c, deck.where)
+            deck.run_branch(cmds)
             return
 
 

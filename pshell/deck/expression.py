@@ -123,6 +123,10 @@ ValueError is kept as ``__cause__``); any other exception raised by the context 
 unchanged.  ``$x`` and ``${x}`` substitution is done before a formula gets here;
 ``c_ID[i][j]``, the constants ``version``/``on``/``off``/..., special functions and region
 arguments of group functions are not supported.
+
+Limits: parentheses, unary operators, powers, function arguments and atom-ID brackets may nest
+:data:`MAX_NESTING` levels deep; a long run of operators of one precedence (``1+1+...+1``) is
+evaluated in a loop and has no limit.
 """
 
 import math
@@ -133,6 +137,8 @@ from collections import namedtuple
 import numpy as np
 
 __all__ = ["ExpressionError", "Expression", "parse", "evaluate"]
+
+MAX_NESTING = 32
 
 
 class ExpressionError(Exception):
@@ -474,6 +480,27 @@ class _Apply(_Node):
         return self.op.scalar(*values)
 
 
+class _Chain(_Node):
+    """A run of left-associative operators of one precedence level, ``a op1 b op2 c ...``, evaluated
+    left to right in a loop, so a formula of many terms costs no recursion.  Same order of
+    evaluation and the same results as nested two-operand nodes."""
+
+    __slots__ = ("first", "rest")
+
+    def __init__(self, first, rest):
+        self.first, self.rest = first, rest
+
+    def value(self, ctx, peratom):
+        acc = self.first.value(ctx, peratom)
+        for op, node in self.rest:
+            value = node.value(ctx, peratom)
+            if peratom and (isinstance(acc, np.ndarray) or isinstance(value, np.ndarray)):
+                acc = op.array(acc, value)
+            else:
+                acc = op.scalar(acc, value)
+        return acc
+
+
 # --- tokenizer and parser -------------------------------------------------------------------------
 
 _Token = namedtuple("_Token", "kind text pos")   # kind: 'number', 'name', 'op' or 'end'
@@ -513,6 +540,7 @@ class _Parser:
         self.text = text
         self.tokens = _tokenize(text)
         self.i = 0
+        self.depth = 0
         self.references = []
 
     # token helpers
@@ -558,19 +586,32 @@ class _Parser:
         if level == len(_LEVELS):
             return self.unary()
         node = self.expression(level + 1)
+        rest = []
         while self.at(*_LEVELS[level]):
             op = _BINARY[self.advance().text]
-            node = _Apply(op, (node, self.expression(level + 1)))
-        return node
+            rest.append((op, self.expression(level + 1)))
+        return _Chain(node, tuple(rest)) if rest else node
+
+    def nested(self, parse, token):
+        """``parse()`` one level deeper (a parenthesis, a unary operator, a power, function
+        arguments); deeper than MAX_NESTING levels is an error, so parsing and evaluation stay far
+        from Python's recursion limit."""
+        if self.depth >= MAX_NESTING:
+            self.fail(f"formula nested deeper than {MAX_NESTING} levels", token.pos)
+        self.depth += 1
+        try:
+            return parse()
+        finally:
+            self.depth -= 1
 
     def unary(self):
         if self.at(*_UNARY):
-            op = _UNARY[self.advance().text]
-            return _Apply(op, (self.unary(),))
+            token = self.advance()
+            return _Apply(_UNARY[token.text], (self.nested(self.unary, token),))
         base = self.primary()
         if self.at("^"):
-            self.advance()
-            return _Apply(_BINARY["^"], (base, self.unary()))
+            token = self.advance()
+            return _Apply(_BINARY["^"], (base, self.nested(self.unary, token)))
         return base
 
     def primary(self):
@@ -590,7 +631,7 @@ class _Parser:
             self.references.append(("keyword", token.text, None))
             return _Keyword(token.text)
         if token.kind == "op" and token.text == "(":
-            node = self.expression()
+            node = self.nested(self.expression, token)
             self.expect(")")
             return node
         self.fail(f"expected a number, name or '(' but found {self.found(token)}", token.pos)
@@ -614,7 +655,7 @@ class _Parser:
     def atom_value(self, token):
         opening = self.advance()
         slot = len(self.references)
-        index = self.expression()
+        index = self.nested(self.expression, opening)
         closing = self.expect("]")
         if isinstance(index, _Constant):
             if not index.number.is_integer():
@@ -636,10 +677,10 @@ class _Parser:
         self.advance()
         args = []
         if not self.at(")"):
-            args.append(self.expression())
+            args.append(self.nested(self.expression, token))
             while self.at(","):
                 self.advance()
-                args.append(self.expression())
+                args.append(self.nested(self.expression, token))
         self.expect(")")
         if len(args) != nargs:
             self.fail(f"function '{name}' takes {_arguments(nargs)}, got {len(args)}", token.pos)

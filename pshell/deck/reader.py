@@ -9,9 +9,14 @@ with ``"..."``, ``'...'`` and ``\"\"\"...\"\"\"`` grouping words (the quotes are
 Files are read on rank 0 and broadcast, so every rank executes the same commands.  Every error is
 raised as a :class:`~pshell.errors.DeckError` carrying ``file:line: command``.
 
-Loops (LAMMPS's ``label`` / ``jump`` / ``next``): a deck text is held as a list of logical lines with
-the position of the next one (:class:`Frame`); ``jump`` moves that position (``SELF``) or replaces
-the text by another file's, at the line after ``label ID`` when a label is given.  ``next`` that
+A deck text, and the commands of an ``if`` branch, are held as a list of logical lines with the
+position of the next one (:class:`Frame`).  Included files and if-branches are pushed on a stack of
+frames and run from it, not by recursion, so their nesting depth is limited only by
+:data:`~pshell.deck.limits.MAX_NESTING` (a file that includes itself stops there).
+
+Loops (LAMMPS's ``label`` / ``jump`` / ``next``): ``jump`` moves the position of the innermost deck
+text (``SELF``) or replaces the text by another file's, at the line after ``label ID`` when a label is
+given.  ``next`` that
 exhausts a variable makes the next ``jump`` a no-op, which ends the loop.  A deck on standard input
 is read whole on rank 0 (:func:`stdin_deck`), so ``jump SELF`` works there too.
 """
@@ -23,6 +28,7 @@ import sys
 from ..errors import DeckError, PshellError
 from .context import SimContext
 from .expression import ExpressionError, parse
+from .limits import MAX_NESTING
 from .variables import format_number
 
 NAME_CHARS = re.compile(r"[A-Za-z0-9_]")
@@ -103,13 +109,25 @@ def split_words(line):
 
 
 class Frame:
-    """One deck text being executed (rank-local, same on all ranks): its logical lines and the index
-    of the next one to run."""
+    """One deck text or ``if`` branch being executed (rank-local, same on all ranks): its logical lines
+    (line, line number) and the index of the next one to run.  A branch (``where`` given) reports every
+    error at the ``if`` line ``where``; a deck text at ``name:line``."""
 
-    def __init__(self, name, text):
+    def __init__(self, name, text=None, commands=None, where=None):
         self.name = name
-        self.lines = logical_lines(text)
+        self.lines = logical_lines(text) if commands is None else [(c, None) for c in commands]
+        self.where = where
         self.pos = 0
+
+    @property
+    def is_file(self):
+        return self.where is None
+
+    def next_line(self):
+        """(line, where) of the next line, and advance."""
+        line, lineno = self.lines[self.pos]
+        self.pos += 1
+        return line, self.where or f"{self.name}:{lineno}"
 
     def label_index(self, label):
         """Index of the line after ``label LABEL`` (the first one), or -1.  Labels match as written,
@@ -156,8 +174,7 @@ class Deck:
         self.ctx = SimContext(sim)
         sim.deck = self           # for styles that substitute variables when they run (fix print)
         self.where = None
-        self.files = []
-        self.frames = []          # deck texts being run, innermost last (include nests them)
+        self.frames = []          # deck texts and if-branches being run, innermost last
         self.skip_jump = False    # set by a next that exhausted a variable: the next jump is skipped
         self.njumps = 0
 
@@ -175,19 +192,40 @@ class Deck:
         self.run_text(text, label or path)
 
     def run_text(self, text, name):
-        if not self.files:
-            self.sim.deck_name = name
-        self.files.append(name)
-        frame = Frame(name, text)
+        """Execute the lines of ``text`` (``name`` labels them in messages).  Called while a deck runs
+        (``include``), the text is pushed on the stack and runs next, before the rest of the line that
+        included it; :meth:`_run_frames` runs every pushed text and if-branch without recursion."""
+        if not self.frames:
+            self.sim.deck_name = name          # the outermost deck, named in the broken-bond log
+        self.push(Frame(name, text), "include")
+
+    def run_branch(self, commands):
+        """Execute the commands of an ``if`` branch (each a deck line) before the rest of the deck; their
+        errors name the ``if`` line."""
+        self.push(Frame(None, commands=commands, where=self.where), "if")
+
+    def push(self, frame, kind):
+        """Run ``frame`` before the rest of the current text or branch; ``kind`` ("include" or "if")
+        names the command in the error when the nesting is too deep.  With nothing running yet (a
+        deck's first text, a single command from Python), it runs now."""
+        if len(self.frames) >= MAX_NESTING:
+            raise DeckError(f"{kind}: files and if-commands nested deeper than {MAX_NESTING} levels "
+                            f"(does {'a file include itself' if kind == 'include' else 'an if run itself'}?)")
         self.frames.append(frame)
+        if len(self.frames) == 1:
+            self._run_frames()
+
+    def _run_frames(self):
+        """Execute the innermost frame line by line until no frame is left; an error empties the stack."""
         try:
-            while frame.pos < len(frame.lines):
-                line, lineno = frame.lines[frame.pos]
-                frame.pos += 1
-                self.execute(line, f"{frame.name}:{lineno}")
+            while self.frames:
+                top = self.frames[-1]
+                if top.pos >= len(top.lines):
+                    self.frames.pop()
+                    continue
+                self.execute(*top.next_line())
         finally:
-            self.frames.pop()
-            self.files.pop()
+            self.frames.clear()
 
     def jump(self, path, label=None):
         """The ``jump`` command: continue the current deck text at its start (``path`` SELF) or with the
@@ -195,17 +233,17 @@ class Deck:
         if self.skip_jump:
             self.skip_jump = False
             return
-        if not self.frames:
+        files = [f for f in self.frames if f.is_file]
+        if not files:
             raise DeckError("jump works inside a deck file or deck text, not in a single command")
         self.njumps += 1
         if self.njumps > MAX_JUMPS:
             raise DeckError(f"more than {MAX_JUMPS} jumps: an endless loop? (a loop ends when a next command "
                             f"runs out of values)")
-        frame = self.frames[-1]
+        frame = files[-1]          # an if-branch the jump is in finishes its remaining commands first
         if path != "SELF":
             target = Frame(path, self.read_text(path))
             frame.name, frame.lines = target.name, target.lines
-            self.files[-1] = path
         frame.pos = 0
         if label is not None:
             pos = frame.label_index(label)

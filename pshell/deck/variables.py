@@ -16,6 +16,7 @@ Same on all ranks.  Styles:
 
 from ..errors import DeckError, NotImplementedInPshell
 from .expression import ExpressionError, parse
+from .limits import MAX_VARIABLE_DEPTH
 
 LAMMPS_ONLY_STYLES = ("world", "universe", "uloop", "getenv", "file", "atomfile", "python", "timer",
                       "vector", "format")
@@ -36,6 +37,7 @@ class Variables:
 
     def __init__(self, cmdline=None):
         self.table = {}
+        self.active = []      # names of the variables being evaluated, outermost first
         for name, value in (cmdline or {}).items():
             values = value if isinstance(value, (list, tuple)) else [value]
             self.table[name] = Variable(name, "index", list(values))
@@ -123,8 +125,23 @@ class Variables:
 
     def evaluate(self, name, ctx):
         """Value of a variable for an expression: float (index/string/internal/equal) or per-atom
-        array (atom).  Raises KeyError if undefined."""
+        array (atom).  Raises KeyError if undefined, ExpressionError if it refers to itself (directly
+        or through other variables) or variables nest deeper than MAX_VARIABLE_DEPTH."""
         var = self.get(name)
+        if name in self.active:
+            chain = self.active[self.active.index(name):] + [name]
+            raise ExpressionError(f"circular reference {' -> '.join(chain)} (a variable may not refer to itself)")
+        if len(self.active) >= MAX_VARIABLE_DEPTH:
+            raise ExpressionError(f"variables nested deeper than {MAX_VARIABLE_DEPTH} levels "
+                                  f"({self.active[0]} -> ... -> {self.active[-1]} -> {name})")
+        self.active.append(name)
+        try:
+            return self._value(var, ctx)
+        finally:
+            self.active.pop()
+
+    @staticmethod
+    def _value(var, ctx):
         if var.style == "equal":
             return var.expr.evaluate(ctx, peratom=False)
         if var.style == "atom":
@@ -138,7 +155,7 @@ class Variables:
             try:
                 return parse(text).evaluate(ctx)
             except ExpressionError:
-                raise ExpressionError(f"variable '{name}' holds '{text}', not a number") from None
+                raise ExpressionError(f"variable '{var.name}' holds '{text}', not a number") from None
 
     def as_text(self, name, ctx):
         """Text substituted for ``$name`` / ``${name}``."""

@@ -1,0 +1,67 @@
+"""Limits a deck can hit, checked before the work starts: a number that is too large gives one
+``ERROR`` line naming the number and the limit, never a MemoryError, a kill by the kernel, a
+RecursionError or a run that never ends.
+
+* :data:`MAX_NESTING` -- ``include`` files and ``if`` commands open inside one another (the deck
+  executor runs them from an explicit stack, so the depth costs no Python recursion).
+* :data:`MAX_VARIABLE_DEPTH` -- variables whose formulas refer to other variables, one inside the
+  next (a variable that refers to itself, directly or through others, is reported at once).
+* :data:`MAX_RUN_STEPS` -- the ``N`` of one ``run`` (LAMMPS's limit: MAXSMALLINT = 2^31 - 1), and
+  :data:`MAX_STEP`, the last step any run may reach (a 64-bit step counter).
+* :func:`check_memory` -- an allocation a command is about to make, against the memory this node
+  has available.  The estimate and the limit are the same on every rank (the limit is read on rank 0
+  and broadcast), so every rank count gives the same verdict.
+"""
+
+from ..errors import DeckError
+
+MAX_NESTING = 1000
+MAX_VARIABLE_DEPTH = 64
+MAX_RUN_STEPS = 2**31 - 1
+MAX_STEP = 2**63 - 1
+
+#: estimated bytes one atom costs while it is created and stored: the row being added, the
+#: particle arrays, ghost and exchange copies (MIGRATE_DTYPE is 180 bytes; 4 copies plus slack)
+BYTES_PER_ATOM = 1024
+#: estimated bytes per ghost atom (its particle arrays and the exchange buffers)
+BYTES_PER_GHOST = 512
+#: bytes per neighbour-list entry (an int64 index plus the list's share of the pair kernels' work)
+BYTES_PER_PAIR = 16
+
+
+def available_memory(par):
+    """Bytes of memory available on rank 0's node (MemAvailable of /proc/meminfo, else the physical
+    memory), broadcast so all ranks hold the same number (collective)."""
+    def read():
+        try:
+            with open("/proc/meminfo") as fh:
+                for line in fh:
+                    if line.startswith("MemAvailable:"):
+                        return int(line.split()[1]) * 1024
+        except (OSError, ValueError, IndexError):
+            pass
+        import os
+        try:
+            return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+        except (ValueError, OSError, AttributeError):
+            return 2**40
+    return par.bcast(read() if par.is_root else None)
+
+
+def size_text(nbytes):
+    """``nbytes`` as a short human-readable size (``3.2 GB``, ``2.4e+20 bytes``)."""
+    for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if nbytes >= scale:
+            value = nbytes / scale
+            return f"{value:.3g} {unit}" if value < 1e4 else f"{nbytes:.3g} bytes"
+    return f"{nbytes:.0f} bytes"
+
+
+def check_memory(par, nbytes, what):
+    """Raise DeckError when ``what`` (a phrase such as "1e+12 lattice points") needing an estimated
+    ``nbytes`` does not fit the memory available on this node (collective; the same verdict on
+    every rank)."""
+    limit = available_memory(par)
+    if nbytes > limit:
+        raise DeckError(f"{what} would need about {size_text(nbytes)} of memory, more than the "
+                        f"{size_text(limit)} available on this machine")
