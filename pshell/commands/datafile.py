@@ -19,6 +19,7 @@ import time
 
 import numpy as np
 
+from ..deck import limits
 from ..deck.args import need, positive, to_int
 from ..errors import DeckError, NotImplementedInPshell
 from ..io import datafile as dio
@@ -123,6 +124,7 @@ def read_data(deck, args):
             raise DeckError(f"{path}: a 2d box must straddle z = 0, got zlo zhi = {lo[2]:g} {hi[2]:g}")
     if s["units"] and s["units"] != sim.units.style:
         out.warning(f"{path} was written with units {s['units']}, the deck uses units {sim.units.style}")
+    limits.check_type_tables(sim.par, s["ntypes"] + opts["extra_types"], s["nbondtypes"] + opts["extra_bond_types"])
     sim.set_ntypes(s["ntypes"] + opts["extra_types"], s["nbondtypes"] + opts["extra_bond_types"])
     sim.set_box(Box(lo, hi, sim.boundary, sim.dimension))
     out.print(f"  orthogonal box = ({lo[0]:.8g} {lo[1]:.8g} {lo[2]:.8g}) to ({hi[0]:.8g} {hi[1]:.8g} {hi[2]:.8g})")

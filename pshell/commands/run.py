@@ -5,6 +5,7 @@ import time
 import numpy as np
 
 from ..deck.args import to_int, yes_no
+from ..deck.limits import MAX_RUN_STEPS, MAX_STEP
 from ..errors import DeckError, NotImplementedInPshell
 from ..timing import SECTIONS
 from . import command
@@ -38,6 +39,12 @@ def run(deck, args):
     if nsteps < 0:
         raise DeckError(f"run {n} upto: the current step {sim.step} is already past {n}" if upto else
                         f"expected a number of steps >= 0, got {n}")
+    if nsteps > MAX_RUN_STEPS:
+        raise DeckError(f"{nsteps} steps in one run is more than the limit {MAX_RUN_STEPS} (2^31 - 1, as in "
+                        f"LAMMPS); split it into several run commands")
+    if sim.step + nsteps > MAX_STEP:
+        raise DeckError(f"the run would end at step {sim.step + nsteps}, beyond the last step {MAX_STEP} "
+                        f"(2^63 - 1) a step counter can hold")
     run_steps(sim, nsteps, post)
 
 

@@ -4,6 +4,7 @@ create_atoms, mass, timestep, neighbor, neigh_modify, comm_modify, newton, speci
 import numpy as np
 
 from ..deck.args import bounds, exactly, need, positive, to_float, to_int, yes_no
+from ..deck import limits
 from ..errors import DeckError, NotImplementedInPshell
 from ..geometry.lattice import Lattice
 from ..geometry.region import Region
@@ -116,7 +117,13 @@ def create_box(deck, args):
     reg = get_region(sim, args[1])
     if reg.style != "block" or not reg.interior:
         raise DeckError("create_box needs a block region with side in (pshell has orthogonal boxes only)")
+    if reg.bbox() is None:
+        raise DeckError(f"region {reg.id} has an infinite bound (INF or -INF): a box needs finite bounds")
     lo, hi = reg.bbox()
+    if np.any(hi <= lo):
+        d = int(np.argmax(hi <= lo))
+        raise DeckError(f"region {reg.id} has zero width along {'xyz'[d]} ({lo[d]:g} to {hi[d]:g}): "
+                        f"a box needs lo < hi")
     nbondtypes = 0
     i = 2
     while i < len(args):
@@ -135,6 +142,7 @@ def create_box(deck, args):
         else:
             raise DeckError(f"create_box: unknown keyword '{kw}'")
         i += 2
+    limits.check_type_tables(sim.par, ntypes, nbondtypes)
     if sim.dimension == 2:
         if sim.boundary[2] != ("p", "p"):
             raise DeckError("a 2d simulation needs a periodic z boundary (boundary ... p)")
@@ -181,6 +189,10 @@ def _box_points(sim, lo, hi):
             hi[d] = hi[d] + 1e-6 * box.prd[d]
     if sim.dimension == 2:
         lo[2], hi[2] = -0.5, 0.5
+    count = sim.lattice.candidates_in_box(lo, hi)
+    limits.check_memory(sim.par, count * limits.BYTES_PER_ATOM,
+                        f"create_atoms on {count:.4g} lattice points (lattice {sim.lattice.style} spacing "
+                        f"{sim.lattice.spacing()[0]:.4g} in a box {np.max(hi - lo):.4g} wide)")
     return sim.lattice.points_in_box(lo, hi)
 
 
@@ -248,6 +260,7 @@ def create_atoms(deck, args):
         positive(count, "number of atoms", allow_zero=True)
         positive(seed, "random seed")
         reg = get_region(sim, args[4])
+        limits.check_memory(sim.par, float(count) * limits.BYTES_PER_ATOM, f"create_atoms random of {count} atoms")
         ext = reg.bbox()
         lo, hi = (box.lo.copy(), box.hi.copy()) if ext is None else (np.maximum(ext[0], box.lo),
                                                                       np.minimum(ext[1], box.hi))

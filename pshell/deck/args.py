@@ -16,14 +16,25 @@ def to_float(word, what):
     return value
 
 
+INT64_MAX = 2**63 - 1
+
+
 def to_int(word, what):
+    """An integer that fits 64 bits: decimal digits exactly, or a float form with an integer value
+    (``1e6``); NaN, INF, fractions and numbers beyond +-(2^63 - 1) are errors."""
     try:
-        v = float(word)
+        v = int(word)
     except (TypeError, ValueError):
-        raise DeckError(f"expected an integer for {what}, got '{word}'") from None
-    if not v.is_integer():
-        raise DeckError(f"expected an integer for {what}, got '{word}'")
-    return int(v)
+        try:
+            f = float(word)
+        except (TypeError, ValueError):
+            raise DeckError(f"expected an integer for {what}, got '{word}'") from None
+        if not f.is_integer():
+            raise DeckError(f"expected an integer for {what}, got '{word}'")
+        v = int(f)
+    if abs(v) > INT64_MAX:
+        raise DeckError(f"{what} {word} is too large: expected at most {INT64_MAX} (2^63 - 1) in size")
+    return v
 
 
 def positive(value, what, allow_zero=False):

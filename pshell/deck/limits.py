@@ -53,7 +53,7 @@ def size_text(nbytes):
     for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
         if nbytes >= scale:
             value = nbytes / scale
-            return f"{value:.3g} {unit}" if value < 1e4 else f"{nbytes:.3g} bytes"
+            return f"{value:.3g} {unit}" if value < 1e3 else f"{nbytes:.3g} bytes"
     return f"{nbytes:.0f} bytes"
 
 
@@ -65,3 +65,18 @@ def check_memory(par, nbytes, what):
     if nbytes > limit:
         raise DeckError(f"{what} would need about {size_text(nbytes)} of memory, more than the "
                         f"{size_text(limit)} available on this machine")
+
+
+#: float64 tables per pair of atom types (pair coefficients, cutoffs, the kernels' flattened copies)
+PAIR_TABLES = 16
+#: float64 arrays per bond type (coefficients, oxidation cutoffs, stability and event tallies)
+BOND_TYPE_ARRAYS = 32
+
+
+def check_type_tables(par, ntypes, nbondtypes):
+    """Stop before a type count whose per-type tables cannot be allocated: (ntypes + 1)^2 pair tables
+    and nbondtypes + 1 per-bond-type arrays of float64 (collective)."""
+    need = 8.0 * (PAIR_TABLES * (ntypes + 1) ** 2 + BOND_TYPE_ARRAYS * (nbondtypes + 1))
+    what = (f"{ntypes} atom type{'s' * (ntypes != 1)}" + (f" and {nbondtypes} bond types" if nbondtypes else "") +
+            " (per-type tables)")
+    check_memory(par, need, what)

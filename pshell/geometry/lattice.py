@@ -222,12 +222,32 @@ class Lattice:
         points[:, 2] = np.broadcast_to(coords[2][:, None, None, :], mask.shape)[mask]
         return points
 
-    def _plane_coords(self, d: int, lo: float, hi: float) -> np.ndarray:
-        """Coordinates along dimension d of the lattice planes (cell index n, basis m) that can
-        fall in [lo, hi), as an (n_cells, nbasis) array; a cell of margin on both sides."""
+    def candidates_in_box(self, lo, hi) -> float:
+        """Number of candidate lattice points :meth:`points_in_box` examines for the bounds
+        ``lo``, ``hi`` (an upper bound of the points it returns, a cell of margin on each side), as
+        a float so that an absurd count does not overflow; computed without allocating."""
+        if self.style == "none":
+            return 0.0
+        lo = _bounds(lo, "lo")
+        hi = _bounds(hi, "hi")
+        count = float(len(self.basis))
+        for d in range(self.dimension):
+            first, last = self._cell_range(d, lo[d], hi[d])
+            count *= max(last - first + 1, 0)
+        return count
+
+    def _cell_range(self, d: int, lo: float, hi: float) -> tuple[int, int]:
+        """First and last cell index along dimension d that can hold points in [lo, hi)."""
         offset = self._spacing[d] * self.origin[d]
         edge = self._cell[d] * self.scale
         first = math.floor((lo - BOUND_TOL * edge - offset) / edge) - 1
         last = math.ceil((hi - offset) / edge) + 1
+        return first, last
+
+    def _plane_coords(self, d: int, lo: float, hi: float) -> np.ndarray:
+        """Coordinates along dimension d of the lattice planes (cell index n, basis m) that can
+        fall in [lo, hi), as an (n_cells, nbasis) array; a cell of margin on both sides."""
+        offset = self._spacing[d] * self.origin[d]
+        first, last = self._cell_range(d, lo, hi)
         cells = np.arange(first, last + 1, dtype=np.float64)
         return (self._cell[d] * (cells[:, None] + self.basis[None, :, d])) * self.scale + offset

@@ -9,6 +9,7 @@ import time
 
 import numpy as np
 
+from ..deck import formats
 from ..deck.context import SimContext, compute_value
 from ..deck.expression import ExpressionError
 from ..errors import DeckError, NotImplementedInPshell
@@ -92,14 +93,16 @@ class Thermo:
                 if i + 2 >= len(args):
                     raise DeckError(f"thermo_modify format {what}: expected a format string")
                 fmt = args[i + 2]
+                where = f"thermo_modify format {what}"
                 if what == "line":
-                    self.format_line = fmt.split()
+                    self.format_line = formats.check_line_format(fmt, where, len(self.keywords))
                 elif what == "int":
-                    self.format_int = fmt
+                    self.format_int = formats.check_column_format(fmt, where)
                 elif what == "float":
-                    self.format_float = fmt
+                    self.format_float = formats.check_column_format(fmt, where)
                 elif what.isdigit():
-                    self.format_col[int(what)] = fmt
+                    col = formats.check_column_number(what, where, len(self.keywords))
+                    self.format_col[col] = formats.check_column_format(fmt, where)
                 else:
                     raise DeckError(f"thermo_modify format: expected line, int, float, N or none, got '{what}'")
                 i += 3

@@ -13,6 +13,7 @@ import re
 
 import numpy as np
 
+from ..deck import formats
 from ..deck.args import to_int, yes_no
 from ..deck.context import PERATOM, SimContext, compute_value
 from ..deck.expression import ExpressionError
@@ -78,14 +79,16 @@ class Dump:
                 if i + 2 >= len(args):
                     raise DeckError(f"dump_modify {self.id} format {val}: expected a format string")
                 fmt = args[i + 2]
+                where = f"dump_modify {self.id} format {val}"
+                ncol = None if any("[*]" in f for f in self.fields) else len(self.fields)
                 if val == "float":
-                    self.format_float = fmt
+                    self.format_float = formats.check_column_format(fmt, where)
                 elif val == "int":
-                    self.format_int = fmt
+                    self.format_int = formats.check_column_format(fmt, where)
                 elif val == "line":
-                    self.format_line = fmt.split()
+                    self.format_line = formats.check_line_format(fmt, where, ncol)
                 elif val.isdigit():
-                    self.format_col[int(val)] = fmt
+                    self.format_col[formats.check_column_number(val, where, ncol)] = formats.check_column_format(fmt, where)
                 else:
                     raise DeckError(f"dump_modify format: expected float, int, line or N, got '{val}'")
                 i += 3
