@@ -26,6 +26,7 @@ import math
 
 import numpy as np
 
+from .deck import limits
 from .errors import DeckError, RunError
 from .geometry.lattice import Lattice
 from .kernels import integrate as kint
@@ -228,6 +229,8 @@ class Simulation:
         self.require_box("this command")
         cutneigh, cutghost = self.required_cutoffs(min_cut)
         fits = cutneigh <= self.cutneigh and cutghost <= self.cutghost
+        if not fits or self.needs_rebuild:
+            limits.check_ghost_layer(self, cutneigh, cutghost)
         if self.restore_from_hold and fits:
             self.rebuild(from_hold=True)
         elif self.needs_rebuild:

@@ -72,6 +72,12 @@ def create_bonds(deck, args):
         rmax = positive(to_float(args[5], "rmax"), "rmax")
         if rmin > rmax:
             raise DeckError(f"create_bonds many: rmin {rmin:g} > rmax {rmax:g}")
+        box = sim.box
+        longest = min([0.5 * box.prd[d] for d in range(box.dimension) if box.periodic[d]] +
+                      [float(np.linalg.norm(box.prd[:box.dimension]))])
+        if rmax > longest:
+            raise DeckError(f"create_bonds many: rmax {rmax:g} is longer than any bond this box can hold "
+                            f"({longest:g}: half the shortest periodic side, or the box diagonal)")
         sim.ensure_lists(min_cut=rmax)
         p, b = sim.particles, sim.bonds
         start, nbr = sim.neighbor_pairs()

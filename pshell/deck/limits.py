@@ -13,6 +13,10 @@ RecursionError or a run that never ends.
   and broadcast), so every rank count gives the same verdict.
 """
 
+import math
+
+import numpy as np
+
 from ..errors import DeckError
 
 MAX_NESTING = 1000
@@ -80,3 +84,36 @@ def check_type_tables(par, ntypes, nbondtypes):
     what = (f"{ntypes} atom type{'s' * (ntypes != 1)}" + (f" and {nbondtypes} bond types" if nbondtypes else "") +
             " (per-type tables)")
     check_memory(par, need, what)
+
+
+def check_ghost_layer(sim, cutneigh, cutghost):
+    """Stop before a ghost layer or neighbour list that cannot fit in memory (collective; the same
+    verdict at every rank count).  ``cutneigh``, ``cutghost``: the neighbour-list and ghost cutoffs
+    about to be used (length).
+
+    Estimates, from global numbers only: along a periodic side of length L a cutoff c brings
+    ``1 + 2 c / L`` images of every atom, so the ghost atoms number natoms * (prod(1 + 2 c / L) - 1);
+    each atom has about density * (sphere or disc of radius cutneigh) neighbours, but never more than
+    all atoms and their images.  The limit is the memory of rank 0's node times the number of nodes."""
+    box, natoms = sim.box, sim.natoms
+    if box is None or natoms == 0:
+        return
+    dim = box.dimension
+    prd = [float(box.prd[d]) for d in range(dim)]
+    images = 1.0
+    for d in range(dim):
+        if box.periodic[d]:
+            images *= 1.0 + 2.0 * cutghost / prd[d]
+    ghosts = natoms * (images - 1.0)
+    volume = float(np.prod(prd))
+    reach = (4.0 / 3.0) * math.pi * cutneigh ** 3 if dim == 3 else math.pi * cutneigh ** 2
+    neighbours = min(natoms * images, natoms / volume * reach)
+    pairs = 0.5 * natoms * neighbours
+    need = ghosts * BYTES_PER_GHOST + pairs * BYTES_PER_PAIR
+    limit = available_memory(sim.par) * sim.par.nodes()
+    if need > limit:
+        sides = " x ".join(f"{p:.4g}" for p in prd)
+        raise DeckError(f"the ghost cutoff {cutghost:.6g} (neighbour cutoff {cutneigh:.6g}, skin "
+                        f"{sim.neighbor.skin:.6g}) in a box {sides} would need about {ghosts:.3g} ghost atoms "
+                        f"and {pairs:.3g} neighbour pairs, about {size_text(need)} of memory, more than the "
+                        f"{size_text(limit)} available: reduce the neighbor skin or the cutoffs")

@@ -24,7 +24,21 @@ class Parallel:
         self.rank = self.comm.Get_rank()
         self.size = self.comm.Get_size()
         self.is_root = self.rank == 0
+        self.node_size = self._node_size()
         self.polite = self._oversubscribed()
+
+    def _node_size(self):
+        """Ranks of this communicator on this rank's node (sharing its memory and cores)."""
+        if self.size == 1:
+            return 1
+        local = self.comm.Split_type(MPI.COMM_TYPE_SHARED)
+        nlocal = local.Get_size()
+        local.Free()
+        return nlocal
+
+    def nodes(self):
+        """Number of nodes the ranks run on (collective)."""
+        return int(round(self.sum(1.0 / self.node_size)))
 
     def _oversubscribed(self):
         """True when more ranks share this node than it has cores.  Blocking MPI calls then spin and
@@ -34,12 +48,7 @@ class Parallel:
         forced = os.environ.get("PSHELL_POLITE_WAIT")
         if forced in ("0", "1"):
             return forced == "1"
-        if self.size == 1:
-            return False
-        local = self.comm.Split_type(MPI.COMM_TYPE_SHARED)
-        nlocal = local.Get_size()
-        local.Free()
-        return nlocal > (os.cpu_count() or 1)
+        return self.node_size > (os.cpu_count() or 1)
 
     def wait(self, requests):
         """Complete ``requests`` (a list), sleeping between tests when oversubscribed."""
