@@ -1,6 +1,8 @@
 """Restart commands: write_restart, restart, read_restart (SPEC 8; file layout in
 :mod:`pshell.io.restart` and docs/restart-format.md)."""
 
+import numpy as np
+
 from ..deck.args import to_int
 from ..errors import DeckError
 from ..io import restart as rio
@@ -68,6 +70,28 @@ def read_restart(deck, args):
     require_parallel_hdf5(deck.par.size)
     sim = deck.sim
     sec, same = rio.read_restart(sim, args[0])
+    _check_inside_fixed_faces(sim, args[0])
     how = "exact continuation" if same else "redistributed over a different rank count"
     deck.out.print(f"Reading restart file {args[0]}: step {sim.step}, {sim.natoms} atoms, "
                    f"{int(sim.par.sum(sim.bonds.n))} bonds ({how}, {sec:.3g} s)")
+
+
+def _check_inside_fixed_faces(sim, path):
+    """An atom of the file beyond a fixed (``f``) face of its box is an error at every rank count,
+    naming the atom of lowest ID (collective)."""
+    p, box = sim.particles, sim.box
+    x, tags = p.x[:p.nlocal], p.tag[:p.nlocal]
+    worst = None
+    for d in range(box.dimension):
+        for side, outside in ((0, x[:, d] < box.lo[d]), (1, x[:, d] > box.hi[d])):
+            if box.boundary[d][side] != "f" or not np.any(outside):
+                continue
+            k = int(np.flatnonzero(outside)[np.argmin(tags[outside])])
+            if worst is None or tags[k] < worst[0]:
+                worst = (int(tags[k]), d, side, float(x[k, d]))
+    found = [w for w in sim.par.allgather(worst) if w is not None]
+    if found:
+        tag, d, side, value = min(found)
+        bound = box.hi[d] if side else box.lo[d]
+        raise DeckError(f"read_restart {path}: atom {tag} has {'xyz'[d]} = {value:.10g}, outside the fixed "
+                        f"{'xyz'[d]}{'hi' if side else 'lo'} face at {bound:.10g}")

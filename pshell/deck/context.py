@@ -118,3 +118,18 @@ def compute_value(sim, c, index):
             raise DeckError(f"c_{c.id}[{index}]: index out of range 1..{c.peratom_cols}")
         return c.peratom(sim)[:, index - 1]
     raise DeckError(f"compute {c.id} ({c.style}) has no global vector or per-atom array to index")
+
+
+def check_column(obj, kind, index, flavor, what):
+    """A ``c_ID[i]`` / ``f_ID[i]`` reference to ``obj`` (a compute or fix) with ``index`` (1-based int,
+    or None) into its ``flavor`` ("local" or "peratom") output: an index past its columns is a
+    DeckError naming ``what`` (e.g. "dump 1"), raised before any value is read.  An output of one
+    column takes no index but 1.  Objects that do not declare their column count are not checked."""
+    ncol = getattr(obj, f"{flavor}_cols", None)
+    if ncol is None or index is None:
+        return
+    if not 1 <= index <= max(ncol, 1):
+        noun = "compute" if kind == "c" else "fix"
+        shape = f"{ncol} columns" if ncol else "one column (no index)"
+        raise DeckError(f"{what}: {kind}_{obj.id}[{index}] is past the end: {noun} {obj.id} ({obj.style}) "
+                        f"has {shape} of {flavor} values")

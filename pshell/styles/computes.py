@@ -10,7 +10,7 @@ import re
 
 import numpy as np
 
-from ..deck.context import PERATOM, SimContext, compute_value
+from ..deck.context import PERATOM, SimContext, check_column, compute_value
 from ..deck.expression import ExpressionError
 from ..errors import DeckError, NotImplementedInPshell
 from .base import Compute, register
@@ -257,11 +257,15 @@ class ComputeReduce(Compute):
                     ncol = c.local_cols if self.flavor == "local" else c.peratom_cols
                     out.extend(("c", name, k) for k in range(1, max(ncol, 1) + 1))
                 else:
+                    check_column(c, kind, int(idx) if idx else None, self.flavor, f"compute {self.id} reduce")
                     out.append(("c", name, int(idx) if idx else None))
             elif kind == "f":
-                if sim.fix_by_id(name) is None:
+                fix = sim.fix_by_id(name)
+                if fix is None:
                     raise DeckError(f"compute {self.id} reduce: no fix with ID '{name}'")
-                out.append(("f", name, int(idx) if idx and idx != "*" else None))
+                index = int(idx) if idx and idx != "*" else None
+                check_column(fix, kind, index, self.flavor, f"compute {self.id} reduce")
+                out.append(("f", name, index))
             else:
                 out.append(("v", name, None))
         self._expanded = out

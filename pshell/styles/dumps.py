@@ -15,7 +15,7 @@ import numpy as np
 
 from ..deck import formats
 from ..deck.args import to_int, yes_no
-from ..deck.context import PERATOM, SimContext, compute_value
+from ..deck.context import PERATOM, SimContext, check_column, compute_value
 from ..deck.expression import ExpressionError
 from ..errors import DeckError, NotImplementedInPshell
 from .base import register
@@ -253,6 +253,7 @@ class DumpCustom(Dump):
                 fix = sim.fix_by_id(name)
                 if fix is None:
                     raise DeckError(f"dump {self.id}: no fix with ID '{name}'")
+                check_column(fix, kind, int(idx) if idx not in (None, "*") else None, "peratom", f"dump {self.id}")
                 v = fix.peratom(sim)
                 if v.ndim == 2:
                     v = v[:, int(idx) - 1] if idx and idx != "*" else v[:, 0]
@@ -317,6 +318,7 @@ class DumpLocal(Dump):
                     raise DeckError(f"dump {self.id}: no fix with ID '{name}'")
             else:
                 raise DeckError(f"dump {self.id} local: variables have no local values")
+            check_column(obj, kind, int(idx) if idx not in (None, "*") else None, "local", f"dump {self.id}")
             data = obj.local(sim)
             if data.ndim == 1:
                 part = [data]

@@ -145,6 +145,9 @@ class FixRheoOxidation(Fix):
             raise DeckError(f"fix {self.id} rheo/oxidation needs fix rheo ... surface/detection coordination")
         if sim.bond_style is None or sim.bond_style.style != "rheo/shell":
             raise DeckError(f"fix {self.id} rheo/oxidation needs bond_style rheo/shell")
+        if not sim.bond_style.setflag[self.btype]:
+            raise DeckError(f"fix {self.id} rheo/oxidation creates bonds of type {self.btype}, which has no "
+                            f"bond_coeff")
         self.rheo = rheo
 
     def neighbor_cutoff(self):
