@@ -94,7 +94,8 @@ write_restart good.h5
 @pytest.fixture(scope="module")
 def corpus_dir(tmp_path_factory):
     """A copy of the corpus (shared by all ranks: rank 0's directory) plus the damaged restart files
-    made from a good one: truncated to half, another program's HDF5, layout versions 2 and 0."""
+    made from a good one: truncated to half, another program's HDF5, layout versions 2 and 0, and
+    (from a good restart in a fixed box) one with an atom moved beyond the box's xhi face."""
     path = COMM.bcast(str(tmp_path_factory.mktemp("bad_inputs")) if COMM.Get_rank() == 0 else None)
     work = os.path.join(path, "corpus")
     if COMM.Get_rank() == 0:
@@ -102,9 +103,11 @@ def corpus_dir(tmp_path_factory):
     COMM.Barrier()
     old = os.getcwd()
     os.chdir(work)
-    s = Session(Parallel(COMM), logfile="none", echo="none", screen=False)
-    s.run_text(GOOD_RESTART, "good.in")
-    s.finish()
+    for text in (GOOD_RESTART, GOOD_RESTART.replace("atom_style bond\n", "atom_style bond\nboundary f f f\n")
+                 .replace("good.h5", "good_fixed.h5")):
+        s = Session(Parallel(COMM), logfile="none", echo="none", screen=False)
+        s.run_text(text, "good.in")
+        s.finish()
     COMM.Barrier()
     if COMM.Get_rank() == 0:
         data = open("good.h5", "rb").read()
@@ -116,6 +119,13 @@ def corpus_dir(tmp_path_factory):
             shutil.copy("good.h5", name)
             with h5py.File(name, "a") as f:
                 f.attrs["version"] = version
+        shutil.copy("good_fixed.h5", "outside_box.h5")  # atom 2 moved to x = 7, beyond the fixed xhi = 5
+        with h5py.File("outside_box.h5", "a") as f:
+            rows = f["particles"][:]
+            k = int(np.flatnonzero(rows["tag"] == 2)[0])
+            for field in ("x", "xhold"):
+                rows[field][k, 0] = 7.0
+            f["particles"][:] = rows
         assert rio.check_file("good.h5") is None
     COMM.Barrier()
     os.chdir(old)
@@ -123,9 +133,9 @@ def corpus_dir(tmp_path_factory):
 
 
 def test_corpus_is_large_and_well_formed():
-    """At least 50 cases; every data or restart file a deck names exists (or is made by the fixture)."""
-    assert len(CASES) >= 50
-    made = {"truncated.h5", "foreign.h5", "newer.h5", "version0.h5"}
+    """At least 250 cases; every data or restart file a deck names exists (or is made by the fixture)."""
+    assert len(CASES) >= 250
+    made = {"truncated.h5", "foreign.h5", "newer.h5", "version0.h5", "outside_box.h5"}
     for case in CASES.values():
         with open(os.path.join(CORPUS, case.file)) as fh:
             for ln in fh:

@@ -28,8 +28,9 @@ def run(deck, args):
             upto = True
             i += 1
         elif args[i] in ("pre", "post") and i + 1 < len(args):
+            flag = yes_no(args[i + 1], args[i])
             if args[i] == "post":
-                post = yes_no(args[i + 1], "post")
+                post = flag
             i += 2
         elif args[i] in ("start", "stop", "every"):
             raise NotImplementedInPshell(f"run {args[i]}")

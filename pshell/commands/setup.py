@@ -222,7 +222,10 @@ def create_atoms(deck, args):
     units = "lattice"
     i = 0
     while i < len(rest):
-        if rest[i] == "units" and i + 1 < len(rest) and rest[i + 1] in ("box", "lattice"):
+        if rest[i] == "units":
+            if i + 1 >= len(rest) or rest[i + 1] not in ("box", "lattice"):
+                raise DeckError(f"create_atoms: units expects box or lattice, got "
+                                f"{repr(rest[i + 1]) if i + 1 < len(rest) else 'nothing'}")
             units = rest[i + 1]
             i += 2
         elif rest[i] in ("basis", "remap", "overlap", "maxtry", "mol", "ratio", "subset", "var", "set",

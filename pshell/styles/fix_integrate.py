@@ -1,5 +1,7 @@
 """Integrating and force-editing fixes: ``nve``, ``setforce``, ``enforce2d``."""
 
+import math
+
 import numpy as np
 
 from ..deck.context import SimContext
@@ -52,9 +54,12 @@ class FixSetForce(Fix):
                 self.values.append(a[2:])
             else:
                 try:
-                    self.values.append(float(a))
+                    value = float(a)
                 except ValueError:
                     raise DeckError(f"fix setforce: expected a number, NULL or v_name, got '{a}'") from None
+                if not math.isfinite(value):
+                    raise DeckError(f"fix setforce: expected a finite number, NULL or v_name, got '{a}'")
+                self.values.append(value)
         self.original = np.zeros(3)
 
     def init(self, sim):
