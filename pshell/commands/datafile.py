@@ -124,6 +124,7 @@ def read_data(deck, args):
             raise DeckError(f"{path}: a 2d box must straddle z = 0, got zlo zhi = {lo[2]:g} {hi[2]:g}")
     if s["units"] and s["units"] != sim.units.style:
         out.warning(f"{path} was written with units {s['units']}, the deck uses units {sim.units.style}")
+    limits.check_box_extent(lo, hi, sim.dimension)
     limits.check_type_tables(sim.par, s["ntypes"] + opts["extra_types"], s["nbondtypes"] + opts["extra_bond_types"])
     sim.set_ntypes(s["ntypes"] + opts["extra_types"], s["nbondtypes"] + opts["extra_bond_types"])
     sim.set_box(Box(lo, hi, sim.boundary, sim.dimension))

@@ -120,6 +120,7 @@ def create_box(deck, args):
     if reg.bbox() is None:
         raise DeckError(f"region {reg.id} has an infinite bound (INF or -INF): a box needs finite bounds")
     lo, hi = reg.bbox()
+    limits.check_box_extent(lo, hi, sim.dimension)
     if np.any(hi <= lo):
         d = int(np.argmax(hi <= lo))
         raise DeckError(f"region {reg.id} has zero width along {'xyz'[d]} ({lo[d]:g} to {hi[d]:g}): "

@@ -439,6 +439,8 @@ class _AtomValue(_Node):
                              "it must be a single value")
         if not tag.is_integer():
             raise _EvalError(f"atom ID {_fmt(tag)} in {self.name}[...] is not an integer")
+        if abs(tag) > 2.0 ** 63:
+            raise _EvalError(f"atom ID {_fmt(tag)} in {self.name}[...] is beyond 2^63")
         tag = int(tag)
         try:
             return float(ctx.atom_by_id(self.name, tag))

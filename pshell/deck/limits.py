@@ -117,3 +117,15 @@ def check_ghost_layer(sim, cutneigh, cutghost):
                         f"{sim.neighbor.skin:.6g}) in a box {sides} would need about {ghosts:.3g} ghost atoms "
                         f"and {pairs:.3g} neighbour pairs, about {size_text(need)} of memory, more than the "
                         f"{size_text(limit)} available: reduce the neighbor skin or the cutoffs")
+
+
+def check_box_extent(lo, hi, dimension):
+    """A box whose side lengths or volume overflow a double (``block -1e308 1e308 ...``) is an error:
+    every length, area and volume pshell derives from it must stay finite."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        sides = np.asarray(hi, dtype=np.float64)[:dimension] - np.asarray(lo, dtype=np.float64)[:dimension]
+        volume = float(np.prod(sides))
+    if not (np.all(np.isfinite(sides)) and math.isfinite(volume)):
+        shown = " x ".join(f"{s:.4g}" for s in sides)
+        raise DeckError(f"a box of {shown} is too large: its side lengths and volume must be finite doubles "
+                        f"(below about 1.8e308)")

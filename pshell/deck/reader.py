@@ -351,6 +351,9 @@ class Deck:
             m = re.match(r"^(.*):(%[-+ 0#]*\d*(?:\.\d+)?[eEfgGdi])$", body, re.S)
             if m:
                 body, fmt = m.group(1), m.group(2)
+            elif re.search(r":%\S*$", body):
+                raise DeckError(f"immediate variable $({body}): '{body[body.rindex(':') + 1:]}' is not a number "
+                                f"format (expected e.g. %g, %.6f, %10.4e or %d)")
             try:
                 val = parse(body).evaluate(self.ctx)
             except ExpressionError as e:
