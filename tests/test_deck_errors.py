@@ -293,3 +293,81 @@ def test_if_string_comparison(a, expected, rundir):
     with open(os.path.join(rundir, "log.if")) as fh:
         lines = fh.read().splitlines()
     assert lines == [expected] + (["ne"] if a != "foo" else [])
+
+
+# ---- limits that legal decks must not hit (pshell/deck/limits.py) ---------------------------------------
+def run_logged(text, name, files=None):
+    """Run deck ``text`` on every rank with a log; ``files`` (name -> text) are written first by rank 0.
+    Returns the log's lines."""
+    if COMM.Get_rank() == 0:
+        for fname, body in (files or {}).items():
+            with open(fname, "w") as fh:
+                fh.write(body)
+    COMM.Barrier()
+    s = Session(Parallel(COMM), logfile=f"log.{name}", echo="none", screen=False)
+    s.run_text(text, name)
+    s.finish()
+    COMM.Barrier()
+    with open(f"log.{name}") as fh:
+        return fh.read().splitlines()
+
+
+def test_include_chain_300_deep(rundir):
+    """Each of 300 files includes the next, then prints after its include returns: the bottom prints
+    first, then 300 ... 1 in reverse order, as nested includes do (no recursion limit is hit; the limit
+    is MAX_NESTING = 1000 levels)."""
+    depth = 300
+    files = {f"chain{k}.inc": f"include chain{k + 1}.inc\nprint \"back in {k}\"\n" for k in range(1, depth + 1)}
+    files[f"chain{depth + 1}.inc"] = 'print "bottom"\n'
+    lines = run_logged('include chain1.inc\nprint "after"\n', "chain", files)
+    assert lines == ["bottom"] + [f"back in {k}" for k in range(depth, 0, -1)] + ["after"]
+
+
+def test_include_inside_if_runs_before_the_next_command(rundir):
+    """``if ... then "include F" "print x"``: F runs completely before "print x", as in LAMMPS."""
+    lines = run_logged('if "1 > 0" then "include part.inc" "print after"\nprint last\n', "ifinc",
+                       {"part.inc": 'print "in part 1"\nprint "in part 2"\n'})
+    assert lines == ["in part 1", "in part 2", "after", "last"]
+
+
+def test_variable_chain_within_the_depth_limit(rundir):
+    """60 equal-style variables each adding 1 to the previous one (below MAX_VARIABLE_DEPTH = 64)
+    evaluate to 60; a long single-level sum of 5000 terms evaluates to 5000 (a loop, no recursion)."""
+    chain = "variable v0 equal 0\n" + "".join(f"variable v{k} equal v_v{k - 1}+1\n" for k in range(1, 61))
+    lines = run_logged(chain + 'print "${v60}"\nvariable s equal 0' + "+1" * 5000 + '\nprint "${s}"\n', "vchain")
+    assert lines == ["60", "5000"]
+
+
+@pytest.mark.parametrize("fmt", ["%g", "%.17g", "%10.4f", "%-12.6e", "%d", "%8i", "%ld", "x=%g%%", "%+.3E"])
+def test_valid_formats_accepted(fmt):
+    """Formats LAMMPS decks use pass the format check (pshell/deck/formats.py) unchanged."""
+    from pshell.deck import formats
+    assert formats.check_column_format(fmt, "test") == fmt
+
+
+@pytest.mark.parametrize("style,scale,lo,hi", [("sc", 1.0, (0, 0, 0), (3, 3, 3)), ("fcc", 2.0, (-1.5, 0, 0.3), (4, 2, 5)),
+                                               ("bcc", 0.7, (0, 0, 0), (1, 1, 1))])
+def test_lattice_candidate_count_bounds_the_points(style, scale, lo, hi):
+    """The count create_atoms checks against memory before generating points is an upper bound of the
+    points generated, and equals the cells of the generated grid (one cell of margin on each side,
+    counted here independently: floor(lo/a) - 1 .. ceil(hi/a) + 1 per axis, times the basis size)."""
+    import math
+
+    from pshell.geometry.lattice import Lattice
+    lat = Lattice.from_args([style, str(scale)], "si", 3)
+    count = lat.candidates_in_box(lo, hi)
+    assert len(lat.points_in_box(lo, hi)) <= count
+    a = lat.a
+    cells = [math.ceil(hi[d] / a[d]) + 1 - (math.floor((lo[d] - 1e-6 * a[d]) / a[d]) - 1) + 1 for d in range(3)]
+    assert count == cells[0] * cells[1] * cells[2] * len(lat.basis)
+
+
+def test_memory_check_names_the_number_and_the_limit():
+    """check_memory passes what fits and names both sizes when it does not (the limit is this node's
+    MemAvailable, which is far below 10^20 bytes on any machine)."""
+    from pshell.deck import limits
+    from pshell.errors import DeckError
+    par = Parallel(COMM)
+    limits.check_memory(par, 1000, "a small thing")
+    with pytest.raises(DeckError, match=r"a huge thing would need about 1e\+20 bytes of memory, more than the .* available"):
+        limits.check_memory(par, 1e20, "a huge thing")
