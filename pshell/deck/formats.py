@@ -5,15 +5,17 @@ A column format holds exactly one conversion of a number, ``%[flags][width][.pre
 one of ``d i`` (integers) or ``e E f F g G`` (floats), and optionally ``h``, ``l`` or ``L`` before C
 (ignored); text around it is kept and ``%%`` is a literal percent sign.  Either kind of conversion
 may be used for either kind of column (an integer conversion prints the value rounded).  ``%s``,
-``%c``, ``%x``, a ``*`` width and two conversions in one column are errors.
+``%c``, ``%x``, a ``*`` width, a width or precision above 1000 and two conversions in one column are
+errors.
 """
 
 import re
 
 from ..errors import DeckError
 
-CONVERSION = re.compile(r"%(?:%|(?P<spec>[-+ 0#]*(?:\d+|\*)?(?:\.(?:\d+|\*)?)?[hlL]?)(?P<conv>.?))")
+CONVERSION = re.compile(r"%(?:%|(?P<spec>[-+ 0#]*(?P<width>\d+|\*)?(?:\.(?P<prec>\d+|\*)?)?[hlL]?)(?P<conv>.?))")
 NUMBER_CONVERSIONS = "diEeFfGg"
+MAX_WIDTH = 1000     # field width and precision: more is a mistake (and %.99999999999f cannot be printed)
 EXPECTED = "one conversion such as %d, %10.4f, %-12.6e or %g"
 
 
@@ -28,6 +30,10 @@ def check_column_format(fmt, what):
     m = conversions[0]
     if "*" in m.group("spec"):
         raise DeckError(f"{what} '{fmt}': a '*' width or precision is not supported: expected {EXPECTED}")
+    for part in ("width", "prec"):
+        if m.group(part) and m.group(part) != "*" and int(m.group(part)) > MAX_WIDTH:
+            name = "width" if part == "width" else "precision"
+            raise DeckError(f"{what} '{fmt}': {name} {m.group(part)} is more than {MAX_WIDTH}")
     conv = m.group("conv")
     if not conv or conv not in NUMBER_CONVERSIONS:
         shown = f"%{conv}" if conv else "a '%' at the end"

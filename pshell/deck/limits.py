@@ -9,11 +9,15 @@ RecursionError or a run that never ends.
 * :data:`MAX_RUN_STEPS` -- the ``N`` of one ``run`` (LAMMPS's limit: MAXSMALLINT = 2^31 - 1), and
   :data:`MAX_STEP`, the last step any run may reach (a 64-bit step counter).
 * :func:`check_memory` -- an allocation a command is about to make, against the memory this node
-  has available.  The estimate and the limit are the same on every rank (the limit is read on rank 0
-  and broadcast), so every rank count gives the same verdict.
+  has available; :func:`check_type_tables` (atom and bond type counts) and
+  :func:`check_ghost_layer` (the ghost atoms and neighbour pairs a cutoff brings) estimate theirs.
+  Estimates and limits are the same on every rank (the limit is read on rank 0 and broadcast), so
+  every rank count gives the same verdict.
+* :func:`check_box_extent` -- box sizes whose length or volume overflow a double.
 """
 
 import math
+import os
 
 import numpy as np
 
@@ -31,6 +35,10 @@ BYTES_PER_ATOM = 1024
 BYTES_PER_GHOST = 512
 #: bytes per neighbour-list entry (an int64 index plus the list's share of the pair kernels' work)
 BYTES_PER_PAIR = 16
+#: float64 tables per pair of atom types (pair coefficients, cutoffs, the kernels' flattened copies)
+PAIR_TABLES = 16
+#: float64 arrays per bond type (coefficients, oxidation cutoffs, stability and event tallies)
+BOND_TYPE_ARRAYS = 32
 
 
 def available_memory(par):
@@ -44,7 +52,6 @@ def available_memory(par):
                         return int(line.split()[1]) * 1024
         except (OSError, ValueError, IndexError):
             pass
-        import os
         try:
             return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
         except (ValueError, OSError, AttributeError):
@@ -69,12 +76,6 @@ def check_memory(par, nbytes, what):
     if nbytes > limit:
         raise DeckError(f"{what} would need about {size_text(nbytes)} of memory, more than the "
                         f"{size_text(limit)} available on this machine")
-
-
-#: float64 tables per pair of atom types (pair coefficients, cutoffs, the kernels' flattened copies)
-PAIR_TABLES = 16
-#: float64 arrays per bond type (coefficients, oxidation cutoffs, stability and event tallies)
-BOND_TYPE_ARRAYS = 32
 
 
 def check_type_tables(par, ntypes, nbondtypes):

@@ -28,6 +28,7 @@ import sys
 from ..errors import DeckError, PshellError
 from .context import SimContext
 from .expression import ExpressionError, parse
+from .formats import check_column_format
 from .limits import MAX_NESTING
 from .variables import format_number
 
@@ -350,7 +351,7 @@ class Deck:
             fmt = None
             m = re.match(r"^(.*):(%[-+ 0#]*\d*(?:\.\d+)?[eEfgGdi])$", body, re.S)
             if m:
-                body, fmt = m.group(1), m.group(2)
+                body, fmt = m.group(1), check_column_format(m.group(2), f"immediate variable $({text[i + 2:j]})")
             elif re.search(r":%\S*$", body):
                 raise DeckError(f"immediate variable $({body}): '{body[body.rindex(':') + 1:]}' is not a number "
                                 f"format (expected e.g. %g, %.6f, %10.4e or %d)")

@@ -18,6 +18,8 @@ from ..errors import DeckError, NotImplementedInPshell
 from .expression import ExpressionError, parse
 from .limits import MAX_VARIABLE_DEPTH
 
+MAX_LOOP = 2**31 - 1
+
 LAMMPS_ONLY_STYLES = ("world", "universe", "uloop", "getenv", "file", "atomfile", "python", "timer",
                       "vector", "format")
 
@@ -178,8 +180,25 @@ def loop_values(name, rest):
     lo, hi = (1, int(nums[0])) if len(nums) == 1 else (int(nums[0]), int(nums[1]))
     if lo < 1 or hi < lo:
         raise DeckError(f"variable {name} loop: expected 1 <= N1 <= N2, got {lo} {hi}")
-    width = len(str(hi)) if pad else 0
-    return [str(i).zfill(width) for i in range(lo, hi + 1)]
+    if hi > MAX_LOOP:
+        raise DeckError(f"variable {name} loop: {hi} is more than the limit {MAX_LOOP} (2^31 - 1, as in LAMMPS)")
+    return LoopValues(lo, hi, len(str(hi)) if pad else 0)
+
+
+class LoopValues:
+    """The values of a ``loop`` variable, lo .. hi as strings zero-padded to ``width``, made when asked
+    for (a ``loop 1000000000`` costs no memory).  Supports ``len()`` and indexing like a list."""
+
+    def __init__(self, lo, hi, width):
+        self.lo, self.hi, self.width = lo, hi, width
+
+    def __len__(self):
+        return self.hi - self.lo + 1
+
+    def __getitem__(self, k):
+        if not 0 <= k < len(self):
+            raise IndexError(k)
+        return str(self.lo + k).zfill(self.width)
 
 
 def format_number(value):
