@@ -128,7 +128,9 @@ def check_column(obj, kind, index, flavor, what):
     ncol = getattr(obj, f"{flavor}_cols", None)
     if ncol is None or index is None:
         return
-    if not 1 <= index <= max(ncol, 1):
+    if index < 1:
+        raise DeckError(f"{what}: {kind}_{obj.id}[{index}]: column indices start at 1")
+    if index > max(ncol, 1):
         noun = "compute" if kind == "c" else "fix"
         shape = f"{ncol} columns" if ncol else "one column (no index)"
         raise DeckError(f"{what}: {kind}_{obj.id}[{index}] is past the end: {noun} {obj.id} ({obj.style}) "

@@ -253,6 +253,9 @@ class ComputeReduce(Compute):
                 if name not in sim.computes:
                     raise DeckError(f"compute {self.id} reduce: no compute with ID '{name}'")
                 c = sim.computes[name]
+                if not (c.has_local if self.flavor == "local" else c.has_peratom):
+                    raise DeckError(f"compute {self.id} reduce: compute {name} ({c.style}) has no {self.flavor} "
+                                    f"values (inputs {self.flavor})")
                 if idx == "*":
                     ncol = c.local_cols if self.flavor == "local" else c.peratom_cols
                     out.extend(("c", name, k) for k in range(1, max(ncol, 1) + 1))
