@@ -35,8 +35,10 @@ BYTES_PER_ATOM = 1024
 BYTES_PER_GHOST = 512
 #: bytes per neighbour-list entry (an int64 index plus the list's share of the pair kernels' work)
 BYTES_PER_PAIR = 16
-#: float64 tables per pair of atom types (pair coefficients, cutoffs, the kernels' flattened copies)
-PAIR_TABLES = 16
+#: doubles' worth of memory per ordered pair of atom types: the kernels' flattened float64 tables
+#: (cutsq, lj1..lj4, offset, ...) plus the pair styles' per-pair Python coefficient entries (a dict
+#: item and a list of floats, about 300 bytes for each of the n^2 / 2 unordered pairs)
+PAIR_TABLES = 48
 #: float64 arrays per bond type (coefficients, oxidation cutoffs, stability and event tallies)
 BOND_TYPE_ARRAYS = 32
 
@@ -79,8 +81,8 @@ def check_memory(par, nbytes, what):
 
 
 def check_type_tables(par, ntypes, nbondtypes):
-    """Stop before a type count whose per-type tables cannot be allocated: (ntypes + 1)^2 pair tables
-    and nbondtypes + 1 per-bond-type arrays of float64 (collective)."""
+    """Stop before a type count whose per-type tables cannot be allocated: PAIR_TABLES doubles per
+    (ntypes + 1)^2 pairs of types and BOND_TYPE_ARRAYS per nbondtypes + 1 bond types (collective)."""
     need = 8.0 * (PAIR_TABLES * (ntypes + 1) ** 2 + BOND_TYPE_ARRAYS * (nbondtypes + 1))
     what = (f"{ntypes} atom type{'s' * (ntypes != 1)}" + (f" and {nbondtypes} bond types" if nbondtypes else "") +
             " (per-type tables)")
