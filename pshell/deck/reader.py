@@ -16,7 +16,7 @@ frames and run from it, not by recursion, so their nesting depth is limited only
 
 Loops (LAMMPS's ``label`` / ``jump`` / ``next``): ``jump`` moves the position of the innermost deck
 text (``SELF``) or replaces the text by another file's, at the line after ``label ID`` when a label is
-given; an if-branch the jump is in runs its remaining commands first, as in LAMMPS.  ``next`` that
+given; an if-branch the jump is in runs its remaining commands first.  ``next`` that
 exhausts a variable makes the next ``jump`` a no-op, which ends the loop.  A deck on standard input
 is read whole on rank 0 (:func:`stdin_deck`), so ``jump SELF`` works there too.
 """
