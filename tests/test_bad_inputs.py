@@ -168,11 +168,12 @@ def test_bad_input_in_process(name, corpus_dir, capfd, monkeypatch):
 
 # The command line at 2 ranks: one representative of each kind of check (a misspelling, a value out
 # of range, a check at run, the RHEO fixes, a style pshell lacks, variables, include, -var, the two
-# damaged data files, damaged restarts), plus two of the rank-0-only bugs (traceback at 2 ranks).
+# damaged data files, damaged restarts), plus two of the rank-0-only bugs (traceback at 2 ranks), and
+# three limits that used to hang or abort at 2 ranks (neighbor 1e9, create_bonds rmax 1e6, a self-include).
 CLI_CASES = ("misspelled_command", "negative_k", "bonds_without_coeff", "oxidation_cut_above_h", "rheo_thermal",
              "divide_by_zero", "missing_include", "cmdline_var_not_a_number", "data_bond_missing_atom",
              "data_wrong_columns", "restart_truncated", "restart_newer_version", "print_to_missing_dir",
-             "include_binary_file")
+             "include_binary_file", "neighbor_1e9", "create_bonds_rmax_1e6", "include_itself")
 
 
 @conftest.serial_only()
