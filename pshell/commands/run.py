@@ -5,6 +5,7 @@ import time
 import numpy as np
 
 from ..deck.args import to_int, yes_no
+from ..deck.limits import MAX_RUN_STEPS, MAX_STEP
 from ..errors import DeckError, NotImplementedInPshell
 from ..timing import SECTIONS
 from . import command
@@ -27,8 +28,9 @@ def run(deck, args):
             upto = True
             i += 1
         elif args[i] in ("pre", "post") and i + 1 < len(args):
+            flag = yes_no(args[i + 1], args[i])
             if args[i] == "post":
-                post = yes_no(args[i + 1], "post")
+                post = flag
             i += 2
         elif args[i] in ("start", "stop", "every"):
             raise NotImplementedInPshell(f"run {args[i]}")
@@ -38,6 +40,12 @@ def run(deck, args):
     if nsteps < 0:
         raise DeckError(f"run {n} upto: the current step {sim.step} is already past {n}" if upto else
                         f"expected a number of steps >= 0, got {n}")
+    if nsteps > MAX_RUN_STEPS:
+        raise DeckError(f"{nsteps} steps in one run is more than the limit {MAX_RUN_STEPS} (2^31 - 1, as in "
+                        f"LAMMPS); split it into several run commands")
+    if sim.step + nsteps > MAX_STEP:
+        raise DeckError(f"the run would end at step {sim.step + nsteps}, beyond the last step {MAX_STEP} "
+                        f"(2^63 - 1) a step counter can hold")
     run_steps(sim, nsteps, post)
 
 

@@ -16,6 +16,9 @@ Same on all ranks.  Styles:
 
 from ..errors import DeckError, NotImplementedInPshell
 from .expression import ExpressionError, parse
+from .limits import MAX_VARIABLE_DEPTH
+
+MAX_LOOP = 2**31 - 1
 
 LAMMPS_ONLY_STYLES = ("world", "universe", "uloop", "getenv", "file", "atomfile", "python", "timer",
                       "vector", "format")
@@ -36,6 +39,7 @@ class Variables:
 
     def __init__(self, cmdline=None):
         self.table = {}
+        self.active = []      # names of the variables being evaluated, outermost first
         for name, value in (cmdline or {}).items():
             values = value if isinstance(value, (list, tuple)) else [value]
             self.table[name] = Variable(name, "index", list(values))
@@ -123,8 +127,23 @@ class Variables:
 
     def evaluate(self, name, ctx):
         """Value of a variable for an expression: float (index/string/internal/equal) or per-atom
-        array (atom).  Raises KeyError if undefined."""
+        array (atom).  Raises KeyError if undefined, ExpressionError if it refers to itself (directly
+        or through other variables) or variables nest deeper than MAX_VARIABLE_DEPTH."""
         var = self.get(name)
+        if name in self.active:
+            chain = self.active[self.active.index(name):] + [name]
+            raise ExpressionError(f"circular reference {' -> '.join(chain)} (a variable may not refer to itself)")
+        if len(self.active) >= MAX_VARIABLE_DEPTH:
+            raise ExpressionError(f"variables nested deeper than {MAX_VARIABLE_DEPTH} levels "
+                                  f"({self.active[0]} -> ... -> {self.active[-1]} -> {name})")
+        self.active.append(name)
+        try:
+            return self._value(var, ctx)
+        finally:
+            self.active.pop()
+
+    @staticmethod
+    def _value(var, ctx):
         if var.style == "equal":
             return var.expr.evaluate(ctx, peratom=False)
         if var.style == "atom":
@@ -138,7 +157,7 @@ class Variables:
             try:
                 return parse(text).evaluate(ctx)
             except ExpressionError:
-                raise ExpressionError(f"variable '{name}' holds '{text}', not a number") from None
+                raise ExpressionError(f"variable '{var.name}' holds '{text}', not a number") from None
 
     def as_text(self, name, ctx):
         """Text substituted for ``$name`` / ``${name}``."""
@@ -161,8 +180,25 @@ def loop_values(name, rest):
     lo, hi = (1, int(nums[0])) if len(nums) == 1 else (int(nums[0]), int(nums[1]))
     if lo < 1 or hi < lo:
         raise DeckError(f"variable {name} loop: expected 1 <= N1 <= N2, got {lo} {hi}")
-    width = len(str(hi)) if pad else 0
-    return [str(i).zfill(width) for i in range(lo, hi + 1)]
+    if hi > MAX_LOOP:
+        raise DeckError(f"variable {name} loop: {hi} is more than the limit {MAX_LOOP} (2^31 - 1, as in LAMMPS)")
+    return LoopValues(lo, hi, len(str(hi)) if pad else 0)
+
+
+class LoopValues:
+    """The values of a ``loop`` variable, lo .. hi as strings zero-padded to ``width``, made when asked
+    for (a ``loop 1000000000`` costs no memory).  Supports ``len()`` and indexing like a list."""
+
+    def __init__(self, lo, hi, width):
+        self.lo, self.hi, self.width = lo, hi, width
+
+    def __len__(self):
+        return self.hi - self.lo + 1
+
+    def __getitem__(self, k):
+        if not 0 <= k < len(self):
+            raise IndexError(k)
+        return str(self.lo + k).zfill(self.width)
 
 
 def format_number(value):

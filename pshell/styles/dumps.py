@@ -20,8 +20,9 @@ import re
 
 import numpy as np
 
+from ..deck import formats
 from ..deck.args import to_int, yes_no
-from ..deck.context import PERATOM, SimContext, compute_value
+from ..deck.context import PERATOM, SimContext, check_column, compute_value
 from ..deck.expression import ExpressionError
 from ..errors import DeckError, NotImplementedInPshell, RunError
 from .base import register
@@ -87,14 +88,16 @@ class Dump:
                 if i + 2 >= len(args):
                     raise DeckError(f"dump_modify {self.id} format {val}: expected a format string")
                 fmt = args[i + 2]
+                where = f"dump_modify {self.id} format {val}"
+                ncol = None if any("[*]" in f for f in self.fields) else len(self.fields)
                 if val == "float":
-                    self.format_float = fmt
+                    self.format_float = formats.check_column_format(fmt, where)
                 elif val == "int":
-                    self.format_int = fmt
+                    self.format_int = formats.check_column_format(fmt, where)
                 elif val == "line":
-                    self.format_line = fmt.split()
+                    self.format_line = formats.check_line_format(fmt, where, ncol)
                 elif val.isdigit():
-                    self.format_col[int(val)] = fmt
+                    self.format_col[formats.check_column_number(val, where, ncol)] = formats.check_column_format(fmt, where)
                 else:
                     raise DeckError(f"dump_modify format: expected float, int, line or N, got '{val}'")
                 i += 3
@@ -285,6 +288,7 @@ class DumpCustom(Dump):
                 fix = sim.fix_by_id(name)
                 if fix is None:
                     raise DeckError(f"dump {self.id}: no fix with ID '{name}'")
+                check_column(fix, kind, int(idx) if idx not in (None, "*") else None, "peratom", f"dump {self.id}")
                 v = fix.peratom(sim)
                 if v.ndim == 2:
                     v = v[:, int(idx) - 1] if idx and idx != "*" else v[:, 0]
@@ -349,6 +353,7 @@ class DumpLocal(Dump):
                     raise DeckError(f"dump {self.id}: no fix with ID '{name}'")
             else:
                 raise DeckError(f"dump {self.id} local: variables have no local values")
+            check_column(obj, kind, int(idx) if idx not in (None, "*") else None, "local", f"dump {self.id}")
             data = obj.local(sim)
             if data.ndim == 1:
                 part = [data]
