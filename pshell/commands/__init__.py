@@ -28,4 +28,4 @@ def command(*names):
     return deco
 
 
-from . import deckcmds, setup, modify, styles, bonds, run, datafile, restart, loops  # noqa: E402,F401
+from . import deckcmds, setup, modify, styles, bonds, run, datafile, restart, loops, displace  # noqa: E402,F401

@@ -1,4 +1,4 @@
-"""Commands that change particles: group, set, displace_atoms, velocity."""
+"""Commands that change particles: group, set, velocity."""
 
 import numpy as np
 
@@ -184,28 +184,6 @@ def set_(deck, args):
         deck.out.print(f"Setting atom values ...\n  {count} settings made for {kw}")
         i += 2
     sim.invalidate(rebuild=True, forces=True)     # ghosts carry positions, types, masses and phases
-
-
-@command("displace_atoms")
-def displace_atoms(deck, args):
-    need(args, 5, "displace_atoms group move dx dy dz [units box|lattice]")
-    sim = deck.sim
-    sim.require_box("displace_atoms")
-    if args[1] != "move":
-        raise NotImplementedInPshell(f"displace_atoms {args[1]}", "supported: move")
-    units = "lattice"
-    rest = args[5:]
-    if rest:
-        if len(rest) != 2 or rest[0] != "units" or rest[1] not in ("box", "lattice"):
-            raise DeckError("displace_atoms: expected 'units box' or 'units lattice' after dx dy dz")
-        units = rest[1]
-    d = np.array([to_float(a, "displacement") for a in args[2:5]])
-    if units == "lattice":
-        d *= sim.lattice.spacing()
-    p = sim.particles
-    sel = (p.mask[:p.nlocal] & sim.groups.bit(args[0])) != 0
-    p.x[:p.nlocal][sel] += d
-    sim.invalidate()
 
 
 # ---- velocity ------------------------------------------------------------------------------------------------

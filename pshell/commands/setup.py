@@ -7,6 +7,7 @@ from ..deck.args import bounds, exactly, need, positive, to_float, to_int, yes_n
 from ..errors import DeckError, NotImplementedInPshell
 from ..geometry.lattice import Lattice
 from ..geometry.region import Region
+from ..geometry.region_compound import CompoundRegion
 from ..state.atom_style import ATOM_STYLES, has_bonds
 from ..state.box import Box
 from ..state.particles import MIGRATE_DTYPE
@@ -87,12 +88,16 @@ def region(deck, args):
         return
     if rid in sim.regions:
         raise DeckError(f"region ID '{rid}' is already in use")
-    if args[1] not in ("block", "sphere", "cylinder"):
-        raise NotImplementedInPshell(f"region style {args[1]}", "supported: block, sphere, cylinder")
+    if args[1] not in ("block", "sphere", "cylinder", "union", "intersect"):
+        raise NotImplementedInPshell(f"region style {args[1]}",
+                                     "supported: block, sphere, cylinder, union, intersect")
     box_lo = sim.box.lo if sim.box is not None else None
     box_hi = sim.box.hi if sim.box is not None else None
     try:
-        sim.regions[rid] = Region.from_args(rid, args[1:], box_lo, box_hi, sim.lattice, sim.dimension)
+        if args[1] in ("union", "intersect"):
+            sim.regions[rid] = CompoundRegion.from_args(rid, args[1:], sim.regions)
+        else:
+            sim.regions[rid] = Region.from_args(rid, args[1:], box_lo, box_hi, sim.lattice, sim.dimension)
     except ValueError as e:
         raise DeckError(str(e)) from None
 
@@ -226,6 +231,9 @@ def create_atoms(deck, args):
             x = _box_points(sim, box.lo, box.hi)
         else:
             reg = get_region(sim, args[2])
+            if reg.has_open_face():
+                raise NotImplementedInPshell(f"create_atoms region {reg.id} with an open face",
+                                             "LAMMPS fills the lattice cells around such a region's box")
             ext = reg.bbox()
             lo, hi = (box.lo, box.hi) if ext is None else ext
             x = _box_points(sim, np.asarray(lo, float), np.asarray(hi, float))

@@ -1,4 +1,5 @@
-"""The ``region`` command: LAMMPS-style block, sphere and cylinder regions.
+"""The ``region`` command: LAMMPS-style block, sphere and cylinder regions (union and intersect
+are in :mod:`pshell.geometry.region_compound`).
 
 All stored lengths are in box units.  With ``units lattice`` (the default, as in LAMMPS)
 the numbers in the deck are multiplied by the lattice spacings ``Lattice.spacing()``:
@@ -20,7 +21,9 @@ import numpy as np
 from .lattice import Lattice, _number
 
 _AXES = {"x": 0, "y": 1, "z": 2}
-_UNSUPPORTED_KEYWORDS = ("open", "move", "rotate")
+_UNSUPPORTED_KEYWORDS = ("move", "rotate")
+#: faces ``open`` may name per style (LAMMPS: block 1-6 = xlo xhi ylo yhi zlo zhi, cylinder 1-3)
+_OPEN_FACES = {"block": 6, "cylinder": 3}
 
 
 
@@ -32,7 +35,13 @@ class Region:
         id: the region ID.
         style: 'block', 'sphere' or 'cylinder'.
         interior: True for ``side in`` (default), False for ``side out``.
+        open_faces: the faces named by ``open`` (1-based, LAMMPS's numbering).  As in LAMMPS
+            (``Region::match`` returns 1 when ``openflag`` is set) a region with an open face
+            matches every point, whatever its shape and side; the faces themselves matter only to
+            a region's surface as a wall (``fix wall/region``, not in pshell).
     """
+
+    open_faces = frozenset()
 
     style = ""
 
@@ -47,8 +56,14 @@ class Region:
         if x.ndim != 2 or x.shape[1] != 3:
             raise ValueError(f"region {self.id}: expected points of shape (n, 3), "
                              f"got {x.shape}")
+        if self.open_faces:                  # LAMMPS Region::match: an open region matches everything
+            return np.ones(len(x), dtype=bool)
         inside = self._inside(x)
         return inside if self.interior else ~inside
+
+    def has_open_face(self) -> bool:
+        """True if this region, or a region it is built from, has an ``open`` face."""
+        return bool(self.open_faces)
 
     def bbox(self) -> tuple[np.ndarray, np.ndarray] | None:
         """(lo, hi) extent of the region's interior in box units, or None when that is
@@ -82,8 +97,9 @@ class Region:
         lower bound) or ``EDGE`` (the box bound on that side, from ``box_lo``/``box_hi``,
         which may be None before the box exists).  ``units lattice`` needs a lattice (LAMMPS's
         default is ``lattice none 1.0``, whose spacing is 1).  ``dimension`` (2 or 3) is the simulation dimension.  Raises
-        ValueError with a one-line message on bad input; ``open``, ``move`` and ``rotate``
-        are not implemented.
+        ValueError with a one-line message on bad input; ``move`` and ``rotate``
+        are not implemented.  ``open F`` (block faces 1-6, cylinder faces 1-3) is recorded in
+        ``open_faces``.
         """
         if dimension not in (2, 3):
             raise ValueError(f"region {rid}: expected dimension 2 or 3, got {dimension!r}")
@@ -101,19 +117,26 @@ class Region:
                              f"got {len(args) - 1}")
         values = args[1:1 + nvalues]
 
-        interior, lattice_units = True, True
+        interior, lattice_units, open_faces = True, True, set()
         keywords = args[1 + nvalues:]
         iarg = 0
         while iarg < len(keywords):
             word = keywords[iarg]
             if word in _UNSUPPORTED_KEYWORDS:
                 raise ValueError(f"{where}: keyword {word!r} is not implemented")
-            if word not in ("side", "units"):
-                raise ValueError(f"{where}: expected keyword 'side' or 'units', got {word!r}")
+            if word not in ("side", "units", "open"):
+                raise ValueError(f"{where}: expected keyword 'side', 'units' or 'open', got {word!r}")
             if iarg + 1 >= len(keywords):
                 raise ValueError(f"{where}: keyword {word!r} expects a value")
             value = keywords[iarg + 1]
-            if word == "side":
+            if word == "open":
+                nfaces = _OPEN_FACES.get(style, 0)
+                if not nfaces:
+                    raise ValueError(f"{where}: keyword 'open' needs a block or cylinder region")
+                if value not in [str(k) for k in range(1, nfaces + 1)]:
+                    raise ValueError(f"{where}: expected an open face 1..{nfaces}, got {value!r}")
+                open_faces.add(int(value))
+            elif word == "side":
                 if value not in ("in", "out"):
                     raise ValueError(f"{where}: expected side in or out, got {value!r}")
                 interior = value == "in"
@@ -131,7 +154,9 @@ class Region:
         else:
             scale = np.ones(3)
         bounds = _Bounds(where, box_lo, box_hi, scale)
-        return sub(rid, interior, values, bounds, where)
+        region = sub(rid, interior, values, bounds, where)
+        region.open_faces = frozenset(open_faces)
+        return region
 
 
 class _Bounds:

@@ -1,0 +1,107 @@
+"""Deck commands of LAMMPS's fluid examples (examples/rheo) against LAMMPS's own numbers.
+
+Atoms: tests/data/deck_features_rheo/refs.npz holds LAMMPS 22 Jul 2025 update 4's atoms (1 rank, by
+ID) for the scenes of cases.py there (the geometry of the taylor-green, poiseuille, dam-break and
+balloon decks, plus displacements in lattice units, unions and intersections); made by make_refs.py.
+pshell must give the same IDs and types at every rank count (under ``--with-mpi`` at 2 ranks too)
+and the same positions bit for bit: lattice points, the RanPark displacements of
+``displace_atoms random`` and the periodic remap are all exact arithmetic of LAMMPS's.
+"""
+
+import importlib.util
+import os
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from pshell.errors import PshellError
+from pshell.parallel.comm import Parallel
+from pshell.session import Session
+
+COMM = MPI.COMM_WORLD
+DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "deck_features_rheo")
+_spec = importlib.util.spec_from_file_location("deck_features_cases", os.path.join(DATA, "cases.py"))
+cases = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(cases)
+REFS = np.load(os.path.join(DATA, "refs.npz"))
+
+
+def session(text):
+    s = Session(Parallel(COMM), logfile="none", echo="none", screen=False)
+    s.run_text(text, "deck.in")
+    return s
+
+
+def atoms_by_tag(sim):
+    """(N, 5) rows id, type, x, y, z of all atoms sorted by ID (gathered on every rank)."""
+    p = sim.particles
+    n = p.nlocal
+    rows = np.column_stack([p.tag[:n], p.type[:n], p.x[:n]]).astype(float)
+    rows = np.concatenate(COMM.allgather(rows))
+    return rows[np.argsort(rows[:, 0])]
+
+
+@pytest.mark.parametrize("scene", list(cases.SCENES))
+def test_atoms_match_lammps_by_id(scene):
+    s = session(cases.SCENES[scene])
+    got = atoms_by_tag(s.sim)
+    ref = REFS[scene]
+    assert got.shape == ref.shape
+    np.testing.assert_array_equal(got[:, :2], ref[:, :2])          # IDs and types
+    np.testing.assert_array_equal(got[:, 2:], ref[:, 2:])          # positions, bit for bit
+
+
+HEADER_2D = """dimension 2
+units lj
+boundary p p p
+lattice sq 1.0
+region box block 0 6 0 6 -0.5 0.5
+create_box 1 box
+create_atoms 1 box
+mass 1 1.0
+"""
+
+# name: (deck line after HEADER_2D, command named in the message, fragment of the message)
+BAD = {
+    "random_seed_zero": ("displace_atoms all random 0.1 0.1 0 0", "displace_atoms", "1..2147483646"),
+    "random_seed_missing": ("displace_atoms all random 0.1 0.1 0", "displace_atoms", "expected 4 values"),
+    "random_seed_not_integer": ("displace_atoms all random 0.1 0.1 0 1.5", "displace_atoms", "integer"),
+    "random_dz_in_2d": ("displace_atoms all random 0.1 0.1 0.1 5", "displace_atoms", "needs dz = 0"),
+    "random_bad_units": ("displace_atoms all random 0.1 0.1 0 5 units cell", "displace_atoms", "units box"),
+    "random_bad_number": ("displace_atoms all random 0.1 abc 0 5", "displace_atoms", "displacement dy"),
+    "displace_ramp": ("displace_atoms all ramp x 0 1 y 0 1", "displace_atoms", "pshell does not implement"),
+    "displace_bad_style": ("displace_atoms all shake 1 1 1", "displace_atoms", "expected style move or random"),
+    "displace_unknown_group": ("displace_atoms nogroup random 0.1 0.1 0 5", "displace_atoms", "nogroup"),
+    "union_one_region": ("region u union 1 box", "region", "integer >= 2"),
+    "union_missing_region": ("region u union 2 box nothere", "region", "'nothere' does not exist"),
+    "union_too_few_ids": ("region u union 3 box box", "region", "expected 3 region IDs"),
+    "intersect_bad_side": ("region u intersect 2 box box side up", "region", "in or out"),
+    "intersect_open": ("region u intersect 2 box box open 1", "region", "not allowed"),
+    "open_sphere": ("region s sphere 1 1 0 1 open 1", "region", "block or cylinder"),
+    "open_face_7": ("region b block 1 2 1 2 INF INF open 7", "region", "open face 1..6"),
+    "open_cylinder_face_4": ("region c cylinder z 1 1 1 INF INF open 4", "region", "open face 1..3"),
+    "create_atoms_open": ("region b block 1 2 1 2 INF INF open 2\ncreate_atoms 1 region b", "create_atoms",
+                          "open face"),
+}
+
+
+@pytest.mark.parametrize("name", list(BAD))
+def test_bad_values_give_one_line_errors(name):
+    line, command, fragment = BAD[name]
+    with pytest.raises(PshellError) as err:
+        session(HEADER_2D + line + "\n")
+    message = str(err.value)
+    lineno = HEADER_2D.count("\n") + line.count("\n") + 1
+    assert "\n" not in message
+    assert message.startswith(f"deck.in:{lineno}: {command}"), message
+    assert fragment in message, message
+
+
+def test_open_region_matches_every_atom_as_lammps():
+    """LAMMPS's Region::match returns 1 for a region with an open face, whatever its shape or side
+    (the union-sq scene checks this against LAMMPS too)."""
+    s = session(HEADER_2D + "region b block 1 2 1 2 INF INF open 2 side out\ngroup g region b\n")
+    p = s.sim.particles
+    bit = s.sim.groups.bit("g")
+    assert int(COMM.allreduce(int(np.count_nonzero(p.mask[:p.nlocal] & bit)))) == 36
