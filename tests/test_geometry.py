@@ -516,10 +516,10 @@ def test_contains_checks_shape():
     ("r block 0 1 0 1 0 1 side sideways", "region r block: expected side in or out, got 'sideways'"),
     ("r block 0 1 0 1 0 1 units reduced", "region r block: expected units box or lattice, got 'reduced'"),
     ("r block 0 1 0 1 0 1 units", "region r block: keyword 'units' expects a value"),
-    ("r block 0 1 0 1 0 1 units box open 1", "region r block: keyword 'open' is not implemented"),
+    ("r block 0 1 0 1 0 1 units box open 0", "region r block: expected an open face 1..6, got '0'"),
     ("r block 0 1 0 1 0 1 move v_x NULL NULL", "region r block: keyword 'move' is not implemented"),
     ("r sphere 0 0 0 1 rotate v_t 0 0 0 0 0 1", "region r sphere: keyword 'rotate' is not implemented"),
-    ("r block 0 1 0 1 0 1 fancy yes", "region r block: expected keyword 'side' or 'units', got 'fancy'"),
+    ("r block 0 1 0 1 0 1 fancy yes", "region r block: expected keyword 'side', 'units' or 'open', got 'fancy'"),
 ])
 def test_region_errors(text, message):
     with pytest.raises(ValueError) as err:
