@@ -105,3 +105,60 @@ def test_open_region_matches_every_atom_as_lammps():
     p = s.sim.particles
     bit = s.sim.groups.bit("g")
     assert int(COMM.allreduce(int(np.count_nonzero(p.mask[:p.nlocal] & bit)))) == 36
+
+
+def _fix_value(sim, keyword):
+    """The global value ``f_ID`` or ``f_ID[k]`` of a fix, not normalised (collective)."""
+    name = keyword[2:]
+    fid, _, index = name.partition("[")
+    return sim.fix_by_id(fid).value(sim, int(index[:-1]) if index else None)
+
+
+@pytest.mark.parametrize("scene", list(cases.FIX_SCENES))
+def test_force_fixes_match_lammps(scene):
+    """fix gravity (vector, spherical, chute), addforce (constants, equal- and atom-style variables,
+    region, energy) and wall/harmonic (EDGE, lattice units, lo and hi walls) after run 0.  Per-atom
+    forces: the same operations in the same fix order as LAMMPS, so they agree to round-off of the
+    sin/cos of the libm (1e-15 relative; measured: bitwise).  Global values are sums over atoms in
+    another order: 1e-12 relative."""
+    deck, keywords = cases.FIX_SCENES[scene]
+    s = session(deck + "run 0\n")
+    p = s.sim.particles
+    n = p.nlocal
+    rows = np.concatenate(COMM.allgather(np.column_stack([p.tag[:n], p.f[:n]])))
+    got = rows[np.argsort(rows[:, 0])]
+    ref = REFS[scene]
+    np.testing.assert_array_equal(got[:, 0], ref[:, 0])
+    np.testing.assert_allclose(got[:, 1:], ref[:, 1:], rtol=1e-15, atol=1e-18)
+    values = [s.sim.thermo.value_of(k) for k in keywords]     # as thermo prints them: lj normalises by N
+    np.testing.assert_allclose(values, REFS[scene + "/values"], rtol=1e-12, atol=1e-17)
+
+
+def test_wall_harmonic_formula_by_hand():
+    """One atom at distance delta from a ylo wall: force 2 eps (rc - delta) along +y, energy
+    eps (rc - delta)^2, and the wall force f_w[1] = -2 eps (rc - delta) (LAMMPS's side * fwall)."""
+    eps, rc, delta = 1.7, 1.25, 0.4
+    s = session("""dimension 2
+units lj
+boundary p f p
+region box block 0 10 0 10 -0.5 0.5 units box
+create_box 1 box
+create_atoms 1 single 5 3.4 0 units box
+mass 1 1.0
+fix w all wall/harmonic ylo 3.0 %r 1.0 %r units box
+run 0
+""" % (eps, rc))
+    sim = s.sim
+    p = sim.particles
+    f = COMM.allreduce(p.f[:p.nlocal].sum(axis=0))
+    assert f[1] == pytest.approx(2 * eps * (rc - delta), rel=1e-14)
+    assert f[0] == 0.0
+    assert _fix_value(sim, "f_w") == pytest.approx(eps * (rc - delta) ** 2, rel=1e-14)
+    assert _fix_value(sim, "f_w[1]") == pytest.approx(-2 * eps * (rc - delta), rel=1e-14)
+
+
+def test_wall_harmonic_atom_inside_wall_stops_the_run():
+    with pytest.raises(PshellError) as err:
+        session(HEADER_2D.replace("boundary p p p", "boundary p f p")
+                + "fix w all wall/harmonic ylo 0.5 1.0 1.0 1.0 units box\nrun 0\n")
+    assert "is on or inside the ylo wall surface" in str(err.value)

@@ -176,14 +176,25 @@ def add_atoms(sim, x, atype, extra=None):
     return n
 
 
+#: LAMMPS's Domain::set_initial_box widens a shrink-wrapped (``s``) side by this fraction of the box
+#: length when the box is created, so create_atoms keeps lattice points up to that far outside it
+SHRINK_WRAP_SMALL = 1.0e-4
+
+
 def _box_points(sim, lo, hi):
-    """Lattice points in [lo, hi) clipped to the box, upper bound included on non-periodic sides."""
+    """Lattice points in [lo, hi) clipped to the box, as LAMMPS's create_atoms: half-open on every
+    side (a point on the upper bound of an ``f`` or ``m`` side is left out), with an ``s`` side
+    widened by SHRINK_WRAP_SMALL of the box length."""
     box = sim.box
-    lo = np.maximum(lo, box.lo)
+    lo = np.maximum(lo, box.lo).astype(np.float64)
     hi = np.minimum(hi, box.hi).astype(np.float64)
     for d in range(3):
         if not box.periodic[d]:
-            hi[d] = hi[d] + 1e-6 * box.prd[d]
+            lower, upper = box.boundary[d]
+            if lower == "s":
+                lo[d] = min(lo[d], box.lo[d] - SHRINK_WRAP_SMALL * box.prd[d])
+            if upper == "s":
+                hi[d] = max(hi[d], box.hi[d] + SHRINK_WRAP_SMALL * box.prd[d])
     if sim.dimension == 2:
         lo[2], hi[2] = -0.5, 0.5
     return sim.lattice.points_in_box(lo, hi)
@@ -235,7 +246,10 @@ def create_atoms(deck, args):
                 raise NotImplementedInPshell(f"create_atoms region {reg.id} with an open face",
                                              "LAMMPS fills the lattice cells around such a region's box")
             ext = reg.bbox()
-            lo, hi = (box.lo, box.hi) if ext is None else ext
+            # the region's box only narrows the scan (a cell of margin, as LAMMPS's loop bounds):
+            # which points are kept is decided by the box rules and the region's inside test
+            cell = sim.lattice.a
+            lo, hi = (box.lo, box.hi) if ext is None else (ext[0] - cell, ext[1] + cell)
             x = _box_points(sim, np.asarray(lo, float), np.asarray(hi, float))
             x = x[reg.contains(x)]
     elif style == "single":

@@ -109,5 +109,71 @@ group leftnotlens intersect leftonly notlens
 set group leftnotlens type 4
 """
 
+
+def bounds_scene(boundary):
+    """A hex box whose top lattice row lies on the upper y bound, and a block region whose faces
+    pass through lattice points: which of them create_atoms keeps."""
+    return f"""
+dimension 2
+units lj
+boundary {boundary}
+lattice hex 1.0
+region box block 0 8 -0.5 5 -0.5 0.5
+create_box 2 box
+create_atoms 1 box
+region faces block 1 4 1 3 INF INF
+set region faces type 2
+region inner block 5 7 0 3 INF INF
+create_atoms 2 region inner
+"""
+
+
 SCENES = {"taylor-green": TAYLOR_GREEN, "poiseuille": POISEUILLE, "dam-break": DAM_BREAK, "balloon": BALLOON,
-          "fcc-lattice-units": FCC_LATTICE_UNITS, "hex-lattice-units": HEX_LATTICE_UNITS, "union-sq": UNION_SQ}
+          "fcc-lattice-units": FCC_LATTICE_UNITS, "hex-lattice-units": HEX_LATTICE_UNITS, "union-sq": UNION_SQ,
+          "bounds-f": bounds_scene("p f p"), "bounds-m": bounds_scene("p m p"), "bounds-s": bounds_scene("f s p")}
+
+
+# Force fixes: LAMMPS's forces after ``run 0`` (no pair style) and the fixes' global values.
+FIXES_2D = """
+dimension 2
+units lj
+boundary p m p
+lattice hex 1.0
+region box block 0 8 -0.5 5 -0.5 0.5
+create_box 2 box
+create_atoms 1 box
+displace_atoms all random 0.3 0.3 0 777 units box
+mass 1 1.5
+region half block INF 4 INF INF INF INF
+set region half type 2
+mass 2 0.5
+group two type 2
+variable fx atom 0.01*x
+variable fy equal 0.002*step+0.003
+variable e atom -0.005*x*x
+fix g all gravity 1e-3 vector 0.3 -1 0
+fix s two gravity 2e-3 spherical 0 150
+fix a two addforce v_fx v_fy 0.0 energy v_e
+fix b all addforce 1e-4 -2e-4 0 region half
+fix w all wall/harmonic ylo EDGE 2.0 1.0 1.3 yhi 5.0 2.0 1.0 1.1 units lattice
+"""
+
+FIXES_3D = """
+units lj
+boundary p p f
+lattice fcc 0.8
+region box block 0 2 0 2 -0.1 2.1
+create_box 1 box
+create_atoms 1 box
+displace_atoms all random 0.1 0.1 0.1 31 units box
+mass 1 2.0
+fix g1 all gravity 0.5 spherical 30 60
+fix g2 all gravity 0.25 chute 20
+fix a all addforce 0.1 0.2 -0.3
+fix w all wall/harmonic zlo -0.3 1.0 1.0 1.0 zhi EDGE 0.5 1.0 0.8 units box
+"""
+
+#: scene -> (deck, fix values read after run 0, as thermo keywords)
+FIX_SCENES = {"fixes-2d": (FIXES_2D, ["f_g", "f_s", "f_a", "f_a[1]", "f_a[2]", "f_b", "f_b[1]", "f_b[2]",
+                                      "f_w", "f_w[1]", "f_w[2]"]),
+              "fixes-3d": (FIXES_3D, ["f_g1", "f_g2", "f_a", "f_a[1]", "f_a[3]", "f_w", "f_w[1]", "f_w[2]"])}

@@ -1,0 +1,100 @@
+"""``fix ID group gravity MAG chute|spherical|vector ...``: a uniform acceleration (LAMMPS
+``fix_gravity.cpp``).
+
+Styles and the unit vector g they give (angles in degrees):
+
+* ``vector gx gy gz``: g = (gx, gy, gz) / |(gx, gy, gz)| (in 2D gz is ignored and |.| is over x, y);
+* ``spherical phi theta``: 3D (sin theta cos phi, sin theta sin phi, cos theta), 2D (sin theta, cos theta, 0);
+* ``chute angle``: ``spherical`` with phi = 0, theta = 180 - angle.
+
+Each step (post_force, and at the run's set-up) every owned atom of the group gets
+``f += m * MAG * g`` (force units; MAG is an acceleration, force/mass, as in LAMMPS for lj and si
+where ftm2v = 1).  ``f_ID`` is the group's potential energy in the field,
+``-sum m MAG g . x`` over the wrapped positions (energy units, global: summed over ranks), as
+LAMMPS's compute_scalar; it is not added to thermo ``pe``.  Variables (``v_name``) are not
+implemented.
+"""
+
+import math
+
+import numpy as np
+
+from ..errors import DeckError, NotImplementedInPshell
+from .base import Fix, register
+
+NVALUES = {"chute": 1, "spherical": 2, "vector": 3}
+
+
+def _number(word, what):
+    if word.startswith("v_"):
+        raise NotImplementedInPshell(f"fix gravity with a variable {what}", "give a number")
+    try:
+        value = float(word)
+    except ValueError:
+        raise DeckError(f"fix gravity: expected a number for {what}, got '{word}'") from None
+    if not math.isfinite(value):
+        raise DeckError(f"fix gravity: expected a finite number for {what}, got '{word}'")
+    return value
+
+
+def unit_vector(style, values, dimension):
+    """LAMMPS's FixGravity::set_acceleration direction (xgrav, ygrav, zgrav) for ``style``."""
+    degree2rad = math.pi / 180.0
+    if style in ("chute", "spherical"):
+        phi, theta = (0.0, 180.0 - values[0]) if style == "chute" else values
+        if dimension == 3:
+            return np.array([math.sin(degree2rad * theta) * math.cos(degree2rad * phi),
+                             math.sin(degree2rad * theta) * math.sin(degree2rad * phi),
+                             math.cos(degree2rad * theta)])
+        return np.array([math.sin(degree2rad * theta), math.cos(degree2rad * theta), 0.0])
+    x, y, z = values
+    if dimension == 3:
+        length = math.sqrt(x * x + y * y + z * z)
+        return np.array([x / length, y / length, z / length])
+    length = math.sqrt(x * x + y * y)
+    return np.array([x / length, y / length, 0.0])
+
+
+@register("fix", "gravity")
+class FixGravity(Fix):
+    """``fix ID group gravity MAG style args``; see the module docstring."""
+
+    changes_forces = True
+
+    def __init__(self, sim, fid, group, args):
+        super().__init__(sim, fid, group, args)
+        if len(args) < 2:
+            raise DeckError("fix gravity: expected MAG and a style (chute, spherical or vector)")
+        magnitude = _number(args[0], "magnitude")
+        style = args[1]
+        if style not in NVALUES:
+            raise DeckError(f"fix gravity: expected style chute, spherical or vector, got '{style}'")
+        if len(args) != 2 + NVALUES[style]:
+            raise DeckError(f"fix gravity {style}: expected {NVALUES[style]} values, got {len(args) - 2}")
+        values = [_number(a, f"{style} value") for a in args[2:]]
+        if style == "vector":
+            planar = values[:2] if sim.dimension == 2 else values
+            if not any(planar):
+                raise DeckError("fix gravity vector: the direction must not be zero"
+                                + (" in x, y (2d)" if sim.dimension == 2 else ""))
+        self.acceleration = magnitude * unit_vector(style, values, sim.dimension)
+        self.energy = 0.0
+
+    def post_force(self, sim):
+        p = sim.particles
+        n = p.nlocal
+        sel = (p.mask[:n] & self.groupbit) != 0
+        m = p.mass[:n][sel]
+        p.f[:n][sel] += m[:, None] * self.acceleration[None, :]
+        x = p.x[:n][sel]
+        a = self.acceleration
+        self.energy = -float(np.sum(m * (a[0] * x[:, 0] + a[1] * x[:, 1] + a[2] * x[:, 2])))
+
+    def extensive_value(self, sim, index):
+        """The energy are extensive (thermo divides them by N under ``thermo_modify norm yes``)."""
+        return True
+
+    def value(self, sim, index):
+        if index is not None:
+            raise DeckError(f"f_{self.id} (fix gravity) is a scalar: use it without an index")
+        return float(sim.par.sum(self.energy))
