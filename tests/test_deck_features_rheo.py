@@ -162,3 +162,57 @@ def test_wall_harmonic_atom_inside_wall_stops_the_run():
         session(HEADER_2D.replace("boundary p p p", "boundary p f p")
                 + "fix w all wall/harmonic ylo 0.5 1.0 1.0 1.0 units box\nrun 0\n")
     assert "is on or inside the ylo wall surface" in str(err.value)
+
+
+BAD_FIXES = {
+    "gravity_no_style": ("fix g all gravity 1e-3", "fix", "expected MAG and a style"),
+    "gravity_bad_style": ("fix g all gravity 1e-3 down 0 -1 0", "fix", "chute, spherical or vector"),
+    "gravity_vector_count": ("fix g all gravity 1e-3 vector 0 -1", "fix", "expected 3 values"),
+    "gravity_zero_vector": ("fix g all gravity 1e-3 vector 0 0 1", "fix", "must not be zero in x, y (2d)"),
+    "gravity_variable": ("fix g all gravity v_g vector 0 -1 0", "fix", "pshell does not implement"),
+    "gravity_bad_number": ("fix g all gravity 1e-3 spherical 0 abc", "fix", "expected a number"),
+    "addforce_two_values": ("fix a all addforce 1 0", "fix", "expected fx fy fz"),
+    "addforce_bad_value": ("fix a all addforce 1 x 0", "fix", "force y"),
+    "addforce_every_zero": ("fix a all addforce 1 0 0 every 0", "fix", "every must be >= 1"),
+    "addforce_no_region": ("fix a all addforce 1 0 0 region nowhere", "fix", "'nowhere' does not exist"),
+    "addforce_energy_constant": ("variable e atom x\nfix a all addforce 1 0 0 energy v_e", "fix",
+                                 "energy needs variable force values"),
+    "addforce_bad_keyword": ("fix a all addforce 1 0 0 torque 1", "fix", "unknown keyword 'torque'"),
+    "addforce_missing_variable": ("fix a all addforce v_nope 0 0\nrun 0", "run", "'nope' does not exist"),
+    "wall_no_face": ("fix w all wall/harmonic units box", "fix", "at least one wall"),
+    "wall_bad_face": ("fix w all wall/harmonic ymid 0 1 1 1", "fix", "expected a face"),
+    "wall_short": ("fix w all wall/harmonic ylo EDGE 1 1", "fix", "expected COORD EPS SIGMA CUTOFF"),
+    "wall_periodic": ("fix w all wall/harmonic ylo EDGE 1 1 1", "fix", "needs pbc yes"),
+    "wall_z_in_2d": ("fix w all wall/harmonic zlo EDGE 1 1 1 pbc yes", "fix", "no zlo wall in a 2d"),
+    "wall_twice": ("fix w all wall/harmonic ylo EDGE 1 1 1 ylo 0 1 1 1 pbc yes", "fix", "given twice"),
+    "wall_cutoff": ("fix w all wall/harmonic ylo EDGE 1 1 0 pbc yes", "fix", "cutoff must be > 0"),
+    "wall_units": ("fix w all wall/harmonic ylo EDGE 1 1 1 units cell pbc yes", "fix", "units box or lattice"),
+}
+
+
+@pytest.mark.parametrize("name", list(BAD_FIXES))
+def test_bad_fix_values_give_one_line_errors(name):
+    line, command, fragment = BAD_FIXES[name]
+    with pytest.raises(PshellError) as err:
+        session(HEADER_2D + line + "\n")
+    message = str(err.value)
+    lineno = HEADER_2D.count("\n") + line.count("\n") + 1
+    assert "\n" not in message
+    assert message.startswith(f"deck.in:{lineno}: {command}"), message
+    assert fragment in message, message
+
+
+def test_deck_habits_of_the_fluid_examples():
+    """A TAB between words (poiseuille: ``variable<TAB> kappa``), a comment after a command that
+    holds an undefined ``${}`` (dam-break: ``... 0.1 #rho/damp ${Dr}``: the comment goes before
+    substitution), and ``$()`` immediate expressions in region bounds and masses (dam-break)."""
+    s = session(HEADER_2D + "variable\t kappa equal 1.0*2\n"
+                "variable mp equal 1.5   # mass per particle\n"
+                "mass 1 $(2*v_mp) # ${undefined_in_comment}\n"
+                "region r block $(xlo+v_kappa) $(xhi-1.0)\tEDGE EDGE EDGE EDGE units box\n"
+                "fix a all addforce 1e-4 0.0 0.0 #every ${Dr}\n")
+    sim = s.sim
+    assert sim.variables.evaluate("kappa", None) == 2.0
+    assert sim.type_mass[1] == 3.0
+    assert sim.regions["r"].lo[0] == 2.0 and sim.regions["r"].hi[0] == sim.box.hi[0] - 1.0
+    assert sim.fix_by_id("a").every == 1
