@@ -170,6 +170,7 @@ BAD_FIXES = {
     "gravity_vector_count": ("fix g all gravity 1e-3 vector 0 -1", "fix", "expected 3 values"),
     "gravity_zero_vector": ("fix g all gravity 1e-3 vector 0 0 1", "fix", "must not be zero in x, y (2d)"),
     "gravity_variable": ("fix g all gravity v_g vector 0 -1 0", "fix", "pshell does not implement"),
+    "gravity_disable": ("fix g all gravity 1e-3 vector 0 -1 0 disable", "fix", "pshell does not implement"),
     "gravity_bad_number": ("fix g all gravity 1e-3 spherical 0 abc", "fix", "expected a number"),
     "addforce_two_values": ("fix a all addforce 1 0", "fix", "expected fx fy fz"),
     "addforce_bad_value": ("fix a all addforce 1 x 0", "fix", "force y"),

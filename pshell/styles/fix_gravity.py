@@ -69,6 +69,8 @@ class FixGravity(Fix):
         style = args[1]
         if style not in NVALUES:
             raise DeckError(f"fix gravity: expected style chute, spherical or vector, got '{style}'")
+        if "disable" in args[2:]:
+            raise NotImplementedInPshell("fix gravity keyword disable")
         if len(args) != 2 + NVALUES[style]:
             raise DeckError(f"fix gravity {style}: expected {NVALUES[style]} values, got {len(args) - 2}")
         values = [_number(a, f"{style} value") for a in args[2:]]
