@@ -117,19 +117,20 @@ def _fix_value(sim, keyword):
 @pytest.mark.parametrize("scene", list(cases.FIX_SCENES))
 def test_force_fixes_match_lammps(scene):
     """fix gravity (vector, spherical, chute), addforce (constants, equal- and atom-style variables,
-    region, energy) and wall/harmonic (EDGE, lattice units, lo and hi walls) after run 0.  Per-atom
-    forces: the same operations in the same fix order as LAMMPS, so they agree to round-off of the
+    region, energy) and wall/harmonic (EDGE, lattice units, lo and hi walls) after run 0, and after
+    10 nve steps.  Per-atom forces and positions: the same operations in the same fix order as LAMMPS, so they agree to round-off of the
     sin/cos of the libm (1e-15 relative; measured: bitwise).  Global values are sums over atoms in
     another order: 1e-12 relative."""
     deck, keywords = cases.FIX_SCENES[scene]
     s = session(deck + "run 0\n")
     p = s.sim.particles
     n = p.nlocal
-    rows = np.concatenate(COMM.allgather(np.column_stack([p.tag[:n], p.f[:n]])))
+    rows = np.concatenate(COMM.allgather(np.column_stack([p.tag[:n], p.f[:n], p.x[:n]])))
     got = rows[np.argsort(rows[:, 0])]
     ref = REFS[scene]
     np.testing.assert_array_equal(got[:, 0], ref[:, 0])
-    np.testing.assert_allclose(got[:, 1:], ref[:, 1:], rtol=1e-15, atol=1e-18)
+    np.testing.assert_allclose(got[:, 1:4], ref[:, 1:4], rtol=1e-15, atol=1e-18)
+    np.testing.assert_allclose(got[:, 4:], ref[:, 4:], rtol=1e-15, atol=1e-15)
     values = [s.sim.thermo.value_of(k) for k in keywords]     # as thermo prints them: lj normalises by N
     np.testing.assert_allclose(values, REFS[scene + "/values"], rtol=1e-12, atol=1e-17)
 

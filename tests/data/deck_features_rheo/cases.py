@@ -133,7 +133,7 @@ SCENES = {"taylor-green": TAYLOR_GREEN, "poiseuille": POISEUILLE, "dam-break": D
           "bounds-f": bounds_scene("p f p"), "bounds-m": bounds_scene("p m p"), "bounds-s": bounds_scene("f s p")}
 
 
-# Force fixes: LAMMPS's forces after ``run 0`` (no pair style) and the fixes' global values.
+# Force fixes: LAMMPS's forces and positions after ``run 0`` (no pair style) and the fixes' global values.
 FIXES_2D = """
 dimension 2
 units lj
@@ -176,4 +176,7 @@ fix w all wall/harmonic zlo -0.3 1.0 1.0 1.0 zhi EDGE 0.5 1.0 0.8 units box
 #: scene -> (deck, fix values read after run 0, as thermo keywords)
 FIX_SCENES = {"fixes-2d": (FIXES_2D, ["f_g", "f_s", "f_a", "f_a[1]", "f_a[2]", "f_b", "f_b[1]", "f_b[2]",
                                       "f_w", "f_w[1]", "f_w[2]"]),
-              "fixes-3d": (FIXES_3D, ["f_g1", "f_g2", "f_a", "f_a[1]", "f_a[3]", "f_w", "f_w[1]", "f_w[2]"])}
+              "fixes-3d": (FIXES_3D, ["f_g1", "f_g2", "f_a", "f_a[1]", "f_a[3]", "f_w", "f_w[1]", "f_w[2]"]),
+              # 10 velocity-Verlet steps: the fixes act in every step, the equal-style force grows with step
+              "fixes-2d-run": (FIXES_2D + "fix n all nve\ntimestep 0.05\nrun 10\n",
+                               ["f_g", "f_a", "f_a[1]", "f_a[2]", "f_b", "f_w", "f_w[1]", "f_w[2]"])}

@@ -1,5 +1,5 @@
 """Write refs.npz: LAMMPS's atoms (id, type, x, y, z by ID) for each scene of cases.py, and for each
-force-fix scene the forces (id, fx, fy, fz) after ``run 0`` and the fixes' global values.
+force-fix scene the forces and positions (id, fx, fy, fz, x, y, z) after ``run 0`` and the fixes' global values.
 
 Run with the LAMMPS 22 Jul 2025 update 4 wheel on 1 rank (LAMMPS's own IDs depend on the rank
 count; pshell's must equal these at every rank count):
@@ -34,7 +34,7 @@ def run_lammps(deck, columns, thermo=None):
         if thermo is not None:
             with open(os.path.join(tmp, "log.lammps")) as fh:
                 lines = fh.read().splitlines()
-            head = next(k for k, line in enumerate(lines) if line.split()[:1] == ["Step"])
+            head = [k for k, line in enumerate(lines) if line.split()[:1] == ["Step"]][-1]   # the run 0
             values = np.array(lines[head + 1].split()[1:], dtype=float)
     return np.array(rows, dtype=float).reshape(-1, len(columns.split())), values
 
@@ -42,5 +42,5 @@ def run_lammps(deck, columns, thermo=None):
 if __name__ == "__main__":
     refs = {name: run_lammps(deck, "id type x y z")[0] for name, deck in SCENES.items()}
     for name, (deck, thermo) in FIX_SCENES.items():
-        refs[name], refs[name + "/values"] = run_lammps(deck, "id fx fy fz", thermo)
+        refs[name], refs[name + "/values"] = run_lammps(deck, "id fx fy fz x y z", thermo)
     np.savez_compressed(os.path.join(HERE, "refs.npz"), **refs)
