@@ -1,22 +1,12 @@
-"""The simulation: state, styles and the timestep loop in the order of SPEC section 2.
+"""The simulation: state, styles, set-up, and the pieces of the timestep in the order of SPEC section 2.
 
 One :class:`Simulation` exists per process; every rank holds one and they execute the same deck
 commands in lockstep.  Attributes marked *rank-local* hold this rank's part only; the rest is the
 same on all ranks.
 
-Order of one timestep (``Simulation.step_once``):
-
-1. ``initial_integrate`` fixes (``fix nve`` / ``fix rheo``): half kick and drift;
-2. neighbour check: if the rebuild criterion holds, wrap, migrate, rebuild ghosts and lists,
-   otherwise forward ghost positions (and velocities);
-3. ``post_integrate`` fixes (``fix rheo/oxidation``): new pending bonds from the previous step's
-   surface classification, using current positions;
-4. ``pre_force`` fixes (``fix rheo`` surface detection) from current positions;
-5. forces: zero, pair style, bond style (timers, deletion, enabling, breaking, forces), reverse
-   communication of ghost forces; then ``post_force`` fixes (``fix setforce``, ``fix enforce2d``);
-6. ``end_of_force`` hooks: broken-bond records published when ``step % N == 0``;
-7. ``final_integrate`` fixes: second half kick; collective checks (non-finite values, warnings);
-   outputs (thermo, dumps, restarts) for this step.
+The timestep itself is :class:`pshell.step.Step`, an ordered list of passes (LAMMPS's fix hooks in
+deck order around the neighbour check, forces, reverse communication and outputs) built by
+:meth:`Simulation.setup` at every run; ``python -m pshell --print-step DECK`` prints it.
 
 Forces are state (SPEC 2): :meth:`Simulation.setup` recomputes them only if a command changed the
 state since they were computed, so ``run 400`` and ``run 200`` twice are bitwise identical.
@@ -37,7 +27,7 @@ from .parallel.decomposition import Decomposition
 from .parallel.exchange import Exchange
 from .state.bonds import BondTable
 from .state.particles import Particles
-from .styles.base import FIX_HOOKS
+from .step import Step
 from .timing import Timers
 from .units import get_units
 
@@ -151,6 +141,9 @@ class Simulation:
         self._flags = np.zeros(0)             # their buffer, reused every step
         self._head = np.zeros(2)              # neighbour-check slots when no flags are pending
         self._pending_step = 0
+        self._rebuild_requested = False       # a fix asked for a rebuild on this step (request_rebuild)
+        self.passes = None                    # the timestep's passes, built at set-up (pshell.step)
+        self.print_step_only = False          # --print-step: the first run prints its passes and stops
         self.checks = None                    # invariant checker (--check)
 
     # ---- set-up helpers ------------------------------------------------------------------------------
@@ -449,8 +442,17 @@ class Simulation:
         (rank-local): with :meth:`neighbor_pairs` they give every neighbour of each owned row."""
         return self.nbr2_start, self.nbr2
 
-    def _rebuild_due(self):
-        """Apply the ``neigh_modify`` criterion (collective): True if the lists must be rebuilt now.
+    def request_rebuild(self):
+        """Ask for a neighbour rebuild on this step (rank-local call; any rank asking is enough).
+
+        A fix calls it in a hook before the step's ``neighbor`` pass (``initial_integrate``,
+        ``post_integrate``), like LAMMPS's ``next_reneighbor = ntimestep``; it overrides the
+        ``neigh_modify`` criterion and rides the step's one collective (:meth:`rebuild_due`)."""
+        self._rebuild_requested = True
+
+    def rebuild_due(self):
+        """Apply the ``neigh_modify`` criterion (collective): True if the lists must be rebuilt now,
+        or if a fix on any rank called :meth:`request_rebuild` since the last check.
 
         The same reduction carries the previous step's end-of-step flags (see
         :meth:`end_of_step_checks`), so a step costs one collective."""
@@ -464,6 +466,9 @@ class Simulation:
             flag = 1.0
         else:
             flag = 1.0 if disp > 0.25 * s.skin * s.skin else 0.0
+        if self._rebuild_requested:
+            self._rebuild_requested = False
+            flag = 1.0
         # the two head slots of the pending end-of-step flags (or of a bare head) carry this check
         pending, self._pending = self._pending, None
         head = self._head if pending is None else pending
@@ -489,7 +494,14 @@ class Simulation:
 
     # ---- forces --------------------------------------------------------------------------------------
     def compute_forces(self, tick):
-        """Zero forces, apply the pair and bond styles, fold ghost forces back (phase 5)."""
+        """Zero forces, apply the pair and bond styles, fold ghost forces back (the ``forces`` and
+        ``reverse comm`` passes of a timestep; at set-up with ``tick`` False)."""
+        self.apply_force_styles(tick)
+        self.reverse_forces(tick)
+
+    def apply_force_styles(self, tick):
+        """Zero forces and the energy/virial tally, apply the pair and bond styles (rank-local, with
+        point-to-point messages inside the styles)."""
         p, t = self.particles, self.timers
         p.f[:p.nall] = 0.0
         self.tally[:] = 0.0
@@ -502,6 +514,10 @@ class Simulation:
             self.bond_style.compute(self, tick)
             self._bond_virial_due = True
             t.stop("bond")
+
+    def reverse_forces(self, tick):
+        """Sum the ghosts' forces onto their owners; invariants after the forces (--check)."""
+        t = self.timers
         t.start("comm")
         self.exchange.reverse("f")
         t.stop("comm")
@@ -541,7 +557,7 @@ class Simulation:
             f.init(self)
         if self.bond_style is not None:
             self.bond_style.init(self)
-        self.hooks = {name: [f for f in self.fixes if f.implements(name)] for name in FIX_HOOKS}
+        self.passes = Step(self)
         builds = self.nbuilds
         self.ensure_lists()
         if self.bond_style is not None and self.nbuilds == builds:
@@ -549,53 +565,12 @@ class Simulation:
         if not self.forces_valid:
             # a command such as velocity changed owned rows without a rebuild: refresh the ghosts
             self.exchange.forward_xv()
-            for f in self.hooks["pre_force"]:
-                f.pre_force(self)
+            self.passes.hooks["pre_force"].run_untimed()
             self.compute_forces(tick=False)
-            for f in self.hooks["post_force"]:
-                f.post_force(self)
+            self.passes.hooks["post_force"].run_untimed()
             self.forces_valid = True
         for f in self.fixes:
             f.setup(self)
-
-    def step_once(self):
-        """One velocity-Verlet timestep in the order of the module docstring (collective)."""
-        t = self.timers
-        self.step += 1
-        self.time += self.dt
-        t.start("modify")
-        for f in self.hooks["initial_integrate"]:
-            f.initial_integrate(self)
-        t.stop("modify")
-        if self._rebuild_due():
-            self.rebuild()
-        else:
-            t.start("comm")
-            if self.comm_vel or self.bond_style is not None:
-                self.exchange.forward_xv()
-            else:
-                self.exchange.forward("x")
-            t.stop("comm")
-        t.start("modify")
-        for f in self.hooks["post_integrate"]:
-            f.post_integrate(self)
-        for f in self.hooks["pre_force"]:
-            f.pre_force(self)
-        t.stop("modify")
-        self.compute_forces(tick=True)
-        t.start("modify")
-        for f in self.hooks["post_force"]:
-            f.post_force(self)
-        t.stop("modify")
-        if self.bond_style is not None:
-            self.bond_style.end_of_force(self)
-        t.start("modify")
-        for f in self.hooks["final_integrate"]:
-            f.final_integrate(self)
-        for f in self.hooks["end_of_step"]:
-            f.end_of_step(self)
-        t.stop("modify")
-        self.end_of_step_checks()
 
     def stability_probe(self, btypes, w, g):
         """Record, per bond type, the worst W = dt*sqrt(k_eff/mu), G = dt*gamma/mu and W^2 + 2G of

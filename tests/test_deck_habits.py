@@ -20,7 +20,7 @@ import pytest
 from mpi4py import MPI
 
 from conftest import PYTHON, ROOT, mpirun, serial_only
-from pshell.commands import run as run_cmd
+from pshell import step as step_passes
 from pshell.deck import reader
 from pshell.errors import DeckError
 from pshell.parallel.comm import Parallel
@@ -405,7 +405,7 @@ def test_thermo_yaml_is_lammps_yaml(rundir):
 
 
 def test_cpuremain_and_progress_line(rundir, monkeypatch):
-    monkeypatch.setattr(run_cmd, "PROGRESS_SECONDS", 0.0)     # a progress line at every silent step
+    monkeypatch.setattr(step_passes, "PROGRESS_SECONDS", 0.0)     # a progress line at every silent step
     lines = run_deck(LJ + "thermo 100\nthermo_style custom step cpu cpuremain\nrun 300\n"
                           "thermo_style yaml\nrun 3\n")
     rows = thermo_rows(lines)

@@ -1,4 +1,4 @@
-"""The ``run`` command: set-up, the timestep loop with its outputs, and the LAMMPS-style summary."""
+"""The ``run`` command: set-up, the timestep loop (:class:`pshell.step.Step`), and the LAMMPS-style summary."""
 
 import time
 
@@ -7,10 +7,9 @@ import numpy as np
 from ..deck.args import to_int, yes_no
 from ..deck.limits import MAX_RUN_STEPS, MAX_STEP
 from ..errors import DeckError, NotImplementedInPshell
+from ..step import StepPrinted, print_step
 from ..timing import SECTIONS
 from . import command
-
-PROGRESS_SECONDS = 30.0   # a progress line when thermo has been silent this long
 
 
 @command("run")
@@ -46,11 +45,15 @@ def run(deck, args):
     if sim.step + nsteps > MAX_STEP:
         raise DeckError(f"the run would end at step {sim.step + nsteps}, beyond the last step {MAX_STEP} "
                         f"(2^63 - 1) a step counter can hold")
+    if sim.print_step_only:
+        print_step(sim, f"at its first run ('run {' '.join(args)}')")
+        raise StepPrinted()
     run_steps(sim, nsteps, post)
 
 
 def run_steps(sim, nsteps, post=True):
-    """Run ``nsteps`` timesteps with outputs (collective)."""
+    """Set up, run ``nsteps`` timesteps of the scene's passes with their outputs, print the summary
+    (collective)."""
     out = sim.out
     sim.run_first = sim.step
     sim.run_last = sim.step + nsteps
@@ -70,16 +73,7 @@ def run_steps(sim, nsteps, post=True):
     sim.run_wall_start = time.perf_counter()
     try:
         sim.thermo.header()
-        output_step(sim)
-        last_print = time.perf_counter()
-        for _ in range(nsteps):
-            sim.step_once()
-            if output_step(sim):
-                last_print = time.perf_counter()
-            elif time.perf_counter() - last_print > PROGRESS_SECONDS:
-                last_print = time.perf_counter()
-                _progress(sim)
-        sim.flush_checks()
+        sim.passes.run(nsteps)
         loop = time.perf_counter() - sim.run_wall_start
         sim.thermo.footer()
     finally:
@@ -87,38 +81,6 @@ def run_steps(sim, nsteps, post=True):
     if post:
         summary(sim, nsteps, loop, sim.nbuilds - builds0)
     out.flush()
-
-
-def output_step(sim):
-    """Thermo, dumps and restart files due at this step (collective).  Returns True if thermo printed."""
-    t = sim.timers
-    t.start("output")
-    printed = False
-    if sim.thermo.due(sim.step):
-        sim.thermo.row()
-        printed = True
-    for d in sim.dumps:
-        if d.due(sim):
-            d.write(sim)
-    if sim.restart_writer is not None:
-        sim.restart_writer.maybe_write(sim)
-    t.stop("output")
-    return printed
-
-
-def _progress(sim):
-    """A line when thermo has been silent for PROGRESS_SECONDS: where the run is, its speed in
-    steps per wall second since the run started, and the time left at that speed (rank 0 prints;
-    a YAML comment under thermo_style yaml, so the YAML block stays readable)."""
-    done = sim.step - sim.run_first
-    total = sim.run_last - sim.run_first
-    el = time.perf_counter() - sim.run_wall_start
-    rate = done / el if el > 0 else 0.0
-    eta = (total - done) / rate if rate > 0 else 0.0
-    lead = "# " if sim.thermo.line == "yaml" else ""
-    sim.out.print(f"{lead}  progress: step {sim.step} ({done}/{total}, {100.0 * done / max(total, 1):.0f}%), "
-                  f"{el:.0f} s elapsed, {rate:.4g} steps/s, about {eta:.0f} s to go")
-    sim.out.flush()
 
 
 def summary(sim, nsteps, loop, nbuilds):

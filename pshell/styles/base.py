@@ -10,7 +10,9 @@ from ..errors import DeckError, NotImplementedInPshell
 
 REGISTRY = {"pair": {}, "bond": {}, "fix": {}, "compute": {}, "dump": {}}
 
-FIX_HOOKS = ("initial_integrate", "post_integrate", "pre_force", "post_force", "final_integrate", "end_of_step")
+# the points of a timestep where fixes act, in LAMMPS's order (verlet.cpp; pshell.step shows the passes)
+FIX_HOOKS = ("initial_integrate", "post_integrate", "pre_exchange", "post_neighbor", "pre_force", "post_force",
+             "final_integrate", "end_of_step")
 
 
 def register(kind, name):
@@ -20,6 +22,12 @@ def register(kind, name):
         REGISTRY[kind][name] = cls
         return cls
     return deco
+
+
+def hook_calls(fixes, hook):
+    """The bound ``hook`` methods of ``fixes`` that implement it, in the given (deck) order: the one
+    place where the timestep's hook calls are made (:mod:`pshell.step`)."""
+    return [getattr(f, hook) for f in fixes if f.implements(hook)]
 
 
 def lookup(kind, name):
@@ -34,14 +42,18 @@ def lookup(kind, name):
 class Fix:
     """A fix: hooks called at fixed points of the timestep (see :mod:`pshell.simulation`).
 
-    Subclasses override any of the hook methods named in ``FIX_HOOKS``; only overridden hooks are
-    called.  ``changes_forces`` marks fixes whose addition or removal invalidates the stored forces.
+    Subclasses override any of the hook methods named in ``FIX_HOOKS`` (each takes the simulation;
+    ``pre_exchange`` and ``post_neighbor`` run only on a timestep's neighbour rebuild, around it); only
+    overridden hooks are called.  A fix that needs the neighbour lists rebuilt on this step calls
+    :meth:`pshell.simulation.Simulation.request_rebuild` in a hook before the ``neighbor`` pass.  ``changes_forces`` marks fixes whose addition or removal invalidates the stored forces.
     """
 
     style = None
     changes_forces = False
     initial_integrate = None
     post_integrate = None
+    pre_exchange = None
+    post_neighbor = None
     pre_force = None
     post_force = None
     final_integrate = None
