@@ -1,5 +1,5 @@
 """Command line: ``python -m pshell [DECK] [-var NAME VALUE] ... [-log FILE] [-echo screen|log|both|none]
-[-screen none] [--check] [--debug] [--version] [--help]``.
+[-screen none] [--check] [--print-step] [--debug] [--version] [--help]``.
 
 Without DECK the deck on standard input runs (``python -m pshell < in.deck``; under mpirun rank 0
 reads it and broadcasts it), and without one there either (a terminal, an empty or closed input)
@@ -29,6 +29,8 @@ options:
   -echo MODE            echo deck lines to: screen, log, both or none (default log)
   -screen none          no screen output (the log is still written)
   --check               verify invariants every step (ownership, bonds, momentum); slower
+  --print-step          execute the deck up to its first run, print the ordered passes of that run's
+                        timestep (fix hooks in deck order, neighbour check, forces, outputs), exit
   --debug               show Python tracebacks for deck errors
   --version             pshell's version and the stack it runs on (MPI, parallel HDF5, numba)
   -h, --help            this help
@@ -44,7 +46,7 @@ class UsageError(Exception):
 
 def parse_args(argv):
     opts = {"deck": None, "vars": {}, "log": "log.pshell", "echo": "log", "screen": True, "check": False,
-            "debug": False, "help": False, "version": False}
+            "debug": False, "help": False, "version": False, "print_step": False}
     i = 0
     while i < len(argv):
         a = argv[i]
@@ -77,6 +79,9 @@ def parse_args(argv):
             i += 2
         elif a == "--check":
             opts["check"] = True
+            i += 1
+        elif a == "--print-step":
+            opts["print_step"] = True
             i += 1
         elif a == "--debug":
             opts["debug"] = True
@@ -132,7 +137,7 @@ def _load_kernels(par):
 
 
 OPTIONS = ("-h", "--help", "-help", "-var", "-v", "-in", "-i", "-log", "-l", "-echo", "-e", "-screen", "-sc",
-           "--check", "--debug", "--version")
+           "--check", "--print-step", "--debug", "--version")
 
 
 def main(argv=None):
@@ -175,6 +180,7 @@ def main(argv=None):
     _install_abort_hook(par)
     _load_kernels(par)
     from .session import Session
+    from .step import StepPrinted, print_step
 
     session = None
     try:
@@ -183,6 +189,7 @@ def main(argv=None):
         session = Session(par, logfile=opts["log"], echo=opts["echo"], screen=opts["screen"],
                           variables=dict(opts["vars"]), check=opts["check"])
         session.out.claims.clean_directory(".")
+        session.sim.print_step_only = opts["print_step"]
         stdin = stdin_deck(par) if opts["deck"] is None else None
         if stdin is not None:
             check_deck_text(par, stdin, "stdin")
@@ -194,7 +201,13 @@ def main(argv=None):
                 session.run_file(str(path), label=DEFAULT_SCENE)
         else:
             session.run_file(opts["deck"])
-        session.finish()
+        if opts["print_step"]:      # the deck has no run: the passes a run would execute now
+            print_step(session.sim, "at the end of the deck (it has no run)")
+            session.close()
+        else:
+            session.finish()
+    except StepPrinted:             # --print-step stopped the deck at its first run
+        session.close()
     except PshellError as e:
         if opts["debug"]:
             import traceback
