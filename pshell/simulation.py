@@ -499,9 +499,10 @@ class Simulation:
         self.apply_force_styles(tick)
         self.reverse_forces(tick)
 
-    def apply_force_styles(self, tick):
+    def apply_force_styles(self, tick=True):
         """Zero forces and the energy/virial tally, apply the pair and bond styles (rank-local, with
-        point-to-point messages inside the styles)."""
+        point-to-point messages inside the styles); ``tick`` False at set-up (bond timers do not
+        advance)."""
         p, t = self.particles, self.timers
         p.f[:p.nall] = 0.0
         self.tally[:] = 0.0
@@ -515,7 +516,7 @@ class Simulation:
             self._bond_virial_due = True
             t.stop("bond")
 
-    def reverse_forces(self, tick):
+    def reverse_forces(self, tick=True):
         """Sum the ghosts' forces onto their owners; invariants after the forces (--check)."""
         t = self.timers
         t.start("comm")

@@ -34,6 +34,7 @@ ghost exchange; rebuilds are rare in pshell, which creates bonds without one).
 """
 
 import time
+from functools import partial
 
 from .styles.base import FIX_HOOKS, hook_calls
 
@@ -56,13 +57,14 @@ def print_step(sim, where):
 class HookPass:
     """The fixes implementing one hook, in deck order, timed as ``modify``."""
 
-    def __init__(self, sim, hook, fixes):
+    def __init__(self, sim, hook):
         self.sim = sim
         self.hook = hook
-        self.fixes = fixes
-        self.calls = hook_calls(fixes, hook)
+        self.calls = hook_calls(sim.fixes, hook)
+        self.fixes = [call.__self__ for call in self.calls]
 
-    def __call__(self):
+    def timed(self):
+        """The hook inside a timestep."""
         sim = self.sim
         t = sim.timers
         t.start("modify")
@@ -81,7 +83,7 @@ class Step:
 
     def __init__(self, sim):
         self.sim = sim
-        self.hooks = {h: HookPass(sim, h, [f for f in sim.fixes if f.implements(h)]) for h in FIX_HOOKS}
+        self.hooks = {h: HookPass(sim, h) for h in FIX_HOOKS}
         self._pre_exchange, self._post_neighbor = self.hooks["pre_exchange"], self.hooks["post_neighbor"]
         self.passes = []      # (name, callable, what it does), in order
         self.last_print = 0.0
@@ -97,11 +99,12 @@ class Step:
         self._add_hook("pre_force")
         styles = [f"{kind} {style.style}" for kind, style in (("pair", sim.pair), ("bond", sim.bond_style))
                   if style is not None]
-        self._add("forces", self.forces, ", ".join(["zero f"] + styles))
-        self._add("reverse comm", self.reverse, "ghost forces summed onto their owners")
+        self._add("forces", sim.apply_force_styles, ", ".join(["zero f"] + styles))
+        self._add("reverse comm", sim.reverse_forces, "ghost forces summed onto their owners")
         self._add_hook("post_force")
         if sim.bond_style is not None:
-            self._add("bond end_of_force", self.end_of_force, "broken-bond records published at step % N == 0")
+            self._add("bond end_of_force", partial(sim.bond_style.end_of_force, sim),
+                      "broken-bond records published at step % N == 0")
         self._add_hook("final_integrate")
         self._add_hook("end_of_step")
         self._add("step checks", sim.end_of_step_checks,
@@ -115,7 +118,7 @@ class Step:
     def _add_hook(self, hook):
         hp = self.hooks[hook]
         if hp.calls:
-            self._add(hook, hp, ", ".join(f"fix {f.id} {f.style}" for f in hp.fixes))
+            self._add(hook, hp.timed, ", ".join(f"fix {f.id} {f.style}" for f in hp.fixes))
 
     def _fix_list(self, *hooks):
         named = [f"{h}: fix {f.id} {f.style}" for h in hooks for f in self.hooks[h].fixes]
@@ -153,15 +156,6 @@ class Step:
             self._pre_exchange.run_untimed()
             sim.rebuild()
             self._post_neighbor.run_untimed()
-
-    def forces(self):
-        self.sim.apply_force_styles(tick=True)
-
-    def reverse(self):
-        self.sim.reverse_forces(tick=True)
-
-    def end_of_force(self):
-        self.sim.bond_style.end_of_force(self.sim)
 
     def output(self):
         """Thermo, dumps and restarts due now; the progress line when thermo has been silent."""
