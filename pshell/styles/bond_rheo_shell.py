@@ -11,7 +11,6 @@ one bond is in :func:`pshell.kernels.shell.shell_bonds`; this module holds the s
 kernel, and turns its events into broken-bond records, warnings and errors.
 """
 
-
 import numpy as np
 
 from ..deck.args import bounds, positive, to_float, yes_no
