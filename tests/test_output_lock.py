@@ -62,8 +62,11 @@ def dead_pid():
     return p.pid
 
 
-def start_ticks():
-    return outfiles._start_ticks(os.getpid())
+def start_ticks(pid=None):
+    """Start time of ``pid`` (default: this process) in clock ticks since boot (field 22 of
+    /proc/PID/stat), read here independently of pshell."""
+    with open(f"/proc/{pid or os.getpid()}/stat") as fh:
+        return int(fh.read().rsplit(")", 1)[1].split()[19])
 
 
 # ---- the lock file itself -------------------------------------------------------------------------
@@ -83,7 +86,7 @@ def test_lock_of_a_live_process_is_refused(tmp_path):
     sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
     try:
         time.sleep(0.2)
-        ticks = outfiles._start_ticks(sleeper.pid)
+        ticks = start_ticks(sleeper.pid)
         with open(path + ".lock", "w") as fh:
             fh.write(f"pshell-lock host={socket.gethostname()} pid={sleeper.pid} start={ticks}\n")
         lock, why = outfiles.take_lock(path)
@@ -204,3 +207,19 @@ def _read(path):
         return path.read_text()
     except OSError:
         return ""
+
+
+def test_a_killed_process_not_yet_reaped_holds_no_lock():
+    """A process killed but not yet reaped (a zombie, as the ranks of a killed mpirun are for a moment)
+    holds no file: its lock counts as stale."""
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    for _ in range(500):                  # exited but not waited for: state Z
+        with open(f"/proc/{child.pid}/stat") as fh:
+            if fh.read().rsplit(")", 1)[1].split()[0] == "Z":
+                break
+        time.sleep(0.01)
+    try:
+        assert not outfiles.pid_alive(child.pid)
+        assert outfiles.pid_alive(os.getpid(), start_ticks())
+    finally:
+        child.wait()

@@ -271,6 +271,10 @@ write_restart r.h5
         time.sleep(0.005)
     proc.wait()
     subprocess.run(["pkill", "-9", "-f", "pshell big.in"], check=False)
+    for _ in range(1000):           # the killed ranks must be gone before their locks count as stale
+        if subprocess.run(["pgrep", "-f", "pshell big.in"], capture_output=True).returncode != 0:
+            break
+        time.sleep(0.01)
     assert killed, "the second write finished before it could be interrupted"
     assert rio.check_file(str(tmp_path / "r.h5")) is None
     with h5py.File(tmp_path / "r.h5", "r") as f:

@@ -58,13 +58,15 @@ def path_problem(path):
 
 
 # ---- processes -------------------------------------------------------------------------------------
-def _start_ticks(pid):
-    """Start time of process ``pid`` in clock ticks since boot (Linux /proc), or None."""
+def _proc_stat(pid):
+    """(state letter, start time in clock ticks since boot) of process ``pid`` from Linux /proc, or
+    (None, None) where /proc cannot tell."""
     try:
         with open(f"/proc/{pid}/stat") as fh:
-            return int(fh.read().rsplit(")", 1)[1].split()[19])
+            fields = fh.read().rsplit(")", 1)[1].split()
+        return fields[0], int(fields[19])
     except (OSError, ValueError, IndexError):
-        return None
+        return None, None
 
 
 def pid_alive(pid, start=None):
@@ -78,8 +80,10 @@ def pid_alive(pid, start=None):
         return False
     except PermissionError:
         pass
+    state, now = _proc_stat(pid)
+    if state in ("Z", "X"):        # killed and not yet reaped: it holds no file any more
+        return False
     if start is not None:
-        now = _start_ticks(pid)
         return now is None or now == start
     return True
 
@@ -117,7 +121,7 @@ def take_lock(path):
     """Create ``path.lock`` for this process.  Returns (lock name, None) or (None, reason) when
     another live run holds it; a lock of a process that is gone is taken over."""
     lock = path + LOCK_SUFFIX
-    start = _start_ticks(os.getpid())
+    start = _proc_stat(os.getpid())[1]
     text = f"pshell-lock host={socket.gethostname()} pid={os.getpid()} start={start if start is not None else '?'}\n"
     for _ in range(3):
         try:
