@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 
+from ..deck.args import to_float
 from ..errors import DeckError, NotImplementedInPshell
 from .base import Fix, register
 
@@ -26,15 +27,10 @@ NVALUES = {"chute": 1, "spherical": 2, "vector": 3}
 
 
 def _number(word, what):
+    """A finite number for ``what``; variables (``v_name``) are not implemented here."""
     if word.startswith("v_"):
         raise NotImplementedInPshell(f"fix gravity with a variable {what}", "give a number")
-    try:
-        value = float(word)
-    except ValueError:
-        raise DeckError(f"fix gravity: expected a number for {what}, got '{word}'") from None
-    if not math.isfinite(value):
-        raise DeckError(f"fix gravity: expected a finite number for {what}, got '{word}'")
-    return value
+    return to_float(word, f"fix gravity {what}")
 
 
 def unit_vector(style, values, dimension):
