@@ -569,6 +569,8 @@ class Simulation:
             self.passes.hooks["pre_force"].run_untimed()
             self.compute_forces(tick=False)
             self.passes.hooks["post_force"].run_untimed()
+            error, self.local_error = self.local_error, None
+            self.par.check(error)       # a style's error in the set-up forces stops every rank here
             self.forces_valid = True
         for f in self.fixes:
             f.setup(self)

@@ -110,7 +110,8 @@ class FixWallHarmonic(Fix):
             p.f[sel[act], dim] -= fwall
             self.tally[0] += float(np.sum(epsilon * dr * dr))
             self.tally[k + 1] += float(np.sum(fwall))
-        sim.par.check(message)
+        if message is not None and sim.local_error is None:
+            sim.local_error = message   # raised on every rank with the step's flags: no extra collective
 
     def extensive_value(self, sim, index):
         """The energy and the wall forces are extensive (thermo divides them by N under ``thermo_modify norm yes``)."""
