@@ -1,0 +1,219 @@
+"""Equations of state of ``fix rheo/pressure`` (RHEO_SPEC 3.5), as in LAMMPS 22Jul2025u4.
+
+``fix ID all rheo/pressure <types> <style> [args] <types> <style> [args] ...`` with styles
+
+=================  =========  =============================================  ==========================
+style              args       p(rho) for type t (rho0, csq from fix rheo)    inverse rho(p)
+=================  =========  =============================================  ==========================
+``linear``         --         ``csq (rho - rho0)``                           ``p/csq + rho0``
+``tait/water``     --         ``csq rho0/7 ((rho/rho0)^7 - 1)``              ``(7p + csq rho0)^(1/7) ...``
+``tait/general``   gamma      ``csq rho0 ((rho/rho0)^gamma - 1)/gamma``      analogous
+``cubic``          c3         ``csq (dr + c3 dr^3)``, ``dr = rho - rho0``    none (LAMMPS refuses)
+``ideal/gas``      gamma      ``(gamma - 1) rho e / m``                      ``p m / ((gamma - 1) e)``
+``background``     p_b        adds ``p_b`` to the type's law                 subtracts p_b first
+=================  =========  =============================================  ==========================
+
+The squared sound speed each law hands ``pair rheo`` is ``csq[t]``, except ``ideal/gas``:
+``(gamma - 1) e_i / m_i`` per atom.  Units: rho mass/length^dim, p pressure (force/length^(dim-1)),
+csq length^2/time^2, e energy, m mass.  Per-type tables are indexed by type 1..ntypes (slot 0
+unused); the kernels loop over rows ``[0, n)`` of rank-local arrays (the fix passes n = nlocal and
+forward-communicates pressure).  LAMMPS's ideal/gas uses ``atom->mass[type]``; pshell passes the
+per-row mass, which is the same for the per-type-mass RHEO atom styles.
+"""
+
+from collections import namedtuple
+
+import numba
+import numpy as np
+
+from ...deck.args import bounds, positive, to_float
+from ...errors import DeckError
+from ..jit import kernel
+from .binder import by_name
+
+NONE = 0
+LINEAR = 1
+CUBIC = 2
+TAIT_WATER = 3
+TAIT_GENERAL = 4
+IDEAL_GAS = 5
+
+STYLES = {"linear": LINEAR, "tait/water": TAIT_WATER, "tait/general": TAIT_GENERAL, "cubic": CUBIC,
+          "ideal/gas": IDEAL_GAS}
+# style word -> number of values it takes ("background" is an add-on, not a law)
+_NVALUES = {"linear": 0, "tait/water": 0, "tait/general": 1, "cubic": 1, "ideal/gas": 1, "background": 1}
+
+SEVENTH = 1.0 / 7.0
+
+EosTable = namedtuple("EosTable", "style c_cubic tpower gamma pbackground background invertible variable_csq")
+EosTable.__doc__ = """Per-type EOS parameters (arrays of length ntypes+1, slot 0 unused).
+
+style int32 law id; c_cubic the cubic coefficient (1/density^2); tpower the tait/general exponent;
+gamma the ideal/gas ratio; pbackground the background pressure; background int (1 when any
+``background`` was given, as LAMMPS's background_flag); invertible (no type uses cubic);
+variable_csq (some type uses ideal/gas: c^2 per atom)."""
+
+
+def parse_pressure(args, ntypes, has_esph):
+    """Parse the arguments after ``rheo/pressure`` (type range, style, values, ...) into an
+    :class:`EosTable`.  ``has_esph``: the atom style carries the energy esph (ideal/gas needs it).
+    Raises :class:`~pshell.errors.DeckError` with a one-line message."""
+    if not args:
+        raise DeckError("expected <types> <style> [args] ... (styles: " + ", ".join(_NVALUES) + ")")
+    n1 = ntypes + 1
+    style = np.zeros(n1, np.int32)
+    c_cubic = np.zeros(n1)
+    tpower = np.zeros(n1)
+    gamma = np.zeros(n1)
+    pbackground = np.zeros(n1)
+    background = 0
+    k = 0
+    while k < len(args):
+        lo, hi = bounds(args[k], ntypes, "atom type range")
+        if k + 1 >= len(args):
+            raise DeckError(f"expected a pressure style after types '{args[k]}'")
+        word = args[k + 1]
+        if word not in _NVALUES:
+            raise DeckError(f"unknown pressure style '{word}' for types '{args[k]}' "
+                            f"(expected {', '.join(_NVALUES)})")
+        nv = _NVALUES[word]
+        if k + 2 + nv > len(args):
+            raise DeckError(f"expected a value after '{word}' for types '{args[k]}'")
+        sl = slice(lo, hi + 1)
+        if word == "tait/general":
+            tpower[sl] = positive(to_float(args[k + 2], "the tait/general exponent"), "the tait/general exponent")
+        elif word == "cubic":
+            c_cubic[sl] = to_float(args[k + 2], "the cubic coefficient")
+        elif word == "ideal/gas":
+            if not has_esph:
+                raise DeckError("pressure style ideal/gas needs atom property esph (atom_style rheo/thermal)")
+            g = to_float(args[k + 2], "the ideal/gas gamma")
+            if g <= 1.0:
+                raise DeckError(f"the ideal/gas gamma must be > 1, got {g:g}")
+            gamma[sl] = g
+        elif word == "background":
+            pbackground[sl] = to_float(args[k + 2], "the background pressure")
+            background = 1
+        if word != "background":
+            style[sl] = STYLES[word]
+        k += 2 + nv
+    for t in range(1, n1):
+        if style[t] == NONE:
+            raise DeckError(f"no pressure style for atom type {t} (every type needs linear, tait/water, "
+                            "tait/general, cubic or ideal/gas)")
+    return EosTable(style, c_cubic, tpower, gamma, pbackground, background,
+                    bool(not (style == CUBIC).any()), bool((style == IDEAL_GAS).any()))
+
+
+@numba.njit(inline="always", fastmath=False)
+def calc_pressure(rho, e, m, t, style, rho0, csq, c_cubic, tpower, gamma, pbackground, background):
+    """p(rho) of one atom of type ``t`` with energy ``e`` and mass ``m`` (LAMMPS operation order)."""
+    s = style[t]
+    p = 0.0
+    if s == LINEAR:
+        p = csq[t] * (rho - rho0[t])
+    elif s == CUBIC:
+        dr = rho - rho0[t]
+        p = csq[t] * (dr + c_cubic[t] * dr * dr * dr)
+    elif s == TAIT_WATER:
+        ratio = rho * (1.0 / rho0[t])
+        rr3 = ratio * ratio * ratio
+        p = csq[t] * rho0[t] * SEVENTH * (rr3 * rr3 * ratio - 1.0)
+    elif s == TAIT_GENERAL:
+        ratio = rho * (1.0 / rho0[t])
+        p = csq[t] * rho0[t] * (ratio ** tpower[t] - 1.0) / tpower[t]
+    elif s == IDEAL_GAS:
+        p = (gamma[t] - 1.0) * rho * e / m
+    if background:
+        p += pbackground[t]
+    return p
+
+
+@numba.njit(inline="always", fastmath=False)
+def calc_csq(e, m, t, style, csq, gamma):
+    """The squared sound speed pair rheo uses for an atom of type ``t`` (length^2/time^2)."""
+    if style[t] == IDEAL_GAS:
+        return (gamma[t] - 1.0) * e / m
+    return csq[t]
+
+
+@numba.njit(inline="always", fastmath=False)
+def calc_rho(p, e, m, t, style, rho0, csq, tpower, gamma, pbackground, background):
+    """rho(p), the inverse of :func:`calc_pressure` (cubic has none: NaN; callers refuse cubic first)."""
+    if background:
+        p -= pbackground[t]
+    s = style[t]
+    if s == LINEAR:
+        return (1.0 / csq[t]) * p + rho0[t]
+    if s == TAIT_WATER:
+        rho = max(0.0, 7.0 * p + csq[t] * rho0[t]) ** SEVENTH
+        rho *= rho0[t] ** (6.0 * SEVENTH)
+        rho *= csq[t] ** (-SEVENTH)
+        return rho
+    if s == TAIT_GENERAL:
+        rho = max(0.0, tpower[t] * p + csq[t] * rho0[t]) ** (1.0 / tpower[t])
+        rho *= rho0[t] ** (1.0 - 1.0 / tpower[t])
+        rho *= csq[t] ** (-1.0 / tpower[t])
+        return rho
+    if s == IDEAL_GAS:
+        return p * m / ((gamma[t] - 1.0) * e)
+    return np.nan
+
+
+_F1 = "float64[::1]"
+_I1 = "int32[::1]"
+
+
+@kernel(f"void({_F1}, {_F1}, {_F1}, {_I1}, int64, {_I1}, {_F1}, {_F1}, {_F1}, {_F1}, {_F1}, {_F1}, int64, {_F1})")
+def _pressure(rho, esph, mass, atype, n, style, rho0, csq, c_cubic, tpower, gamma, pbackground, background,
+              pressure):
+    for i in range(n):
+        e = esph[i] if esph.shape[0] > 0 else 0.0
+        pressure[i] = calc_pressure(rho[i], e, mass[i], atype[i], style, rho0, csq, c_cubic, tpower, gamma,
+                                    pbackground, background)
+
+
+@kernel(f"void({_F1}, {_F1}, {_F1}, {_I1}, int64, {_I1}, {_F1}, {_F1}, {_F1}, {_F1}, {_F1}, int64, {_F1})")
+def _density(pressure, esph, mass, atype, n, style, rho0, csq, tpower, gamma, pbackground, background, rho):
+    for i in range(n):
+        e = esph[i] if esph.shape[0] > 0 else 0.0
+        rho[i] = calc_rho(pressure[i], e, mass[i], atype[i], style, rho0, csq, tpower, gamma, pbackground,
+                          background)
+
+
+@kernel(f"void({_F1}, {_F1}, {_I1}, int64, {_I1}, {_F1}, {_F1}, {_F1})")
+def _sound_speed_sq(esph, mass, atype, n, style, csq, gamma, out):
+    for i in range(n):
+        e = esph[i] if esph.shape[0] > 0 else 0.0
+        out[i] = calc_csq(e, mass[i], atype[i], style, csq, gamma)
+
+
+def _unpack(table, names):
+    return {k: getattr(table, k) for k in names}
+
+
+_pressure_named = by_name(_pressure)
+_density_named = by_name(_density)
+_csq_named = by_name(_sound_speed_sq)
+
+
+def pressure(*, rho, esph, mass, atype, n, table, rho0, csq, out):
+    """out[i] = p(rho[i]) for rows [0, n) (rank-local; pressure units).  ``esph`` (energy) may be an
+    empty array when no type uses ideal/gas; ``mass`` per row; ``rho0``/``csq`` per type (fix rheo's
+    ``density`` and squared ``speed/sound``)."""
+    _pressure_named(rho=rho, esph=esph, mass=mass, atype=atype, n=n, rho0=rho0, csq=csq, pressure=out,
+                    **_unpack(table, ("style", "c_cubic", "tpower", "gamma", "pbackground", "background")))
+
+
+def density(*, pressure, esph, mass, atype, n, table, rho0, csq, out):
+    """out[i] = rho(pressure[i]) for rows [0, n), the inverse law (``interface/reconstruct`` uses it).
+    Raises DeckError when a type uses cubic, as LAMMPS does."""
+    if not table.invertible:
+        raise DeckError("pressure style cubic has no inverse rho(p) (needed by interface/reconstruct)")
+    _density_named(pressure=pressure, esph=esph, mass=mass, atype=atype, n=n, rho0=rho0, csq=csq, rho=out,
+                   **_unpack(table, ("style", "tpower", "gamma", "pbackground", "background")))
+
+
+def sound_speed_sq(*, esph, mass, atype, n, table, csq, out):
+    """out[i] = the c^2 (length^2/time^2) pair rheo uses for row i, rows [0, n)."""
+    _csq_named(esph=esph, mass=mass, atype=atype, n=n, csq=csq, out=out, style=table.style, gamma=table.gamma)
