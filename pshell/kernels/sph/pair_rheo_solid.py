@@ -1,0 +1,141 @@
+"""``pair_style rheo/solid`` (RHEO_SPEC 3.8): a repulsive, damped contact between two SOLID particles.
+
+``pair_coeff I J k sigma gamma``: for ``r < sigma`` (sigma is the cutoff)
+``fpair = [k (sigma - r) - gamma (dx . dv) s(r) / r] factor_lj / r`` with the smoothing
+``s = 1 - (r^2/sigma^2)^4``, ``f_i += dx fpair``, ``f_j -= dx fpair``; ``dx = x_i - x_j``,
+``dv = v_i - v_j``.  Only pairs whose ends both have the SOLID status bit count, and pairs whose
+special lj weight is 0 are skipped (P14).  No energy.  Mixing (:func:`mix`): k and gamma geometric,
+sigma arithmetic.  :func:`single` returns the same fpair as the force kernel (P6; LAMMPS's single()
+squares the smoothing once only).
+
+Units: k force/length, sigma length, gamma force time/length^2 (a damping per unit length), forces in
+force units.  Per-type-pair tables are flattened ``[ti * (ntypes+1) + tj]`` like :mod:`pshell.kernels.pair`.
+"""
+
+import math
+
+import numba
+import numpy as np
+
+from ..jit import kernel
+from .binder import by_name
+
+SOLID = 1
+
+
+def mix(k_i, sigma_i, gamma_i, k_j, sigma_j, gamma_j):
+    """(k, sigma, gamma) of a type pair from the two types' own coefficients (pair_coeff I I, J J)."""
+    return math.sqrt(k_i * k_j), 0.5 * (sigma_i + sigma_j), math.sqrt(gamma_i * gamma_j)
+
+
+def tables(coeffs, ntypes):
+    """Flattened (k, cutsq, cut, gamma) tables from ``coeffs[(i, j)] = (k, sigma, gamma)`` given for
+    i <= j; pairs not given are mixed from (i, i) and (j, j).  Raises KeyError naming a missing pair
+    whose mixing inputs are absent (the pair style turns it into a DeckError)."""
+    nt = ntypes + 1
+    k = np.zeros(nt * nt)
+    cut = np.zeros(nt * nt)
+    gamma = np.zeros(nt * nt)
+    for i in range(1, nt):
+        for j in range(i, nt):
+            if (i, j) in coeffs:
+                c = coeffs[(i, j)]
+            else:
+                if (i, i) not in coeffs or (j, j) not in coeffs:
+                    raise KeyError((i, j))
+                c = mix(*coeffs[(i, i)], *coeffs[(j, j)])
+            for a, b in ((i, j), (j, i)):
+                k[a * nt + b], cut[a * nt + b], gamma[a * nt + b] = c
+    return k, cut * cut, cut, gamma
+
+
+@numba.njit(inline="always", fastmath=False)
+def fpair_of(rsq, dxdv, k, cut, gamma, factor_lj):
+    """fpair (force/length) for one pair inside the cutoff: f_i = dx fpair."""
+    r = math.sqrt(rsq)
+    rinv = 1.0 / r
+    fpair = k * (cut - r)
+    smooth = rsq / (cut * cut)
+    smooth *= smooth
+    smooth *= smooth
+    smooth = 1.0 - smooth
+    fpair -= gamma * dxdv * smooth * rinv
+    fpair *= factor_lj * rinv
+    return fpair
+
+
+_PAIRS = "int64[::1], int32[::1], int64[::1], int32[::1]"
+
+
+@kernel("void(float64[:, ::1], float64[:, ::1], int32[::1], int32[::1], int64, " + _PAIRS +
+        ", float64[::1], float64[::1], int64, float64[::1], float64[::1], float64[::1], float64[::1], "
+        "float64[:, ::1], float64[::1])")
+def _compute(x, v, atype, status, nlocal, start, nbr, start2, nbr2, special_lj, special_lj2, ntypes, k, cutsq,
+             cut, gamma, f, virial):
+    nt = ntypes + 1
+    for i in range(nlocal):
+        if not (status[i] & SOLID):
+            continue
+        ti = atype[i] * nt
+        for half in range(2):
+            lo = start[i] if half == 0 else start2[i]
+            hi = start[i + 1] if half == 0 else start2[i + 1]
+            for kk in range(lo, hi):
+                j = nbr[kk] if half == 0 else nbr2[kk]
+                if not (status[j] & SOLID):
+                    continue
+                factor = 1.0
+                if half == 0 and special_lj.shape[0] > 0:
+                    factor = special_lj[kk]
+                elif half == 1 and special_lj2.shape[0] > 0:
+                    factor = special_lj2[kk]
+                if factor == 0.0:
+                    continue
+                d0 = x[i, 0] - x[j, 0]
+                d1 = x[i, 1] - x[j, 1]
+                d2 = x[i, 2] - x[j, 2]
+                rsq = d0 * d0 + d1 * d1 + d2 * d2
+                tij = ti + atype[j]
+                if rsq >= cutsq[tij]:
+                    continue
+                dxdv = d0 * (v[i, 0] - v[j, 0]) + d1 * (v[i, 1] - v[j, 1]) + d2 * (v[i, 2] - v[j, 2])
+                fp = fpair_of(rsq, dxdv, k[tij], cut[tij], gamma[tij], factor)
+                f[i, 0] += d0 * fp
+                f[i, 1] += d1 * fp
+                f[i, 2] += d2 * fp
+                if half == 0:
+                    f[j, 0] -= d0 * fp
+                    f[j, 1] -= d1 * fp
+                    f[j, 2] -= d2 * fp
+                    virial[0] += d0 * d0 * fp
+                    virial[1] += d1 * d1 * fp
+                    virial[2] += d2 * d2 * fp
+                    virial[3] += d0 * d1 * fp
+                    virial[4] += d0 * d2 * fp
+                    virial[5] += d1 * d2 * fp
+
+
+compute = by_name(_compute)
+compute.__doc__ = """compute(*, x, v, atype, status, nlocal, start, nbr, start2, nbr2, special_lj, special_lj2, ntypes,
+k, cutsq, cut, gamma, f, virial)
+
+Adds the rheo/solid forces to f (nall, 3) (owned rows complete; a half-list pair also adds to its ghost
+end, which nothing reads).  x (nall, 3) length, v (nall, 3) length/time; status int32 (SOLID bit 1);
+special_lj / special_lj2: the lj weight of each entry of nbr / nbr2 (empty: all 1); k, cutsq, cut,
+gamma: flattened tables from :func:`tables`.  virial (6,) += [xx, yy, zz, xy, xz, yz] of the half-list
+pairs (each physical pair is in exactly one rank's half list; energy units)."""
+
+
+@kernel("float64(float64, float64, float64, float64, float64, float64, float64)")
+def _single(rsq, dxdv, k, cutsq, cut, gamma, factor_lj):
+    if rsq >= cutsq or factor_lj == 0.0:
+        return 0.0
+    return fpair_of(rsq, dxdv, k, cut, gamma, factor_lj)
+
+
+def single(*, rsq, dxdv, itype, jtype, factor_lj, ntypes, k, cutsq, cut, gamma):
+    """(energy, fforce) of one pair, as LAMMPS's single(): energy 0, fforce = fpair of the force kernel
+    (force/length; f_i = dx fforce).  ``dxdv = (x_i - x_j) . (v_i - v_j)`` (length^2/time), needed
+    because the damping depends on velocities; rsq length^2."""
+    t = itype * (ntypes + 1) + jtype
+    return 0.0, _single(rsq, dxdv, k[t], cutsq[t], cut[t], gamma[t], factor_lj)

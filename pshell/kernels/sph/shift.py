@@ -1,0 +1,221 @@
+"""``compute rheo/vshift``: the particle-shifting velocity of ``fix rheo ... shift`` (RHEO_SPEC 3.10).
+
+Three passes, in LAMMPS's order:
+
+1. :func:`vshift` (pre_force, after the gradients): over the half list and the owned-ghost
+   complement (package conventions), for pairs with ``r^2 < h^2`` except solid-solid and
+   NO_SHIFT-NO_SHIFT pairs, with ``w = W(r)``, ``wp = W'(r)`` (uncorrected, :func:`smoothing.w_of`,
+   :func:`smoothing.wp_of`), ``w0 = W(h/3)``, ``w4 = w^4/w0^4`` and
+   ``dr = -2 (h/3) (1 + 0.2 w4) wp / r``: ``vshift_i += |v_i| V_j dr dx`` and
+   ``vshift_j -= |v_j| V_i dr dx`` for ends in the group that are fluid; ``V = m/rho``.  Then rows of
+   types excluded by ``exclude/type`` are zeroed.  ``|v|`` is taken over the first ``dim`` components
+   (LAMMPS copies dim components into a zeroed 3-vector).
+2. :func:`cross_type` (``scale/cross/type scale cmin wmin``): the colour function
+   ``c_i = sum_{t_j != t_i} V_j W``, its gradient ``cgradt_i = -sum_{t_j != t_i} V_j dW_ij`` and
+   ``wsame_i = sum_{t_j = t_i} W r`` (W times r, as LAMMPS writes it); then per owned row:
+   ``wsame < wmin`` -> vshift = 0, else if ``c >= cmin`` the part of vshift along
+   ``n = cgradt/|cgradt|`` is scaled by ``scale``.  pshell uses the pair's own uncorrected
+   ``dW = dx W'/r``; LAMMPS reads a kernel member that ``calc_w`` does not refresh (a stale gradient).
+3. :func:`correct_surfaces` (after surface detection): fluid SURFACE rows in the group lose the
+   outward normal part of vshift (``n . vshift >= 0``; ``n`` from :mod:`.surface`), SPLASH rows lose
+   all of it.
+
+vshift has units of velocity (length/time), shape (nall, 3); it is complete on owned rows (ghost rows
+hold partial sums nothing reads).  Interface corrections (``interface/reconstruct``) are not applied.
+"""
+
+import math
+
+import numpy as np
+
+from ..jit import kernel
+from .binder import by_name
+from .smoothing import w_of, wp_of
+
+SOLID = 1
+PHASECHECK = 3
+SURFACE = 16
+SPLASH = 32
+NO_SHIFT = 64
+
+_PAIRS = "int64[::1], int32[::1], int64[::1], int32[::1]"
+
+
+@kernel("void(float64[:, ::1], float64[:, ::1], float64[::1], float64[::1], int32[::1], int32[::1], int64[::1], "
+        f"int64, int64, int64, {_PAIRS}, float64, int64, float64, float64, int64, int32[::1], float64[:, ::1])")
+def _vshift(x, v, rho, mass, atype, status, mask, groupbit, nlocal, nall, start, nbr, start2, nbr2, h,
+            kernel_id, pre_w, pre_wp, dim, shift_type, vshift):
+    hsq = h * h
+    cutthird = h / 3.0
+    w0 = w_of(kernel_id, cutthird, h, pre_w)
+    w0_4 = w0 * w0 * w0 * w0
+    for i in range(nall):
+        vshift[i, 0] = 0.0
+        vshift[i, 1] = 0.0
+        vshift[i, 2] = 0.0
+    for i in range(nlocal):
+        si = status[i]
+        fluidi = (si & PHASECHECK) == 0
+        ini = (mask[i] & groupbit) != 0 and fluidi
+        vmi = 0.0
+        for a in range(dim):
+            vmi += v[i, a] * v[i, a]
+        vmi = math.sqrt(vmi)
+        voli = mass[i] / rho[i]
+        for half in range(2):
+            lo = start[i] if half == 0 else start2[i]
+            hi = start[i + 1] if half == 0 else start2[i + 1]
+            for kk in range(lo, hi):
+                j = nbr[kk] if half == 0 else nbr2[kk]
+                sj = status[j]
+                fluidj = (sj & PHASECHECK) == 0
+                if not fluidi and not fluidj:
+                    continue
+                if (si & NO_SHIFT) and (sj & NO_SHIFT):
+                    continue
+                d0 = x[i, 0] - x[j, 0]
+                d1 = x[i, 1] - x[j, 1]
+                d2 = x[i, 2] - x[j, 2]
+                rsq = d0 * d0 + d1 * d1 + d2 * d2
+                if rsq >= hsq:
+                    continue
+                r = math.sqrt(rsq)
+                rinv = 1 / r
+                wp = wp_of(kernel_id, r, h, pre_wp)
+                w = w_of(kernel_id, r, h, pre_w)
+                w4 = w * w * w * w / w0_4
+                dr = -2 * cutthird * (1 + 0.2 * w4) * wp * rinv
+                if ini:
+                    pre = vmi * (mass[j] / rho[j]) * dr
+                    vshift[i, 0] += pre * d0
+                    vshift[i, 1] += pre * d1
+                    vshift[i, 2] += pre * d2
+                if half == 0 and fluidj and (mask[j] & groupbit):
+                    vmj = 0.0
+                    for a in range(dim):
+                        vmj += v[j, a] * v[j, a]
+                    pre = math.sqrt(vmj) * voli * dr
+                    vshift[j, 0] -= pre * d0
+                    vshift[j, 1] -= pre * d1
+                    vshift[j, 2] -= pre * d2
+    for i in range(nlocal):
+        if shift_type[atype[i]] == 0:
+            for a in range(dim):
+                vshift[i, a] = 0.0
+
+
+@kernel("void(float64[:, ::1], float64[::1], float64[::1], int32[::1], int64, int64, " + _PAIRS +
+        ", float64, int64, float64, float64, int64, float64, float64, float64, float64[::1], float64[:, ::1], "
+        "float64[::1], float64[:, ::1])")
+def _cross_type(x, rho, mass, atype, nlocal, nall, start, nbr, start2, nbr2, h, kernel_id, pre_w, pre_wp, dim,
+                scale, cmin, wmin, ct, cgradt, wsame, vshift):
+    hsq = h * h
+    for i in range(nall):
+        ct[i] = 0.0
+        wsame[i] = 0.0
+        cgradt[i, 0] = 0.0
+        cgradt[i, 1] = 0.0
+        cgradt[i, 2] = 0.0
+    for i in range(nlocal):
+        ti = atype[i]
+        voli = mass[i] / rho[i]
+        for half in range(2):
+            lo = start[i] if half == 0 else start2[i]
+            hi = start[i + 1] if half == 0 else start2[i + 1]
+            for kk in range(lo, hi):
+                j = nbr[kk] if half == 0 else nbr2[kk]
+                d0 = x[i, 0] - x[j, 0]
+                d1 = x[i, 1] - x[j, 1]
+                d2 = x[i, 2] - x[j, 2]
+                rsq = d0 * d0 + d1 * d1 + d2 * d2
+                if rsq >= hsq:
+                    continue
+                r = math.sqrt(rsq)
+                w = w_of(kernel_id, r, h, pre_w)
+                volj = mass[j] / rho[j]
+                if atype[j] != ti:
+                    g = wp_of(kernel_id, r, h, pre_wp) / r
+                    ct[i] += volj * w
+                    cgradt[i, 0] -= volj * d0 * g
+                    cgradt[i, 1] -= volj * d1 * g
+                    cgradt[i, 2] -= volj * d2 * g
+                    if half == 0:
+                        ct[j] += voli * w
+                        cgradt[j, 0] += voli * d0 * g
+                        cgradt[j, 1] += voli * d1 * g
+                        cgradt[j, 2] += voli * d2 * g
+                else:
+                    wsame[i] += w * r
+                    if half == 0:
+                        wsame[j] += w * r
+    for i in range(nlocal):
+        if wsame[i] < wmin:
+            for a in range(dim):
+                vshift[i, a] = 0.0
+            continue
+        if ct[i] < cmin:
+            continue
+        minv = 0.0
+        for a in range(dim):
+            minv += cgradt[i, a] * cgradt[i, a]
+        if minv != 0:
+            minv = 1 / math.sqrt(minv)
+        dot = 0.0
+        for a in range(dim):
+            dot += cgradt[i, a] * minv * vshift[i, a]
+        for a in range(dim):
+            vshift[i, a] -= (1.0 - scale) * (cgradt[i, a] * minv) * dot
+
+
+@kernel("void(float64[:, ::1], int32[::1], int64[::1], int64, int64, int64, float64[:, ::1])")
+def _correct_surfaces(nsurface, status, mask, groupbit, nlocal, dim, vshift):
+    for i in range(nlocal):
+        if not (mask[i] & groupbit):
+            continue
+        s = status[i]
+        if s & PHASECHECK:
+            continue
+        if s & SURFACE:
+            nx = nsurface[i, 0]
+            ny = nsurface[i, 1]
+            vx = vshift[i, 0]
+            vy = vshift[i, 1]
+            dot = nx * vx + ny * vy
+            nz = 0.0
+            vz = 0.0
+            if dim == 3:
+                nz = nsurface[i, 2]
+                vz = vshift[i, 2]
+                dot += nz * vz
+            if dot < 0.0:
+                continue
+            vshift[i, 0] = (1 - nx * nx) * vx - nx * ny * vy
+            vshift[i, 1] = (1 - ny * ny) * vy - nx * ny * vx
+            if dim == 3:
+                vshift[i, 0] -= nx * nz * vz
+                vshift[i, 1] -= ny * nz * vz
+                vshift[i, 2] = (1 - nz * nz) * vz - nz * ny * vy - nx * nz * vx
+            else:
+                vshift[i, 2] = 0.0
+        elif s & SPLASH:
+            vshift[i, 0] = 0.0
+            vshift[i, 1] = 0.0
+            vshift[i, 2] = 0.0
+
+
+vshift = by_name(_vshift)
+vshift.__doc__ = """vshift(*, x, v, rho, mass, atype, status, mask, groupbit, nlocal, nall, start, nbr, start2, nbr2,
+h, kernel_id, pre_w, pre_wp, dim, shift_type, vshift) -- pass 1 of the module docstring.
+
+x (nall, 3) length; v (nall, 3) length/time; rho (nall,) mass/length^dim; mass (nall,) per row;
+atype, status int32 (nall,); mask int64 (nall,) group bits; h the kernel cutoff; kernel_id, pre_w,
+pre_wp from :mod:`.smoothing` (:func:`~.smoothing.prefactors`); shift_type int32 (ntypes+1,): 1 if
+the type shifts (0 for ``exclude/type`` types); vshift (nall, 3) output."""
+cross_type = by_name(_cross_type)
+cross_type.__doc__ = """cross_type(*, x, rho, mass, atype, nlocal, nall, start, nbr, start2, nbr2, h, kernel_id, pre_w,
+pre_wp, dim, scale, cmin, wmin, ct, cgradt, wsame, vshift) -- pass 2 (``scale/cross/type``), after
+:func:`vshift`.  Scratch outputs ct (nall,) dimensionless, cgradt (nall, 3) 1/length, wsame (nall,)
+length^(1-dim); vshift (nall, 3) corrected in place on owned rows."""
+correct_surfaces = by_name(_correct_surfaces)
+correct_surfaces.__doc__ = """correct_surfaces(*, nsurface, status, mask, groupbit, nlocal, dim, vshift) -- pass 3, after
+surface detection: nsurface (nall or nlocal, 3) unit outward normals; vshift corrected on owned rows."""
