@@ -73,8 +73,8 @@ def _divergence(x, rho, mass, nlocal, nall, start, nbr, start2, nbr2, h, pre_wp,
                 gradc[i, 1] += w1 * volj
                 gradc[i, 2] += w2 * volj
                 if half == 0:
-                    # dW_ji = -dW_ij and dx_ji = -dx_ij
-                    divr[j] += dwdx * voli
+                    # divr_j += (dW_ji . dx) V_i with dW_ji = -dW_ij (dx stays x_i - x_j)
+                    divr[j] -= dwdx * voli
                     gradc[j, 0] -= w0 * voli
                     gradc[j, 1] -= w1 * voli
                     gradc[j, 2] -= w2 * voli
