@@ -1,0 +1,284 @@
+"""fix rheo integration pieces (pshell.kernels.sph.integrate) in the RHEO_SPEC 2.1 sequence, and
+pair rheo/solid (pshell.kernels.sph.pair_rheo_solid) against its formula."""
+
+import importlib.util
+import math
+import os
+
+import numpy as np
+import pytest
+
+from pshell.kernels.sph import integrate, pair_rheo_solid, shift, smoothing
+from sph_reference import cloud, pairs, split_lists, wp_quintic
+
+H = 3.0
+NO_SHIFT, NO_INTEGRATION, SOLID = 64, 128, 1
+BLACKBOX = "/work/shared/ref/lammps/rheo/blackbox"
+
+
+def _grad(x, v, rho, mass, dim):
+    """Minimal reference gradient (compute rheo/grad, plain quintic): gradv (n, dim*dim), gradr (n, dim)."""
+    n = len(x)
+    vol = mass / rho
+    gv = np.zeros((n, dim, dim))
+    gr = np.zeros((n, dim))
+    for i, j in pairs(x, H):
+        d = x[i] - x[j]
+        r = math.sqrt(d @ d)
+        dw = (d * wp_quintic(r, H, dim) / r)[:dim]
+        dv = (v[i] - v[j])[:dim]
+        gv[i] -= np.outer(dv, dw) * vol[j]
+        gv[j] -= np.outer(dv, dw) * vol[i]      # dv_ij (-dW) with the minus of the i side
+        gr[i] -= (rho[i] - rho[j]) * vol[j] * dw
+        gr[j] -= (rho[i] - rho[j]) * vol[i] * dw
+    return np.ascontiguousarray(gv.reshape(n, dim * dim)), gr
+
+
+def _vshift(x, v, rho, mass, status, dim):
+    """vshift through the kernel, all rows owned (one rank)."""
+    n = len(x)
+    rows, nlocal, s1, n1, s2, n2 = split_lists(x, range(n), H, H + 0.3)
+    out = np.zeros((n, 3))
+    pre_w, pre_wp = smoothing.prefactors(smoothing.QUINTIC, H, dim)
+    shift.vshift(x=x, v=v, rho=rho, mass=mass, atype=np.ones(n, np.int32), status=status,
+                 mask=np.ones(n, np.int64), groupbit=1, nlocal=n, nall=n, start=s1, nbr=n1, start2=s2, nbr2=n2,
+                 h=H, kernel_id=smoothing.QUINTIC, pre_w=pre_w, pre_wp=pre_wp, dim=dim,
+                 shift_type=np.ones(2, np.int32), vshift=out)
+    return out
+
+
+def _state(seed, dim=2):
+    rng = np.random.default_rng(seed)
+    x = cloud(4, dim, seed, jitter=0.2, spacing=0.9)
+    n = len(x)
+    v = np.zeros((n, 3))
+    v[:, :dim] = rng.uniform(-0.05, 0.05, (n, dim))
+    rho = rng.uniform(0.9, 1.1, n)
+    mass = np.ones(n)
+    f = np.zeros((n, 3))
+    f[:, :dim] = rng.normal(0, 0.1, (n, dim))
+    return x, v, rho, mass, f
+
+
+def _step_pieces(x, v, rho, mass, f, vs, status, dim, dt, rho_sum=False, drho=None):
+    """initial_integrate with the pshell kernels: kick, grad (reference), drift, continuity (the
+    test's own, density.py is not under test here), shift."""
+    n = len(x)
+    mask = np.ones(n, np.int64)
+    integrate.half_kick(v=v, f=f, mass=mass, status=status, mask=mask, groupbit=1, nlocal=n, dtf=0.5 * dt)
+    gv, gr = _grad(x, v, rho, mass, dim)
+    integrate.drift(x=x, v=v, status=status, mask=mask, groupbit=1, nlocal=n, dtv=dt)
+    if not rho_sum:
+        divu = gv[:, 0] + gv[:, dim * dim - 1] + (gv[:, 4] if dim == 3 else 0.0)
+        ok = (status & (NO_INTEGRATION | 3)) == 0
+        rho[ok] += 0.5 * dt * ((0.0 if drho is None else drho[ok]) - rho[ok] * divu[ok])
+    integrate.apply_shift(x=x, v=v, rho=rho, vshift=vs, gradv=gv, gradr=gr, status=status, mask=mask,
+                          groupbit=1, nlocal=n, dim=dim, dt=dt, rho_sum=rho_sum)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_initial_integrate_sequence(dim):
+    """The integ.py sequence (V += dtf F/m; grad at the half-kicked v; X += dt V; continuity;
+    X += dt vs; V += dt gradv vs; rho += dt vs.gradr), written with numpy, against the kernels."""
+    x, v, rho, mass, f = _state(1, dim)
+    n = len(x)
+    status = np.zeros(n, np.int32)
+    dt = 0.1
+    vs = _vshift(x, v, rho, mass, status, dim)
+    assert np.abs(vs).max() > 1e-4
+    X, V, R = x[:, :dim].copy(), v[:, :dim].copy(), rho.copy()
+    V += 0.5 * dt * f[:, :dim] / mass[:, None]
+    gv, gr = _grad(x, np.pad(V, ((0, 0), (0, 3 - dim))), R, mass, dim)
+    gv = gv.reshape(n, dim, dim)
+    X += dt * V
+    R += 0.5 * dt * (0.0 - R * np.trace(gv, axis1=1, axis2=2))
+    X += dt * vs[:, :dim]
+    V += dt * np.einsum("iab,ib->ia", gv, vs[:, :dim])
+    R += dt * np.einsum("ia,ia->i", vs[:, :dim], gr)
+    _step_pieces(x, v, rho, mass, f, vs, status, dim, dt)
+    # einsum sums the dim terms before adding to v, the kernel adds them one by one (as fix_rheo.cpp):
+    # round-off of O(1e-17) on values of O(1)
+    np.testing.assert_allclose(x[:, :dim], X, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(v[:, :dim], V, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(rho, R, rtol=0, atol=1e-15)
+    assert (x[:, dim:] == 0).all() and (v[:, dim:] == 0).all()
+
+
+def test_status_bits():
+    """NO_INTEGRATION: no kick, no drift (P8), no shift of its x/v/rho beyond that; NO_SHIFT: kicked and
+    drifted, not shifted; SOLID: kicked and drifted, not shifted; outside the group: untouched;
+    rho/sum: the shift leaves rho alone."""
+    x, v, rho, mass, f = _state(2)
+    n = len(x)
+    vs = np.random.default_rng(3).normal(0, 0.01, (n, 3))
+    vs[:, 2] = 0
+    gv = np.random.default_rng(4).normal(0, 0.1, (n, 4))
+    gr = np.random.default_rng(5).normal(0, 0.1, (n, 2))
+    status = np.zeros(n, np.int32)
+    status[0], status[1], status[2] = NO_INTEGRATION, NO_SHIFT, SOLID
+    status[3] = NO_SHIFT | NO_INTEGRATION
+    mask = np.ones(n, np.int64)
+    mask[4] = 2
+    dt = 0.1
+    x0, v0, r0 = x.copy(), v.copy(), rho.copy()
+    integrate.half_kick(v=v, f=f, mass=mass, status=status, mask=mask, groupbit=1, nlocal=n, dtf=0.05)
+    kicked = v.copy()
+    integrate.drift(x=x, v=v, status=status, mask=mask, groupbit=1, nlocal=n, dtv=dt)
+    drifted = x.copy()
+    integrate.apply_shift(x=x, v=v, rho=rho, vshift=vs, gradv=gv, gradr=gr, status=status, mask=mask, groupbit=1,
+                          nlocal=n, dim=2, dt=dt, rho_sum=False)
+    for i in (0, 3, 4):
+        assert np.array_equal(kicked[i], v0[i]) and np.array_equal(drifted[i], x0[i])
+    for i in (1, 2, 5):
+        np.testing.assert_allclose(kicked[i], v0[i] + 0.05 * f[i], rtol=1e-15)  # one multiply-add
+        np.testing.assert_allclose(drifted[i], x0[i] + dt * kicked[i], rtol=1e-15)
+    for i in (1, 2, 3, 4):
+        assert np.array_equal(x[i], drifted[i]) and np.array_equal(v[i], kicked[i]) and rho[i] == r0[i]
+    assert not np.array_equal(x[0], x0[0]) and rho[0] != r0[0]   # NO_INTEGRATION alone still shifts
+    np.testing.assert_allclose(x[5], drifted[5] + dt * vs[5], rtol=1e-15)
+    np.testing.assert_allclose(rho[5], r0[5] + dt * (vs[5, :2] @ gr[5]), rtol=1e-15)
+    rho2 = r0.copy()
+    integrate.apply_shift(x=x.copy(), v=v.copy(), rho=rho2, vshift=vs, gradv=gv, gradr=gr, status=status,
+                          mask=mask, groupbit=1, nlocal=n, dim=2, dt=dt, rho_sum=True)
+    assert np.array_equal(rho2, r0)
+
+
+def _load_blackbox():
+    if not os.path.isfile(os.path.join(BLACKBOX, "integ.py")):
+        pytest.skip("the black-box oracle is not on this machine")
+    import sys
+    sys.path.insert(0, BLACKBOX)
+    try:
+        spec = importlib.util.spec_from_file_location("bb_integ", os.path.join(BLACKBOX, "integ.py"))
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+    finally:
+        sys.path.remove(BLACKBOX)
+    return mod
+
+
+def test_three_steps_against_blackbox_run():
+    """integ.run (the oracle that matches LAMMPS to 5e-16 over 3 steps) against the pshell pieces, with
+    the oracle's pair forces and gradients and pshell's vshift, kicks, drift and shift."""
+    bb = _load_blackbox()
+    rng = np.random.default_rng(5)
+    X = np.array([[a * 0.9 + rng.uniform(-0.2, 0.2), b * 0.9 + rng.uniform(-0.2, 0.2)]
+                  for a in range(4) for b in range(4)])
+    n = len(X)
+    V = rng.uniform(-0.05, 0.05, (n, 2))
+    rho = rng.uniform(0.9, 1.1, n)
+    mass = np.ones(n)
+    dt, eta, steps = 0.1, 0.1, 3
+    Xr, Vr, rr, _ = bb.run(X, V, rho, mass, H, eta, dt, steps, av=0.7, rhodamp=0.3, shift=True)
+    x = np.zeros((n, 3))
+    v = np.zeros((n, 3))
+    x[:, :2], v[:, :2], r = X, V, rho.copy()
+    status = np.zeros(n, np.int32)
+    mask = np.ones(n, np.int64)
+
+    def forces():
+        gv, gr = bb.grad(x[:, :2], v[:, :2], r, mass, H)
+        F, drho = bb.pair(x[:, :2], v[:, :2], r, mass, H, eta, gv, gr, av=0.7, rhodamp=0.3)
+        f = np.zeros((n, 3))
+        f[:, :2] = F
+        return f, drho, gv
+
+    vs = _vshift(x, v, r, mass, status, 2)
+    f, drho, _ = forces()
+    for _ in range(steps):
+        integrate.half_kick(v=v, f=f, mass=mass, status=status, mask=mask, groupbit=1, nlocal=n, dtf=0.5 * dt)
+        g1v, g1r = bb.grad(x[:, :2], v[:, :2], r, mass, H)
+        integrate.drift(x=x, v=v, status=status, mask=mask, groupbit=1, nlocal=n, dtv=dt)
+        r += 0.5 * dt * (drho - r * np.trace(g1v, axis1=1, axis2=2))
+        integrate.apply_shift(x=x, v=v, rho=r, vshift=vs, gradv=np.ascontiguousarray(g1v.reshape(n, 4)),
+                              gradr=np.ascontiguousarray(g1r), status=status, mask=mask, groupbit=1, nlocal=n,
+                              dim=2, dt=dt, rho_sum=False)
+        vs = _vshift(x, v, r, mass, status, 2)
+        f, drho, gv = forces()
+        integrate.half_kick(v=v, f=f, mass=mass, status=status, mask=mask, groupbit=1, nlocal=n, dtf=0.5 * dt)
+        r += 0.5 * dt * (drho - r * np.trace(gv, axis1=1, axis2=2))
+    # 3 steps of the same arithmetic in a different summation order (einsum vs term by term, the
+    # kernel's pair order): round-off, the size run_all.py reports between the oracle and LAMMPS
+    np.testing.assert_allclose(x[:, :2], Xr, rtol=0, atol=2e-15)
+    np.testing.assert_allclose(v[:, :2], Vr, rtol=0, atol=2e-15)
+    np.testing.assert_allclose(r, rr, rtol=0, atol=2e-15)
+
+
+# ---------------------------------------------------------------- pair rheo/solid
+
+def _fpair_formula(rsq, dxdv, k, cut, gamma, factor):
+    r = math.sqrt(rsq)
+    return (k * (cut - r) - gamma * dxdv * (1 - (rsq / cut ** 2) ** 4) / r) * factor / r
+
+
+def test_rheo_solid_mixing():
+    k, cutsq, cut, gamma = pair_rheo_solid.tables({(1, 1): (2.0, 1.0, 0.5), (2, 2): (8.0, 1.5, 2.0),
+                                                   (1, 3): (3.0, 0.7, 0.1), (3, 3): (1.0, 1.0, 1.0)}, 3)
+    t = lambda i, j: i * 4 + j
+    assert (k[t(1, 2)], cut[t(1, 2)], gamma[t(1, 2)]) == (4.0, 1.25, 1.0) == (k[t(2, 1)], cut[t(2, 1)],
+                                                                              gamma[t(2, 1)])
+    assert (k[t(3, 1)], cut[t(3, 1)], gamma[t(3, 1)]) == (3.0, 0.7, 0.1)   # explicit pair, not mixed
+    assert cutsq[t(1, 2)] == 1.25 ** 2
+    with pytest.raises(KeyError):
+        pair_rheo_solid.tables({(1, 1): (1.0, 1.0, 1.0)}, 2)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_rheo_solid_force_and_single(dim):
+    rng = np.random.default_rng(60 + dim)
+    x = cloud(5 if dim == 2 else 3, dim, 9, jitter=0.3, spacing=0.8)
+    n = len(x)
+    v = rng.normal(0, 0.2, (n, 3))
+    if dim == 2:
+        v[:, 2] = 0
+    atype = rng.integers(1, 3, n).astype(np.int32)
+    status = np.where(rng.random(n) < 0.75, SOLID, 0).astype(np.int32)
+    status[::5] |= 16   # surface bits must not matter
+    coeffs = {(1, 1): (1.5, 1.0, 0.4), (2, 2): (0.6, 1.2, 1.1)}
+    k, cutsq, cut, gamma = pair_rheo_solid.tables(coeffs, 2)
+    nt = 3
+    # special lj weights per global pair: a few bonded pairs with weight 0 and one with 0.5
+    weight = {}
+    for i, j in pairs(x, 1.2):
+        u = rng.random()
+        weight[(i, j)] = 0.0 if u < 0.15 else (0.5 if u < 0.25 else 1.0)
+    ref = np.zeros((n, 3))
+    npairs = 0
+    for (i, j), wgt in weight.items():
+        if not (status[i] & 1 and status[j] & 1) or wgt == 0:
+            continue
+        d = x[i] - x[j]
+        rsq = d @ d
+        t = atype[i] * nt + atype[j]
+        if rsq >= cutsq[t]:
+            continue
+        fp = _fpair_formula(rsq, d @ (v[i] - v[j]), k[t], cut[t], gamma[t], wgt)
+        ref[i] += d * fp
+        ref[j] -= d * fp
+        npairs += 1
+        e, fs = pair_rheo_solid.single(rsq=rsq, dxdv=d @ (v[i] - v[j]), itype=atype[i], jtype=atype[j],
+                                       factor_lj=wgt, ntypes=2, k=k, cutsq=cutsq, cut=cut, gamma=gamma)
+        assert e == 0.0 and fs == pytest.approx(fp, rel=1e-14, abs=1e-15)   # P6: single() is compute()
+    assert npairs > 5
+    owned = np.sort(rng.choice(n, n // 2, replace=False))
+    rows, nlocal, s1, n1, s2, n2 = split_lists(x, owned, 1.2, 1.5)
+
+    def w_of(start, nbr):
+        out = np.ones(len(nbr))
+        for i in range(nlocal):
+            for kk in range(start[i], start[i + 1]):
+                a, b = sorted((rows[i], rows[nbr[kk]]))
+                out[kk] = weight.get((a, b), 1.0)
+        return out
+
+    f = np.zeros((n, 3))
+    vir = np.zeros(6)
+    pair_rheo_solid.compute(x=np.ascontiguousarray(x[rows]), v=np.ascontiguousarray(v[rows]),
+                            atype=atype[rows].copy(), status=status[rows].copy(), nlocal=nlocal, start=s1, nbr=n1,
+                            start2=s2, nbr2=n2, special_lj=w_of(s1, n1), special_lj2=w_of(s2, n2), ntypes=2,
+                            k=k, cutsq=cutsq, cut=cut, gamma=gamma, f=f, virial=vir)
+    # O(1) forces, a handful of pairs per atom summed in another order: round-off
+    np.testing.assert_allclose(f[:nlocal], ref[rows[:nlocal]], rtol=0, atol=1e-14)
+    assert np.abs(ref[rows[:nlocal]]).max() > 0.05
+    with pytest.raises(TypeError):
+        pair_rheo_solid.single(rsq=1.0)
