@@ -253,3 +253,55 @@ def test_correct_surfaces(dim):
         np.testing.assert_allclose(out[i], want, rtol=0, atol=1e-14, err_msg=str(i))  # O(1) values, round-off
     kept_inward = [(status[i] == SURF and mask[i] and nrm[i, :dim] @ vs[i, :dim] < 0) for i in range(n)]
     assert any(kept_inward)
+
+
+def test_divergence_detection_against_lammps():
+    """LAMMPS 22Jul2025u4 run 0 (tests/data/sph/make_surface_lammps.py): divr, the SURFACE/SPLASH
+    labels, nsurface and the corrected vshift of a 2D cloud, the kernels run as one of two ranks.
+    (LAYER and rsurface of the bulk come from pshell.kernels.surface.surface_distance, not tested here.)"""
+    import os
+    data = np.loadtxt(os.path.join(os.path.dirname(__file__), "data", "sph", "surface_lammps.txt"))
+    n = len(data)
+    x = np.zeros((n, 3))
+    v = np.zeros((n, 3))
+    x[:, :2], v[:, :2], rho = data[:, 0:2], data[:, 2:4], data[:, 4].copy()
+    lmp_coord, lmp_label, lmp_rs, lmp_divr = data[:, 5], data[:, 6], data[:, 7], data[:, 8]
+    lmp_n, lmp_vs, lmp_status = data[:, 9:11], data[:, 11:13], data[:, 13].astype(int)
+    h, mass = 3.0, np.ones(n)
+    owned = np.sort(np.random.default_rng(8).choice(n, n // 2, replace=False))
+    rows, nlocal, s1, n1, s2, n2 = split_lists(x, owned, h, h + 0.3)
+    xl, vl, rhol = _local(rows, x, v, rho)
+    lo = rows[:nlocal]
+    ones = np.ones(n, np.int64)
+    coord = np.zeros(n, np.int32)
+    coordination(xl, nlocal, n, s1, n1, s2, n2, h, coord)
+    assert np.array_equal(coord[:nlocal], lmp_coord[lo])
+    _, pre_wp = smoothing.prefactors(smoothing.QUINTIC, h, 2)
+    divr, gc = np.zeros(n), np.zeros((n, 3))
+    surface.divergence(x=xl, rho=rhol, mass=mass, nlocal=nlocal, nall=n, start=s1, nbr=n1, start2=s2, nbr2=n2, h=h,
+                       pre_wp=pre_wp, divr=divr, gradc=gc)
+    # sums of ~25 terms in another order than LAMMPS's binned list: round-off of values <= 2.1
+    np.testing.assert_allclose(divr[:nlocal], lmp_divr[lo], rtol=0, atol=1e-14)
+    status = np.zeros(n, np.int32)
+    rs = np.zeros(n)
+    surface.classify_divergence(divr=divr, coord=coord, mask=ones, groupbit=1, n=nlocal, dr=1.6, zsplash=8, h=h,
+                                status=status, rsurface=rs)
+    label = np.where(status & SURF, 1, np.where(status & SPLASH, 2, 0))
+    assert np.array_equal(label[:nlocal], lmp_label[lo])
+    assert np.array_equal((status[:nlocal] & 4) != 0, (lmp_status[lo] & (4 | 8)) != 0)  # BULK before LAYER
+    np.testing.assert_array_equal(rs[:nlocal][label[:nlocal] > 0], 0.0)
+    assert (lmp_rs[lo][label[:nlocal] > 0] == 0).all()
+    ns = np.zeros((n, 3))
+    surface.normals(gradc=gc, status=status, mask=ones, groupbit=1, nlocal=nlocal, dim=2, nsurface=ns)
+    np.testing.assert_allclose(ns[:nlocal, :2], lmp_n[lo], rtol=0, atol=1e-13)  # unit vectors, round-off of gradc
+    pre_w, _ = smoothing.prefactors(smoothing.QUINTIC, h, 2)
+    vs = np.zeros((n, 3))
+    shift.vshift(x=xl, v=vl, rho=rhol, mass=mass, atype=np.ones(n, np.int32), status=np.zeros(n, np.int32),
+                 mask=ones, groupbit=1, nlocal=nlocal, nall=n, start=s1, nbr=n1, start2=s2, nbr2=n2, h=h,
+                 kernel_id=smoothing.QUINTIC, pre_w=pre_w, pre_wp=pre_wp, dim=2, shift_type=np.ones(2, np.int32),
+                 vshift=vs)
+    shift.correct_surfaces(nsurface=ns, status=status, mask=ones, groupbit=1, nlocal=nlocal, dim=2, vshift=vs)
+    scale = np.abs(lmp_vs).max()
+    assert scale > 1e-3
+    np.testing.assert_allclose(vs[:nlocal, :2], lmp_vs[lo], rtol=0, atol=1e-13 * scale)  # round-off, as above
+    assert {1, 2} <= set(label[:nlocal])   # surface and splash rows on this rank
