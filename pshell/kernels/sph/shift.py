@@ -26,8 +26,6 @@ hold partial sums nothing reads).  Interface corrections (``interface/reconstruc
 
 import math
 
-import numpy as np
-
 from ..jit import kernel
 from .binder import by_name
 from .smoothing import w_of, wp_of

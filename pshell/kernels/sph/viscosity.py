@@ -32,6 +32,10 @@ eta[type]); evolve (some type is power: pre_force updates and forwards viscosity
 _USAGE = "expected <types> constant <eta> | <types> power <eta> <gd0> <K> <n> ..."
 
 
+def _value(word, what, allow_zero=False):
+    return positive(to_float(word, what), what, allow_zero)
+
+
 def parse_viscosity(args, ntypes):
     """Parse ``<types> <law> values ...`` into a :class:`ViscosityTable`; one-line DeckError on bad input."""
     if not args:
@@ -53,16 +57,16 @@ def parse_viscosity(args, ntypes):
         if word == "constant":
             if k + 3 > len(args):
                 raise DeckError(f"expected <eta> after 'constant' for types '{args[k]}'")
-            eta[sl] = positive(to_float(args[k + 2], "the viscosity"), "the viscosity", allow_zero=True)
+            eta[sl] = _value(args[k + 2], "the viscosity", allow_zero=True)
             style[sl] = CONSTANT
             k += 3
         elif word == "power":
             if k + 6 > len(args):
                 raise DeckError(f"expected <eta> <gd0> <K> <n> after 'power' for types '{args[k]}'")
-            e = positive(to_float(args[k + 2], "the power viscosity eta"), "the power viscosity eta", allow_zero=True)
-            g = positive(to_float(args[k + 3], "the power critical strain rate gd0"), "the power critical strain rate gd0")
-            kk = positive(to_float(args[k + 4], "the power consistency K"), "the power consistency K", allow_zero=True)
-            nn = positive(to_float(args[k + 5], "the power exponent n"), "the power exponent n")
+            e = _value(args[k + 2], "the power viscosity eta", allow_zero=True)
+            g = _value(args[k + 3], "the power critical strain rate gd0")
+            kk = _value(args[k + 4], "the power consistency K", allow_zero=True)
+            nn = _value(args[k + 5], "the power exponent n")
             style[sl] = POWER
             eta[sl] = e
             gd0[sl] = g
