@@ -1,0 +1,389 @@
+"""Reproducing-kernel corrections of ``fix rheo`` (RHEO_SPEC 3.2, decisions P3 and P4) and the pair gradient.
+
+All arrays are rank-local (rows ``[0, nlocal)`` owned, ``[nlocal, nall)`` ghosts; see the package doc).
+Lengths in the units of ``x``; W in 1/length^dim, W' and dW in 1/length^(dim+1); volumes ``V = m/rho``.
+
+- :func:`rk_coefficients` fills, for the owned rows, the RK1/RK2 coefficients ``C`` (``(nall, ncor, mdim)``)
+  from the moment matrix ``M_i = sum_j H H^T W_ij V_j`` (upper triangle accumulated, then mirrored,
+  inverted by a Cholesky factorisation and inverse in the operation order of reference LAPACK's
+  dpotrf/dpotrf2 and dpotri/dtrti2/dlauu2, which LAMMPS's bundled linalg is), or the RK0 coefficient
+  ``C0_i = 1/sum_j W_ij V_j``; ``corrected[i]`` says whether atom i uses them.  The caller forwards
+  ``C``/``C0`` and ``corrected`` to the ghosts before any pair gradient is taken.
+- :func:`pair_dw` is the device function every pair pass calls: the two gradient vectors
+  ``(dW_ij, dW_ji)`` of one pair and the uncorrected W'.
+
+RK0 (P4): pshell's RK0 is the zeroth-order (Shepard) kernel ``W^0_ij = C0_i W_ij``, so
+``sum_j W^0_ij V_j = 1`` exactly over the neighbours (j != i, as LAMMPS sums).  Its gradient is
+``dW_ij = C0_i * dx * W'/r`` (C0 held constant over the support: the corrected kernel's gradient
+without the gradient of C0), ``dW_ji = C0_j * (-dx) * W'/r``.  The W that rho/sum and shifting use
+stays the plain quintic for every kernel id, as in LAMMPS (RHEO_SPEC section 4 item 5); the returned
+W' is always the uncorrected one (rho/damp order 0 and vshift use it).  LAMMPS's own RK0 equals the
+quintic (item 4): a deck comparing with LAMMPS uses ``quintic``.
+
+P3: an uncorrected side (coordination < zmin or a failed factorisation) takes the plain gradient of
+the same pair, ``dx * W'/r``, instead of the stale vector LAMMPS reuses (section 4 item 3).
+"""
+
+import math
+
+import numba
+import numpy as np
+
+from ..jit import kernel
+from .smoothing import QUINTIC, RK0, RK1, RK2, WENDLAND_C4, prefactors, w_quintic, wp_of
+
+MDIM_MAX = 10
+
+
+def rk_shape(kernel_id, dim):
+    """(ncor, mdim) of the coefficient array ``C`` for an RK1/RK2 kernel in ``dim`` dimensions."""
+    if kernel_id == RK1:
+        return 1 + dim, 1 + dim
+    if kernel_id == RK2:
+        return 1 + 2 * dim, 1 + dim + dim * (dim + 1) // 2
+    raise ValueError("rk_shape: kernel id %d has no RK1/RK2 coefficients" % kernel_id)
+
+
+@numba.njit(inline="always", fastmath=False)
+def _basis(hb, order, dim, d0, d1, d2, hinv, hsqinv):
+    """H(dx) of RHEO_SPEC 3.2 step 1 into ``hb`` in LAMMPS's operation order (``dx * (1/h)``)."""
+    hb[0] = 1.0
+    hb[1] = d0 * hinv
+    hb[2] = d1 * hinv
+    if dim == 2:
+        if order == 2:
+            hb[3] = 0.5 * d0 * d0 * hsqinv
+            hb[4] = 0.5 * d1 * d1 * hsqinv
+            hb[5] = d0 * d1 * hsqinv
+    else:
+        hb[3] = d2 * hinv
+        if order == 2:
+            hb[4] = 0.5 * d0 * d0 * hsqinv
+            hb[5] = 0.5 * d1 * d1 * hsqinv
+            hb[6] = 0.5 * d2 * d2 * hsqinv
+            hb[7] = d0 * d1 * hsqinv
+            hb[8] = d0 * d2 * hsqinv
+            hb[9] = d1 * d2 * hsqinv
+
+
+@numba.njit(inline="always", fastmath=False)
+def _moment_add(mom, i, hb, mdim, w, vj):
+    """Upper triangle (row by row) of M_i += H H^T w V_j, in LAMMPS's order ``H_a * H_b * w * vj``."""
+    k = 0
+    for a in range(mdim):
+        for b in range(a, mdim):
+            mom[i, k] += hb[a] * hb[b] * w * vj
+            k += 1
+
+
+@numba.njit(fastmath=False)
+def potrf_upper(a, n):
+    """Cholesky ``A = U^T U`` of reference LAPACK's dpotrf for n < 64, i.e. the recursive dpotrf2
+    (split n1 = n/2, dtrsm, dsyrk, recurse), in its operation order.  ``a[i, j]`` is Fortran's
+    A(i+1, j+1); only the upper triangle is read and written.  Returns LAPACK's info (0 = success,
+    k > 0 = the leading minor of order k is not positive definite)."""
+    stack = np.empty((2 * MDIM_MAX + 2, 3), dtype=np.int64)
+    top = 0
+    stack[0, 0] = 0
+    stack[0, 1] = n
+    stack[0, 2] = 0
+    while top >= 0:
+        off = stack[top, 0]
+        m = stack[top, 1]
+        stage = stack[top, 2]
+        if m == 1:
+            aii = a[off, off]
+            if aii <= 0.0 or aii != aii:
+                return off + 1
+            a[off, off] = math.sqrt(aii)
+            top -= 1
+            continue
+        n1 = m // 2
+        n2 = m - n1
+        if stage == 0:
+            stack[top, 2] = 1
+            top += 1
+            stack[top, 0] = off
+            stack[top, 1] = n1
+            stack[top, 2] = 0
+        elif stage == 1:
+            # dtrsm('L', 'U', 'T', 'N'): A12 := inv(U11^T) A12
+            for jj in range(n2):
+                j = off + n1 + jj
+                for ii in range(n1):
+                    i = off + ii
+                    temp = a[i, j]
+                    for kk in range(ii):
+                        k = off + kk
+                        temp = temp - a[k, i] * a[k, j]
+                    temp = temp / a[i, i]
+                    a[i, j] = temp
+            # dsyrk('U', 'T', alpha -1, beta 1): A22 := A22 - A12^T A12 (upper)
+            for jj in range(n2):
+                j = off + n1 + jj
+                for ii in range(jj + 1):
+                    i = off + n1 + ii
+                    temp = 0.0
+                    for ll in range(n1):
+                        k = off + ll
+                        temp = temp + a[k, i] * a[k, j]
+                    a[i, j] = -1.0 * temp + a[i, j]
+            stack[top, 2] = 2
+            top += 1
+            stack[top, 0] = off + n1
+            stack[top, 1] = n2
+            stack[top, 2] = 0
+        else:
+            top -= 1
+    return 0
+
+
+@numba.njit(fastmath=False)
+def potri_upper(a, n):
+    """Inverse from the Cholesky factor as reference LAPACK's dpotri for n < 64: dtrti2 (inv(U),
+    upper, non-unit, with dtrmv and dscal) then dlauu2 (inv(U) inv(U)^T, with ddot and dgemv), in their
+    operation order.  Upper triangle of ``a`` in, upper triangle of the inverse out.  Returns info
+    (k > 0: U[k-1, k-1] is zero)."""
+    for i in range(n):
+        if a[i, i] == 0.0:
+            return i + 1
+    # dtrti2
+    for j in range(n):
+        a[j, j] = 1.0 / a[j, j]
+        ajj = -a[j, j]
+        # dtrmv('U', 'N', 'N', j, A, x = A[0:j, j])
+        for j2 in range(j):
+            if a[j2, j] != 0.0:
+                temp = a[j2, j]
+                for i in range(j2):
+                    a[i, j] = a[i, j] + temp * a[i, j2]
+                a[j2, j] = a[j2, j] * a[j2, j2]
+        for i in range(j):
+            a[i, j] = ajj * a[i, j]
+    # dlauu2
+    for i in range(n):
+        aii = a[i, i]
+        if i < n - 1:
+            dot = 0.0
+            for k in range(i, n):
+                dot = dot + a[i, k] * a[i, k]
+            a[i, i] = dot
+            # dgemv('N', i, n-i-1, 1, A[0:i, i+1:n], x = A[i, i+1:n], beta = aii, y = A[0:i, i])
+            if i > 0:
+                if aii != 1.0:
+                    for r in range(i):
+                        a[r, i] = aii * a[r, i]
+                for jj in range(i + 1, n):
+                    temp = 1.0 * a[i, jj]
+                    for r in range(i):
+                        a[r, i] = a[r, i] + temp * a[r, jj]
+        else:
+            for r in range(i + 1):
+                a[r, i] = aii * a[r, i]
+    return 0
+
+
+@kernel("int64(int64, float64[:, ::1], float64[::1], float64[::1], int64, int64, int64[::1], int32[::1], "
+        "int64[::1], int32[::1], float64, float64, int64, int64, int32[::1], float64[:, ::1], "
+        "float64[:, :, ::1], float64[::1], int32[::1])")
+def _rk_coefficients(kernel_id, x, rho, mass, nlocal, nall, start, nbr, start2, nbr2, h, pre_w, dim, zmin,
+                     coord, mom, cmat, c0, corrected):
+    hsq = h * h
+    hinv = 1.0 / h
+    hsqinv = hinv * hinv
+    order = 0
+    mdim = 1
+    if kernel_id == RK1:
+        order = 1
+        mdim = cmat.shape[2]
+    elif kernel_id == RK2:
+        order = 2
+        mdim = cmat.shape[2]
+    ntri = mdim * (mdim + 1) // 2
+    hb = np.zeros(MDIM_MAX)
+    hbj = np.zeros(MDIM_MAX)
+    for i in range(nall):
+        for k in range(ntri):
+            mom[i, k] = 0.0
+    for i in range(nlocal):
+        vi = mass[i] / rho[i]
+        for kk in range(start[i], start[i + 1]):
+            j = nbr[kk]
+            d0 = x[i, 0] - x[j, 0]
+            d1 = x[i, 1] - x[j, 1]
+            d2 = x[i, 2] - x[j, 2]
+            rsq = d0 * d0 + d1 * d1 + d2 * d2
+            if rsq < hsq:
+                w = w_quintic(math.sqrt(rsq), h, pre_w)
+                vj = mass[j] / rho[j]
+                if order == 0:
+                    mom[i, 0] += w * vj
+                    mom[j, 0] += w * vi
+                else:
+                    _basis(hb, order, dim, d0, d1, d2, hinv, hsqinv)
+                    _moment_add(mom, i, hb, mdim, w, vj)
+                    _basis(hbj, order, dim, -d0, -d1, -d2, hinv, hsqinv)
+                    _moment_add(mom, j, hbj, mdim, w, vi)
+        for kk in range(start2[i], start2[i + 1]):
+            j = nbr2[kk]
+            d0 = x[i, 0] - x[j, 0]
+            d1 = x[i, 1] - x[j, 1]
+            d2 = x[i, 2] - x[j, 2]
+            rsq = d0 * d0 + d1 * d1 + d2 * d2
+            if rsq < hsq:
+                w = w_quintic(math.sqrt(rsq), h, pre_w)
+                vj = mass[j] / rho[j]
+                if order == 0:
+                    mom[i, 0] += w * vj
+                else:
+                    _basis(hb, order, dim, d0, d1, d2, hinv, hsqinv)
+                    _moment_add(mom, i, hb, mdim, w, vj)
+    nfail = 0
+    a = np.zeros((mdim, mdim))
+    for i in range(nlocal):
+        corrected[i] = 0
+        if coord[i] < zmin:
+            continue
+        if order == 0:
+            if mom[i, 0] > 0.0:
+                c0[i] = 1.0 / mom[i, 0]
+                corrected[i] = 1
+            else:
+                nfail += 1
+            continue
+        k = 0
+        for p in range(mdim):
+            for q in range(p, mdim):
+                a[p, q] = mom[i, k]
+                k += 1
+        if potrf_upper(a, mdim) != 0 or potri_upper(a, mdim) != 0:
+            nfail += 1
+            continue
+        for p in range(mdim):
+            for q in range(p + 1, mdim):
+                a[q, p] = a[p, q]
+        for p in range(mdim):
+            cmat[i, 0, p] = a[p, 0]
+            for b in range(dim):
+                cmat[i, 1 + b, p] = -a[p, b + 1] * hinv
+                if order == 2:
+                    cmat[i, 1 + dim + b, p] = a[p, b + 1 + dim] * hsqinv
+        corrected[i] = 1
+    return nfail
+
+
+def rk_coefficients(*, kernel_id, x, rho, mass, nlocal, start, nbr, start2, nbr2, h, dim, zmin, coord,
+                    cmat, c0, corrected, work=None):
+    """Fill the RK0 (``c0``) or RK1/RK2 (``cmat``) corrections of the owned rows; returns the number of
+    owned atoms with coordination >= zmin whose moment matrix could not be factorised (the caller
+    warns, like LAMMPS's "Failed DPOTRF2 decomposition").
+
+    ``x`` (nall, 3), ``rho`` (nall,) mass density, ``mass`` (nall,) per-atom mass: all rows, ghosts
+    included (V_j of a ghost neighbour).  ``coord`` (nlocal,) coordination (``surface.coordination``),
+    ``zmin`` the fix rheo threshold, ``h`` the kernel cutoff, ``dim`` 2 or 3.  Outputs for rows
+    ``[0, nlocal)``: ``cmat`` (nall, ncor, mdim) of :func:`rk_shape` (RK1/RK2; pass a (1, 1, 1) array
+    for RK0), ``c0`` (nall,) 1/length^0 (RK0; any length-1 array otherwise), ``corrected`` (nall,)
+    int32, 1 where atom i uses its corrections.  Ghost rows are not touched: forward them before a
+    pair pass.  ``work`` is an optional (nall, mdim(mdim+1)/2) float64 scratch array.
+    """
+    if kernel_id not in (RK0, RK1, RK2):
+        raise ValueError("rk_coefficients: kernel id %d has no corrections" % kernel_id)
+    nall = x.shape[0]
+    mdim = 1 if kernel_id == RK0 else rk_shape(kernel_id, dim)[1]
+    ntri = mdim * (mdim + 1) // 2
+    if kernel_id != RK0 and cmat.shape[1:] != rk_shape(kernel_id, dim):
+        raise ValueError("rk_coefficients: cmat must have shape (nall, %d, %d)" % rk_shape(kernel_id, dim))
+    if work is None or work.shape[0] < nall or work.shape[1] < ntri:
+        work = np.zeros((nall, ntri))
+    pre_w = prefactors(QUINTIC, h, dim)[0]
+    return _rk_coefficients(kernel_id, x, rho, mass, nlocal, nall, start, nbr, start2, nbr2, float(h), pre_w,
+                            dim, zmin, coord, work, cmat, c0, corrected)
+
+
+@numba.njit(inline="always", fastmath=False)
+def _cdot(cmat, i, row, hb, mdim):
+    """sum_b C_i[row][b] H_b from 0.0, in LAMMPS's order."""
+    s = 0.0
+    for b in range(mdim):
+        s += cmat[i, row, b] * hb[b]
+    return s
+
+
+@numba.njit(inline="always", fastmath=False)
+def pair_dw(kernel_id, i, j, d0, d1, d2, r, h, pre_w, pre_wp, dim, cmat, c0, corrected, hb):
+    """(wp, dWij_x, dWij_y, dWij_z, dWji_x, dWji_y, dWji_z) of the pair (i, j), dx = (d0, d1, d2) = x_i - x_j,
+    r = |dx| > 0.
+
+    wp is the uncorrected W'(r) of the kernel.  The plain gradient is ``dx * (W'/r)`` (and its
+    negative for ji), as LAMMPS evaluates it.  RK0: a corrected side is scaled by its C0.  RK1/RK2: a
+    corrected side is ``W(r) * sum_b C[1+a][b] H_b(+-dx)`` (RHEO_SPEC 3.2 step 6), an uncorrected side
+    keeps the plain gradient (P3).  ``cmat``/``c0``/``corrected`` must hold ghost rows too; for
+    QUINTIC and WENDLAND_C4 they are not read.  ``hb`` is a scratch array of length >= 10.
+    """
+    wp = wp_of(kernel_id, r, h, pre_wp)
+    wprinv = wp / r
+    a0 = d0 * wprinv
+    a1 = d1 * wprinv
+    a2 = d2 * wprinv
+    b0 = -d0 * wprinv
+    b1 = -d1 * wprinv
+    b2 = -d2 * wprinv
+    if kernel_id == RK0:
+        if corrected[i]:
+            c = c0[i]
+            a0 = c * a0
+            a1 = c * a1
+            a2 = c * a2
+        if corrected[j]:
+            c = c0[j]
+            b0 = c * b0
+            b1 = c * b1
+            b2 = c * b2
+    elif kernel_id == RK1 or kernel_id == RK2:
+        order = 1 if kernel_id == RK1 else 2
+        mdim = cmat.shape[2]
+        hinv = 1.0 / h
+        hsqinv = hinv * hinv
+        if corrected[i] or corrected[j]:
+            w = w_quintic(r, h, pre_w)
+            if corrected[i]:
+                _basis(hb, order, dim, d0, d1, d2, hinv, hsqinv)
+                a0 = _cdot(cmat, i, 1, hb, mdim) * w
+                a1 = _cdot(cmat, i, 2, hb, mdim) * w
+                a2 = _cdot(cmat, i, 3, hb, mdim) * w if dim == 3 else 0.0
+            if corrected[j]:
+                _basis(hb, order, dim, -d0, -d1, -d2, hinv, hsqinv)
+                b0 = _cdot(cmat, j, 1, hb, mdim) * w
+                b1 = _cdot(cmat, j, 2, hb, mdim) * w
+                b2 = _cdot(cmat, j, 3, hb, mdim) * w if dim == 3 else 0.0
+    return wp, a0, a1, a2, b0, b1, b2
+
+
+class KernelCorrections:
+    """The per-atom correction arrays a pair pass reads (all rows, ghosts forwarded): ``kernel_id``,
+    ``cmat`` (nall, ncor, mdim), ``c0`` (nall,), ``corrected`` (nall,) int32.  :meth:`none` gives the
+    dummies for QUINTIC and WENDLAND_C4."""
+
+    __slots__ = ("kernel_id", "cmat", "c0", "corrected")
+
+    def __init__(self, *, kernel_id, cmat, c0, corrected):
+        self.kernel_id = kernel_id
+        self.cmat = cmat
+        self.c0 = c0
+        self.corrected = corrected
+
+    @classmethod
+    def none(cls, kernel_id):
+        if kernel_id not in (QUINTIC, WENDLAND_C4):
+            raise ValueError("KernelCorrections.none: kernel id %d needs corrections" % kernel_id)
+        return cls(kernel_id=kernel_id, cmat=np.zeros((1, 1, 1)), c0=np.zeros(1),
+                   corrected=np.zeros(1, dtype=np.int32))
+
+    @classmethod
+    def allocate(cls, kernel_id, nall, dim):
+        """Zeroed arrays for ``nall`` rows (nothing corrected yet)."""
+        if kernel_id in (QUINTIC, WENDLAND_C4):
+            return cls.none(kernel_id)
+        shape = (nall, 1, 1) if kernel_id == RK0 else (nall,) + rk_shape(kernel_id, dim)
+        return cls(kernel_id=kernel_id, cmat=np.zeros(shape), c0=np.zeros(nall),
+                   corrected=np.zeros(nall, dtype=np.int32))
