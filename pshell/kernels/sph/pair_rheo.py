@@ -27,9 +27,19 @@ Per pair (dx = x_i - x_j, r < h; fluid = not ``status & PHASECHECK``):
   mean, ``q = 2 alpha_ave (T_i - T_j)/r^2``, ``heatflow_i += (dx.dW_ij) q V_j``,
   ``heatflow_j += (dx.dW_ji) q V_i`` (units of T per time; see decision P2).
 
-Virial: each owned end adds ``1/2 (x_end - x_other) (x) f_end`` of the pair (xx, yy, zz, xy, xz, yz),
-the per-end split LAMMPS's ev_tally_xyz makes with newton off; summed over ranks it is
-``sum_pairs sum_ends``, with no double counting.  Interface reconstruction (3.11) is not handled here.
+Virial (6 components xx, yy, zz, xy, xz, yz; energy units), two forms, both cheap:
+
+- ``virial``: each end adds ``1/2 (x_end - x_other) (x) f_end`` of the pair (owned ends only, so a
+  sum over ranks counts every end once and is rank independent).  For equal and opposite forces it is
+  the usual ``sum_pairs dx (x) f_i``.
+- ``virial_lammps``: what LAMMPS 22Jul2025u4 tallies (two ev_tally_xyz calls, ``(dx, f_i)`` and
+  ``(-dx, -f_j)``, newton off): ``dx (x) (f_i + f_j)`` for a pair of two owned atoms, ``1/2 dx (x) f_i``
+  for the owned end of an owned-ghost pair.  It is the residual of the non-conservative law and
+  changes sign with the pair's orientation (i = the lower LAMMPS local index), so it matches LAMMPS's
+  ``thermo press`` only when the half list is oriented as LAMMPS's (1 rank, its atom order; measured
+  exact on tests/data/sph_lammps); it is 0 with ``conservative yes``.
+
+Interface reconstruction (3.11) is not handled here.
 """
 
 import math
@@ -165,6 +175,21 @@ def _pair_rheo(kernel_id, x, v, rho, mass, type_, status, pressure, viscosity, r
                         virial[4] += 0.5 * d0 * fi2
                         virial[5] += 0.5 * d1 * fi2
                         if both and j < nlocal:
+                            # LAMMPS (second ev_tally_xyz with -dx and -f_j): dx (x) f_j in slots 6..11
+                            virial[6] += d0 * fi0 + d0 * fj0
+                            virial[7] += d1 * fi1 + d1 * fj1
+                            virial[8] += d2 * fi2 + d2 * fj2
+                            virial[9] += d0 * fi1 + d0 * fj1
+                            virial[10] += d0 * fi2 + d0 * fj2
+                            virial[11] += d1 * fi2 + d1 * fj2
+                        else:
+                            virial[6] += 0.5 * d0 * fi0
+                            virial[7] += 0.5 * d1 * fi1
+                            virial[8] += 0.5 * d2 * fi2
+                            virial[9] += 0.5 * d0 * fi1
+                            virial[10] += 0.5 * d0 * fi2
+                            virial[11] += 0.5 * d1 * fi2
+                        if both and j < nlocal:
                             virial[0] -= 0.5 * d0 * fj0
                             virial[1] -= 0.5 * d1 * fj1
                             virial[2] -= 0.5 * d2 * fj2
@@ -197,7 +222,7 @@ _NONE2 = np.zeros((1, 1))
 def pair_rheo(*, corrections, x, v, rho, mass, type, status, pressure, viscosity, rho0, csq, gradv, gradr,
               nlocal, start, nbr, start2, nbr2, h, dim, f, drho, artificial_visc=None, rho_damp=None,
               harmonic_means=False, conservative=False, csq_atom=None, temperature=None, conductivity=None,
-              cv=None, heatflow=None, virial=None):
+              cv=None, heatflow=None, virial=None, virial_lammps=None):
     """Add pair rheo's forces to ``f`` (nall, 3), its rho/damp rates to ``drho`` (nall,) and, with the
     thermal arrays, its conduction to ``heatflow`` (nall,); complete for the owned rows.
 
@@ -209,8 +234,8 @@ def pair_rheo(*, corrections, x, v, rho, mass, type, status, pressure, viscosity
     (nall,) per-atom c^2 replacing ``csq`` for the sound speed (rheo/pressure ideal/gas);
     ``gradv`` (nall, dim*dim), ``gradr`` (nall, dim) from :func:`pshell.kernels.sph.gradients.gradients`;
     ``artificial_visc`` zeta and ``rho_damp`` xi (None: off); ``temperature``, ``conductivity`` (kappa),
-    ``cv`` (nall,) and ``heatflow`` together for conduction; ``virial`` (6,) to add this rank's
-    virial (energy units: sum of dx f) to.  ``h`` the cutoff (length), ``dim`` 2 or 3.
+    ``cv`` (nall,) and ``heatflow`` together for conduction; ``virial`` and ``virial_lammps`` (6,) to
+    add this rank's virial of either form (module doc) to.  ``h`` the cutoff (length), ``dim`` 2 or 3.
     """
     thermal = (temperature, conductivity, cv, heatflow)
     if any(a is None for a in thermal) and not all(a is None for a in thermal):
@@ -220,6 +245,8 @@ def pair_rheo(*, corrections, x, v, rho, mass, type, status, pressure, viscosity
     do_thermal = heatflow is not None
     cs_type = np.sqrt(np.asarray(csq, dtype=np.float64))
     lap = 1 if k in (RK1, RK2) else 0
+    want_virial = virial is not None or virial_lammps is not None
+    vir = np.zeros(12)
     _pair_rheo(k, x, v, rho, mass, type, status, pressure, viscosity, np.asarray(rho0, dtype=np.float64), cs_type,
                csq_atom if csq_atom is not None else _NONE1, csq_atom is not None, gradv, gradr, nlocal,
                x.shape[0], start, nbr, start2, nbr2, float(h), pre_w, pre_wp, dim, corrections.cmat,
@@ -228,4 +255,8 @@ def pair_rheo(*, corrections, x, v, rho, mass, type, status, pressure, viscosity
                bool(conservative), lap, do_thermal,
                temperature if do_thermal else _NONE1, conductivity if do_thermal else _NONE1,
                cv if do_thermal else _NONE1, f, drho, heatflow if do_thermal else _NONE1,
-               virial is not None, virial if virial is not None else np.zeros(6))
+               want_virial, vir)
+    if virial is not None:
+        virial += vir[:6]
+    if virial_lammps is not None:
+        virial_lammps += vir[6:]
