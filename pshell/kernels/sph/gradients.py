@@ -44,6 +44,9 @@ def _gradients(kernel_id, x, v, rho, mass, energy, viscosity, nlocal, nall, star
                 gradn[i, a] = 0.0
     for i in range(nlocal):
         voli = mass[i] / rho[i]
+        # the owned row's sums in registers, stored once after its pairs
+        g00 = g01 = g02 = g10 = g11 = g12 = g20 = g21 = g22 = 0.0
+        r0 = r1 = r2 = e0 = e1 = e2 = n0 = n1 = n2 = 0.0
         for pas in range(2):
             if pas == 0:
                 k0 = start[i]
@@ -67,52 +70,99 @@ def _gradients(kernel_id, x, v, rho, mass, energy, viscosity, nlocal, nall, star
                 dv1 = v[i, 1] - v[j, 1]
                 dv2 = v[i, 2] - v[j, 2]
                 drho = rho[i] - rho[j]
-                for a in range(dim):
-                    dva = dv0 if a == 0 else (dv1 if a == 1 else dv2)
-                    gradv[i, a * dim + 0] -= dva * volj * wi0
-                    gradv[i, a * dim + 1] -= dva * volj * wi1
-                    if dim == 3:
-                        gradv[i, a * dim + 2] -= dva * volj * wi2
-                gradr[i, 0] -= drho * volj * wi0
-                gradr[i, 1] -= drho * volj * wi1
+                s0 = dv0 * volj
+                s1 = dv1 * volj
+                g00 -= s0 * wi0
+                g01 -= s0 * wi1
+                g10 -= s1 * wi0
+                g11 -= s1 * wi1
+                sr = drho * volj
+                r0 -= sr * wi0
+                r1 -= sr * wi1
                 if dim == 3:
-                    gradr[i, 2] -= drho * volj * wi2
+                    s2 = dv2 * volj
+                    g02 -= s0 * wi2
+                    g12 -= s1 * wi2
+                    g20 -= s2 * wi0
+                    g21 -= s2 * wi1
+                    g22 -= s2 * wi2
+                    r2 -= sr * wi2
                 if do_e:
-                    de = energy[i] - energy[j]
-                    grade[i, 0] -= de * volj * wi0
-                    grade[i, 1] -= de * volj * wi1
-                    if dim == 3:
-                        grade[i, 2] -= de * volj * wi2
+                    se = (energy[i] - energy[j]) * volj
+                    e0 -= se * wi0
+                    e1 -= se * wi1
+                    e2 -= se * wi2
                 if do_n:
-                    dn = viscosity[i] - viscosity[j]
-                    gradn[i, 0] -= dn * volj * wi0
-                    gradn[i, 1] -= dn * volj * wi1
-                    if dim == 3:
-                        gradn[i, 2] -= dn * volj * wi2
+                    sn = (viscosity[i] - viscosity[j]) * volj
+                    n0 -= sn * wi0
+                    n1 -= sn * wi1
+                    n2 -= sn * wi2
                 if pas == 1:
                     continue
-                for a in range(dim):
-                    dva = dv0 if a == 0 else (dv1 if a == 1 else dv2)
-                    gradv[j, a * dim + 0] += dva * voli * wj0
-                    gradv[j, a * dim + 1] += dva * voli * wj1
-                    if dim == 3:
-                        gradv[j, a * dim + 2] += dva * voli * wj2
-                gradr[j, 0] += drho * voli * wj0
-                gradr[j, 1] += drho * voli * wj1
+                t0 = dv0 * voli
+                t1 = dv1 * voli
+                if dim == 2:
+                    gradv[j, 0] += t0 * wj0
+                    gradv[j, 1] += t0 * wj1
+                    gradv[j, 2] += t1 * wj0
+                    gradv[j, 3] += t1 * wj1
+                else:
+                    t2 = dv2 * voli
+                    gradv[j, 0] += t0 * wj0
+                    gradv[j, 1] += t0 * wj1
+                    gradv[j, 2] += t0 * wj2
+                    gradv[j, 3] += t1 * wj0
+                    gradv[j, 4] += t1 * wj1
+                    gradv[j, 5] += t1 * wj2
+                    gradv[j, 6] += t2 * wj0
+                    gradv[j, 7] += t2 * wj1
+                    gradv[j, 8] += t2 * wj2
+                tr = drho * voli
+                gradr[j, 0] += tr * wj0
+                gradr[j, 1] += tr * wj1
                 if dim == 3:
-                    gradr[j, 2] += drho * voli * wj2
+                    gradr[j, 2] += tr * wj2
                 if do_e:
-                    de = energy[i] - energy[j]
-                    grade[j, 0] += de * voli * wj0
-                    grade[j, 1] += de * voli * wj1
+                    te = (energy[i] - energy[j]) * voli
+                    grade[j, 0] += te * wj0
+                    grade[j, 1] += te * wj1
                     if dim == 3:
-                        grade[j, 2] += de * voli * wj2
+                        grade[j, 2] += te * wj2
                 if do_n:
-                    dn = viscosity[i] - viscosity[j]
-                    gradn[j, 0] += dn * voli * wj0
-                    gradn[j, 1] += dn * voli * wj1
+                    tn = (viscosity[i] - viscosity[j]) * voli
+                    gradn[j, 0] += tn * wj0
+                    gradn[j, 1] += tn * wj1
                     if dim == 3:
-                        gradn[j, 2] += dn * voli * wj2
+                        gradn[j, 2] += tn * wj2
+        if dim == 2:
+            gradv[i, 0] += g00
+            gradv[i, 1] += g01
+            gradv[i, 2] += g10
+            gradv[i, 3] += g11
+        else:
+            gradv[i, 0] += g00
+            gradv[i, 1] += g01
+            gradv[i, 2] += g02
+            gradv[i, 3] += g10
+            gradv[i, 4] += g11
+            gradv[i, 5] += g12
+            gradv[i, 6] += g20
+            gradv[i, 7] += g21
+            gradv[i, 8] += g22
+        gradr[i, 0] += r0
+        gradr[i, 1] += r1
+        if dim == 3:
+            gradr[i, 2] += r2
+        if do_e:
+            grade[i, 0] += e0
+            grade[i, 1] += e1
+            if dim == 3:
+                grade[i, 2] += e2
+        if do_n:
+            gradn[i, 0] += n0
+            gradn[i, 1] += n1
+            if dim == 3:
+                gradn[i, 2] += n2
 
 
 _NONE1 = np.zeros(1)
