@@ -352,3 +352,27 @@ def test_complement_list_gives_the_single_list_sums(dim, kern):
     rs2 = np.zeros(n)
     density.rho_sum(kernel_id=KID[kern], x=x, mass=mass, nlocal=no, h=H, dim=dim, self_mass=False, rho=rs2, **kw)
     np.testing.assert_allclose(rs2[:no], rs[perm][:no], rtol=1e-14)
+
+
+@pytest.mark.parametrize("kern", [ref.RK0, ref.RK1, ref.RK2])
+def test_uncorrected_side_uses_plain_gradient(kern):
+    # P3: with zmin at the median coordination about half the atoms are uncorrected; their side of a
+    # pair takes dx W'/r, the other side its corrections
+    x, v, rho, mass, lists, _ = setup_cloud(2, ref.QUINTIC)
+    n = len(x)
+    coord = np.zeros(n, np.int32)
+    coordination(x, n, n, *lists, H, coord)
+    zmin = int(np.median(coord))
+    corr = rk.KernelCorrections.allocate(KID[kern], n, 2)
+    rk.rk_coefficients(kernel_id=KID[kern], x=x, rho=rho, mass=mass, nlocal=n, h=H, dim=2, zmin=zmin, coord=coord,
+                       cmat=corr.cmat, c0=corr.c0, corrected=corr.corrected, **lists_kw(lists))
+    assert 0 < corr.corrected.sum() < n
+    C, C0, ok, _ = ref.corrections(kern, x, mass / rho, H, 2, zmin)
+    assert np.array_equal(ok, corr.corrected == 1)
+    gv_r, gr_r, _ = ref.grad(kern, x, v, rho, mass, H, 2, corr.cmat if kern != ref.RK0 else C, C0, ok)
+    gv = np.zeros((n, 4))
+    gr = np.zeros((n, 2))
+    gradients.gradients(corrections=corr, x=x, v=v, rho=rho, mass=mass, nlocal=n, h=H, dim=2, gradv=gv, gradr=gr,
+                        **lists_kw(lists))
+    assert np.abs(gv - gv_r).max() <= 1e-14 * np.abs(gv_r).max()      # reassociation only
+    assert np.abs(gr - gr_r).max() <= 1e-14 * np.abs(gr_r).max()

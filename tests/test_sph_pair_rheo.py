@@ -260,3 +260,16 @@ def test_against_lammps_run0(name):
     # thermo press's pair virial (compute pressure NULL virial times the 2D box area)
     want = np.array(c["pvirial_xx_yy_xy"]) * c["box_area"]
     close(vl[[0, 1, 3]], want, 1e-12)            # LAMMPS prints 17 digits of a small residual of larger terms
+
+
+def test_per_atom_sound_speed():
+    # rheo/pressure ideal/gas: c^2 per atom replaces the per-type value in cs_ave = (c_i + c_j)/2
+    s = scene(2, ref.QUINTIC)
+    csq_atom = np.random.default_rng(9).uniform(0.5, 2.0, s["n"])
+    f, _, _, _ = run_kernel(s, artificial_visc=0.9, csq_atom=csq_atom)
+    C, C0, ok, _ = ref.corrections(ref.QUINTIC, s["x"], s["mass"] / s["rho"], H, 2, 4)
+    F = ref.pair(ref.QUINTIC, s["x"], s["v"], s["rho"], s["mass"], s["types"], s["status"], s["P"], s["eta"],
+                 s["rho0"], np.sqrt(csq_atom), s["gv"], s["gr"], H, 2, C, C0, ok, av=0.9)[0]
+    close(f, F, 1e-14)                                   # reassociation only
+    f2, _, _, _ = run_kernel(s, artificial_visc=0.9)
+    assert np.abs(f2 - F).max() > 1e-6 * np.abs(F).max()  # the per-atom values are used
