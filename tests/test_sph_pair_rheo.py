@@ -14,7 +14,7 @@ import sph_reference as ref
 from pshell.kernels import neighbor as kneigh
 from pshell.kernels.sph import density, gradients, pair_rheo, rk, smoothing as S
 from pshell.kernels.surface import coordination
-from test_sph_kernels import H, KID, lists_kw, setup_cloud, split_with_ghosts
+from test_sph_kernels import H, lists_kw, setup_cloud, split_with_ghosts
 
 DATA = os.path.join(os.path.dirname(__file__), "data", "sph_lammps", "sph_run0.json")
 
@@ -73,7 +73,8 @@ def close(got, want, rtol):
     assert np.abs(got - want).max() <= rtol * np.abs(want).max(), np.abs(got - want).max() / np.abs(want).max()
 
 
-OPTIONS = [dict(), dict(artificial_visc=0.7, rho_damp=0.3), dict(artificial_visc=0.7, rho_damp=0.3, harmonic_means=True),
+OPTIONS = [dict(), dict(artificial_visc=0.7, rho_damp=0.3),
+           dict(artificial_visc=0.7, rho_damp=0.3, harmonic_means=True),
            dict(rho_damp=0.2, conservative=True, artificial_visc=0.4)]
 
 
@@ -212,7 +213,8 @@ def test_against_lammps_run0(name):
     for i in range(n):
         nb += [j for j in range(n) if pos[j] > pos[i]]
         start[i + 1] = len(nb)
-    lists = dict(start=start, nbr=np.array(nb, np.int32), start2=np.zeros(n + 1, np.int64), nbr2=np.zeros(1, np.int32))
+    lists = dict(start=start, nbr=np.array(nb, np.int32), start2=np.zeros(n + 1, np.int64),
+                 nbr2=np.zeros(1, np.int32))
     kname, zmin = c["fix"].split()[:2]
     kid = S.KERNEL_IDS[kname]
     if "rho/sum" in c["fix"]:

@@ -282,9 +282,10 @@ def rk_coefficients(*, kernel_id, x, rho, mass, nlocal, start, nbr, start2, nbr2
     included (V_j of a ghost neighbour).  ``coord`` (nlocal,) coordination (``surface.coordination``),
     ``zmin`` the fix rheo threshold, ``h`` the kernel cutoff, ``dim`` 2 or 3.  Outputs for rows
     ``[0, nlocal)``: ``cmat`` (nall, ncor, mdim) of :func:`rk_shape` (RK1/RK2; pass a (1, 1, 1) array
-    for RK0), ``c0`` (nall,) 1/length^0 (RK0; any length-1 array otherwise), ``corrected`` (nall,)
-    int32, 1 where atom i uses its corrections.  Ghost rows are not touched: forward them before a
-    pair pass.  ``work`` is an optional (nall, mdim(mdim+1)/2) float64 scratch array.
+    for RK0; row 0 dimensionless, rows 1..dim in 1/length, RK2's rows dim+1..2dim in 1/length^2),
+    ``c0`` (nall,) dimensionless (RK0; any length-1 array otherwise), ``corrected`` (nall,) int32, 1
+    where atom i uses its corrections.  :class:`KernelCorrections` allocates all three.  Ghost rows are
+    not touched: forward them before a pair pass.  ``work`` is an optional (nall, mdim(mdim+1)/2) float64 scratch array.
     """
     if kernel_id not in (RK0, RK1, RK2):
         raise ValueError("rk_coefficients: kernel id %d has no corrections" % kernel_id)
