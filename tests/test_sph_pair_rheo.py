@@ -1,6 +1,6 @@
 """pair_style rheo kernel (pshell/kernels/sph/pair_rheo.py): forces, drho, heatflow and virial.
 
-References: the independent formulas of tests/sph_reference.py (RHEO_SPEC 3.7, 3.4, 3.12, P1), and
+References: the independent formulas of tests/sph_kernel_reference.py (RHEO_SPEC 3.7, 3.4, 3.12, P1), and
 LAMMPS 22Jul2025u4 `run 0` dumps in tests/data/sph_lammps/sph_run0.json (made by make_ref.py there).
 """
 
@@ -10,7 +10,7 @@ import os
 import numpy as np
 import pytest
 
-import sph_reference as ref
+import sph_kernel_reference as ref
 from pshell.kernels import neighbor as kneigh
 from pshell.kernels.sph import density, gradients, pair_rheo, rk, smoothing as S
 from pshell.kernels.surface import coordination
