@@ -27,10 +27,13 @@ from .errors import DeckError, PshellError
 PER_ATOM = {
     "id": ("tag", "-"), "type": ("type", "-"), "mask": ("mask", "-"), "x": ("x", "length"),
     "v": ("v", "length/time"), "f": ("f", "force"), "image": ("image", "box lengths"),
-    "mass": ("mass", "mass"), "phase": ("phase", "-"), "status": ("status", "-"),
+    "mass": ("mass", "mass"), "status": ("status", "-"),
     "coordination": ("coord", "-"), "rsurface": ("rsurface", "length"), "xref": ("xref", "length"),
+    "rho": ("rho", "mass/length^dim"), "drho": ("drho", "mass/length^dim/time"), "pressure": ("pressure", "pressure"),
+    "viscosity": ("viscosity", "viscosity"), "temperature": ("temperature", "temperature"),
+    "esph": ("esph", "energy"), "heatflow": ("heatflow", "energy/time"), "conductivity": ("conductivity", "-"),
 }
-WRITABLE = ("x", "v", "image", "mass", "phase")
+WRITABLE = ("x", "v", "image", "mass", "status", "rho", "esph")
 REFERENCE = re.compile(r"^([cfv])_([A-Za-z0-9_]+)(?:\[(\d+)\])?$")     # c_ID, c_ID[i], f_ID, f_ID[i], v_name
 
 # columns of the gathered bond table: (name, bond-table column, dtype)
@@ -183,10 +186,11 @@ class Simulation:
         of atoms owned by other ranks or of periodic images (positions shifted by a box length),
         as of the last step or list build, stale after a command that changed the state.  The view
         is valid until the next command or run (arrays may be reallocated).  Names: ``id type mask
-        x v f image mass phase status coordination rsurface xref``; ``x v f image xref`` are (n, 3),
+        x v f image mass status coordination rsurface xref rho drho pressure viscosity temperature esph
+        heatflow conductivity`` (those the scene has); ``x v f image xref`` are (n, 3),
         the others (n,)."""
         p = self.engine.particles
-        arr = getattr(p, _field(name))[:p.nall if ghosts else p.nlocal]
+        arr = getattr(p, _field(name, p))[:p.nall if ghosts else p.nlocal]
         view = arr.view()
         view.flags.writeable = False
         return view
@@ -200,7 +204,7 @@ class Simulation:
                 a["x"][:, 0] += 0.1            # owned rows only
                 a["v"][a["id"] == 7] = 0.0
 
-        ``a[name]`` is the view of rows ``[0, nlocal)``; ``x v image mass phase`` are writable, the
+        ``a[name]`` is the view of rows ``[0, nlocal)``; ``x v image mass status rho esph`` are writable, the
         others read-only (change types with the ``set`` command, which also sets the mass).  On leaving
         the block, ghosts, neighbour lists and forces are marked stale, so the next run rebuilds
         them and recomputes forces from the new state (as after a ``set`` command)."""
@@ -209,7 +213,7 @@ class Simulation:
 
         class Owned(dict):
             def __missing__(self, name):
-                view = getattr(p, _field(name))[:p.nlocal].view()
+                view = getattr(p, _field(name, p))[:p.nlocal].view()
                 view.flags.writeable = name in WRITABLE
                 self[name] = view
                 return view
@@ -227,7 +231,7 @@ class Simulation:
         ``rheo/property/atom``), ``f_ID`` / ``f_ID[i]`` (a fix's per-atom values), ``v_name`` (an
         atom-style variable), evaluated now."""
         p = self.engine.particles
-        arr = self.peratom(name) if REFERENCE.match(name) else getattr(p, _field(name))[:p.nlocal]
+        arr = self.peratom(name) if REFERENCE.match(name) else getattr(p, _field(name, p))[:p.nlocal]
         rows = np.zeros(p.nlocal, dtype=[("id", np.int64), ("v", arr.dtype, arr.shape[1:])])
         rows["id"] = p.tag[:p.nlocal]
         rows["v"] = arr
@@ -273,13 +277,13 @@ class Simulation:
         return self.gather("id")
 
     def scatter(self, name, values):
-        """Set per-atom array ``name`` (one of ``x v image mass phase``) of every atom from ``values``
+        """Set per-atom array ``name`` (one of ``x v image mass status rho esph`` the scene has) of every atom from ``values``
         given on rank 0 in the order of :meth:`gather` (sorted by atom id; ignored on other ranks).
         Collective; marks the state as changed, as :meth:`local_arrays` does."""
         if name not in WRITABLE:
             raise DeckError(f"scatter: '{name}' cannot be set (settable: {', '.join(WRITABLE)})")
         sim, p = self.engine, self.engine.particles
-        field = getattr(p, _field(name))
+        field = getattr(p, _field(name, p))
         ids = self.gather("id")
         message = None
         if self.par.is_root:
@@ -380,11 +384,16 @@ class Simulation:
         return False
 
 
-def _field(name):
-    """Particle-store attribute of per-atom array ``name``; a DeckError naming the choices otherwise."""
+def _field(name, p):
+    """Particle-store attribute of per-atom array ``name``; a DeckError naming the choices otherwise
+    (also for an array this scene's atom style and fixes do not have)."""
     if name not in PER_ATOM:
         raise DeckError(f"unknown per-atom array '{name}' (expected {', '.join(PER_ATOM)})")
-    return PER_ATOM[name][0]
+    field = PER_ATOM[name][0]
+    if not p.has(field):
+        raise DeckError(f"per-atom array '{name}' does not exist in this scene (its atom style or fixes do not "
+                        f"have it)")
+    return field
 
 
 def _log_layout(records, dtype):

@@ -500,11 +500,11 @@ class Simulation:
         self.reverse_forces(tick)
 
     def apply_force_styles(self, tick=True):
-        """Zero forces and the energy/virial tally, apply the pair and bond styles (rank-local, with
+        """Zero forces (and the other ``clear`` fields) and the energy/virial tally, apply the pair and bond styles (rank-local, with
         point-to-point messages inside the styles); ``tick`` False at set-up (bond timers do not
         advance)."""
         p, t = self.particles, self.timers
-        p.f[:p.nall] = 0.0
+        p.force_clear()
         self.tally[:] = 0.0
         if self.pair is not None:
             t.start("pair")
@@ -565,7 +565,7 @@ class Simulation:
             self.bond_style.check_network(self)   # the timestep may have changed since the last build
         if not self.forces_valid:
             # a command such as velocity changed owned rows without a rebuild: refresh the ghosts
-            self.exchange.forward_xv()
+            self.exchange.forward(("x", "v"))
             self.passes.hooks["pre_force"].run_untimed()
             self.compute_forces(tick=False)
             self.passes.hooks["post_force"].run_untimed()

@@ -147,7 +147,7 @@ class Step:
     def forward_xv(self):
         t = self.sim.timers
         t.start("comm")
-        self.sim.exchange.forward_xv()
+        self.sim.exchange.forward(("x", "v"))
         t.stop("comm")
 
     def neighbor(self):

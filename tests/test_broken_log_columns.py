@@ -13,6 +13,7 @@ import pshell
 from conftest import serial_only
 from lammps_refs import run_deck
 from pshell.errors import DeckError
+from pshell.io import restart as rio
 from pshell.output import broken_log as bl
 from pshell.output.broken_log import read_log
 
@@ -147,7 +148,7 @@ def test_restart_of_a_newer_layout_is_refused(rundir):
     run_deck("a.in", {}, PAIR.replace("LOG", "x.h5").replace("run            1000", "run 5\nwrite_restart r.h5"))
     if COMM.Get_rank() == 0:
         with h5py.File("r.h5", "r+") as f:
-            f.attrs["version"] = 3
+            f.attrs["version"] = rio.VERSION + 1
     COMM.Barrier()
-    with pytest.raises(DeckError, match="layout version 3, newer than this pshell reads"):
+    with pytest.raises(DeckError, match=f"layout version {rio.VERSION + 1}, newer than this pshell reads"):
         run_deck("b.in", {}, "read_restart r.h5")

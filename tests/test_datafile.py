@@ -32,7 +32,7 @@ LAMMPS = find_lammps()
 
 PDTYPE = np.dtype([("tag", np.int64), ("type", np.int32), ("x", np.float64, (3,)), ("v", np.float64, (3,)),
                    ("image", np.int32, (3,)), ("mass", np.float64), ("phase", np.int32), ("status", np.int32),
-                   ("mask", np.int64), ("xref", np.float64, (3,))])
+                   ("mask", np.int64), ("xref", np.float64, (3,)), ("rho", np.float64), ("esph", np.float64)])
 
 
 def put(name, text):
@@ -44,9 +44,16 @@ def put(name, text):
 
 
 def particles(sim):
-    """All particles (every rank), sorted by tag."""
+    """All particles (every rank), sorted by tag; ``phase`` is ``status & 3`` (0 without a rheo style),
+    fields the style lacks are zero."""
     p = sim.particles
-    rows = sim.par.allgather_rows(p.pack(np.arange(p.nlocal), PDTYPE))
+    have = np.dtype([d for d in PDTYPE.descr if p.has(d[0])])
+    mine = p.pack(np.arange(p.nlocal), have)
+    out = np.zeros(len(mine), dtype=PDTYPE)
+    for name in have.names:
+        out[name] = mine[name]
+    out["phase"] = out["status"] & 3
+    rows = sim.par.allgather_rows(out)
     return rows[np.argsort(rows["tag"])]
 
 
@@ -206,12 +213,14 @@ bond_style rheo/shell t/form 0.05
 bond_coeff * 1.0 0.15 0.0"""
 
 
-@pytest.mark.parametrize("style", ["atomic", "bond", "rheo", "hybrid rheo bond"])
+@pytest.mark.parametrize("style", ["atomic", "bond", "rheo", "rheo/thermal", "hybrid rheo bond", "hybrid bond rheo",
+                                   "hybrid rheo/thermal bond", "hybrid bond rheo/thermal"])
 def test_round_trip(rundir, style):
     has_bonds = "bond" in style
     deck = ROUND_TRIP.format(style=style, zb="f" if "rheo" in style else "p",
                              bondtypes="bond/types 2" if has_bonds else "",
-                             phase="set group two rheo/status 1" if "rheo" in style else "",
+                             phase=("set group two rheo/status 1\nset atom 3 rheo/rho 2.25" if "rheo" in style
+                                    else "") + ("\nset atom 2 sph/e -0.75" if "thermal" in style else ""),
                              bonds=BONDS if has_bonds else "",
                              delete="delete_bonds two bond 1" if has_bonds else "")
     a = run_deck("in.write", {}, text=deck).sim
@@ -225,9 +234,14 @@ def test_round_trip(rundir, style):
     for field in ("tag", "type", "x", "v", "image", "mass", "phase"):
         assert np.array_equal(pa[field], pb[field]), field
     assert np.any(pa["image"] != 0)                  # displace_atoms moved group two across the boundaries
-    assert np.array_equal(pb["xref"], pb["x"] + pb["image"] * b.box.prd)
+    if has_bonds:
+        assert np.array_equal(pb["xref"], pb["x"] + pb["image"] * b.box.prd)
     if "rheo" in style:
         assert np.array_equal(np.flatnonzero(pb["phase"]) + 1, [5, 6, 7, 8])
+        assert np.array_equal(pa["status"], pb["status"]) and np.array_equal(pa["rho"], pb["rho"])
+        assert pb["rho"].tolist() == [1.0] * 2 + [2.25] + [1.0] * (len(pb) - 3)   # create_atoms gives rho 1
+    if "thermal" in style:
+        assert pb["esph"].tolist() == [0.0, -0.75] + [0.0] * (len(pb) - 2)
     if not has_bonds:
         return
     with open("data.rt") as fh:          # rheo/shell coefficients: comments (LAMMPS could not read the section)

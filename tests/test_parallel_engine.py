@@ -27,7 +27,6 @@ from mpi4py import MPI
 import conftest
 from mpi_scripts import engine_checks as ec
 from mpi_scripts.pshell_logs import thermo_rows
-from pshell.state.particles import BORDER_DTYPE
 
 COMM = MPI.COMM_WORLD
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -96,7 +95,7 @@ def test_ghost_checker_detects_faults(fault):
         if fault == "moved_ghost":
             p.x[j] += 100.0
         else:
-            p.append_ghosts(p.pack(np.array([j]), BORDER_DTYPE))
+            p.append_ghosts(p.pack(np.array([j]), p.border_dtype))
     problems = ec.check_ghosts(sim)
     s.close()
     assert problems and any("missing" in m or "extra" in m for m in problems), problems

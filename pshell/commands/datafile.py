@@ -23,14 +23,12 @@ from ..deck import limits
 from ..deck.args import need, positive, to_int
 from ..errors import DeckError, NotImplementedInPshell
 from ..io import datafile as dio
-from ..state.atom_style import has_bonds, has_phase
+from ..state.fields import has_bonds
 from ..state.bonds import BOND_DTYPE
 from ..state.box import Box
-from ..state.particles import MIGRATE_DTYPE
 from . import command
 
-WRITE_DTYPE = np.dtype([("tag", np.int64), ("type", np.int32), ("x", np.float64, (3,)), ("v", np.float64, (3,)),
-                        ("image", np.int32, (3,)), ("phase", np.int32), ("status", np.int32)])
+WRITE_FIELDS = ("tag", "type", "x", "v", "image", "status", "rho", "esph")     # those the style has are written
 
 
 def _read_options(args):
@@ -139,10 +137,10 @@ def read_data(deck, args):
         groupbits |= sim.groups.create(gname)
 
     # rank 0 holds every row; distribute sends each to the rank owning its position
-    rows = np.zeros(0, dtype=MIGRATE_DTYPE)
+    rows = sim.particles.new_rows(0)
     brows = np.zeros(0, dtype=BOND_DTYPE)
     if df is not None:
-        rows = np.zeros(len(df.tag), dtype=MIGRATE_DTYPE)
+        rows = sim.particles.new_rows(len(df.tag))
         rows["tag"] = df.tag
         rows["type"] = df.type
         rows["mask"] = groupbits
@@ -150,10 +148,11 @@ def read_data(deck, args):
         rows["v"] = df.v
         rows["image"] = df.image
         rows["mass"] = sim.type_mass[df.type]
-        if has_phase(sim.atom_style):
-            rows["phase"] = df.status & dio.SOLID
-            rows["status"] = df.status
-        rows["xref"] = df.x + df.image * (hi - lo)
+        for name in ("status", "rho", "esph"):
+            if name in rows.dtype.names:
+                rows[name] = getattr(df, name)
+        if "xref" in rows.dtype.names:
+            rows["xref"] = df.x + df.image * (hi - lo)
         brows = np.zeros(len(df.bond_tag1), dtype=BOND_DTYPE)   # pending: r0 0, timer 0, not enabled
         brows["tag1"] = df.bond_tag1
         brows["tag2"] = df.bond_tag2
@@ -248,7 +247,8 @@ def write_data(deck, args):
             raise DeckError(f"write_data: unknown keyword '{kw}' (expected nocoeff, nofix, nolabelmap, pair ii|ij)")
     p, b, box = sim.particles, sim.bonds, sim.box
     n = p.nlocal
-    rows = p.pack(np.arange(n), WRITE_DTYPE)
+    rows = p.pack(np.arange(n), np.dtype([(f.name, f.dtype, f.shape) for name, f in p.fields.items()
+                                          if name in WRITE_FIELDS]))
     # positions wrapped into periodic dimensions on a copy (the run's own state is not touched)
     for d in range(3):
         if box.periodic[d]:
@@ -259,9 +259,6 @@ def write_data(deck, args):
             over = rows["x"][:, d] >= box.hi[d]
             rows["x"][over, d] -= L
             rows["image"][over, d] += 1
-    if not has_phase(sim.atom_style):
-        rows["phase"] = 0
-        rows["status"] = 0
     live = b.btype[:b.n] > 0                       # broken (type 0) bonds are not bonds in LAMMPS
     brows = np.zeros(int(np.count_nonzero(live)), dtype=[("btype", np.int64), ("tag1", np.int64),
                                                             ("tag2", np.int64)])

@@ -8,7 +8,7 @@ from ..deck.expression import ExpressionError
 from ..errors import DeckError, NotImplementedInPshell
 from ..random_park import (GAUSSIAN, LARGEST_SEED, UNIFORM, check_seed, triples_by_coordinate, triples_by_tag,
                            triples_in_sequence)
-from ..state.atom_style import has_phase
+from ..state.fields import LAMMPS_NAME, has_rheo, has_thermal
 from ..styles.compute_temp import ComputeTemp, group_temperature
 from . import command
 from .setup import get_region
@@ -114,6 +114,16 @@ def group(deck, args):
 SET_FIELDS = {"x": ("x", 0), "y": ("x", 1), "z": ("x", 2), "vx": ("v", 0), "vy": ("v", 1), "vz": ("v", 2)}
 
 
+SET_SCALARS = {"rheo/rho": "rho", "sph/e": "esph"}     # set keyword -> per-atom float64 field
+
+
+def _need_field(sim, kw, test):
+    """Refuse ``set KW`` (as LAMMPS does) when the atom style lacks its field."""
+    if not test(sim.atom_style):
+        raise DeckError(f"set {kw}: atom_style {LAMMPS_NAME[sim.atom_style or 'atomic']} has no such attribute "
+                        f"(use {'rheo/thermal' if kw == 'sph/e' else 'rheo or rheo/thermal'}, or a hybrid with it)")
+
+
 def _select(sim, kind, ident):
     p = sim.particles
     n = p.nlocal
@@ -174,16 +184,19 @@ def set_(deck, args):
             s = to_int(val, "rheo/status")
             if s not in (0, 1):
                 raise DeckError(f"set rheo/status: expected 0 (fluid) or 1 (solid), got {s}")
-            if not has_phase(sim.atom_style):
-                raise DeckError("set rheo/status needs atom_style rheo or hybrid rheo bond")
-            p.phase[:n][sel] = s
+            _need_field(sim, kw, has_rheo)
+            p.status[:n][sel] = s        # the whole word, as LAMMPS's set.cpp: surface bits too are cleared
+        elif kw in SET_SCALARS:
+            _need_field(sim, kw, has_thermal if kw == "sph/e" else has_rheo)
+            getattr(p, SET_SCALARS[kw])[:n][sel] = _values(deck, val, sel, kw)
         elif kw in ("image",):
             raise NotImplementedInPshell(f"set {kw}")
         else:
-            raise NotImplementedInPshell(f"set keyword {kw}", "supported: type mass x y z vx vy vz rheo/status")
+            raise NotImplementedInPshell(f"set keyword {kw}", "supported: type mass x y z vx vy vz rheo/status "
+                                         "rheo/rho sph/e")
         deck.out.print(f"Setting atom values ...\n  {count} settings made for {kw}")
         i += 2
-    sim.invalidate(rebuild=True, forces=True)     # ghosts carry positions, types, masses and phases
+    sim.invalidate(rebuild=True, forces=True)     # ghosts carry positions, types, masses, status and rho
 
 
 # ---- velocity ------------------------------------------------------------------------------------------------

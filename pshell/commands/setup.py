@@ -9,9 +9,8 @@ from ..errors import DeckError, NotImplementedInPshell
 from ..geometry.lattice import Lattice
 from ..geometry.region import Region
 from ..geometry.region_compound import CompoundRegion
-from ..state.atom_style import ATOM_STYLES, has_bonds
+from ..state.fields import ATOM_STYLES, has_bonds
 from ..state.box import Box
-from ..state.particles import MIGRATE_DTYPE
 from ..units import get_units
 from . import command
 
@@ -57,11 +56,13 @@ def atom_style(deck, args):
     _before_box(sim, "atom_style")
     key = " ".join(args)
     if key not in ATOM_STYLES:
+        known = ", ".join(ATOM_STYLES)
         if args and args[0] in ("molecular", "full", "angle", "charge", "sphere", "bpm/sphere", "ellipsoid",
                                 "body", "line", "tri", "dipole", "peri", "template", "hybrid"):
-            raise NotImplementedInPshell(f"atom_style {key}", "supported: atomic, bond, rheo, hybrid rheo bond")
-        raise DeckError(f"expected atomic, bond, rheo, hybrid rheo bond or hybrid bond rheo, got '{key}'")
-    sim.atom_style = ATOM_STYLES[key]
+            raise NotImplementedInPshell(f"atom_style {key}", f"supported: {known}")
+        raise DeckError(f"expected one of {known}; got '{key}'")
+    sim.atom_style = ATOM_STYLES[key][0]
+    sim.particles.set_style(sim.atom_style)
 
 
 @command("lattice")
@@ -168,12 +169,15 @@ def add_atoms(sim, x, atype, extra=None):
     Collective.  ``extra`` maps field names to per-atom arrays (n,) to set.  Returns the count."""
     n = len(x)
     first = sim.maxtag + 1
-    rows = np.zeros(n, dtype=MIGRATE_DTYPE)
+    rows = sim.particles.new_rows(n)
     rows["tag"] = np.arange(first, first + n, dtype=np.int64)
     rows["type"] = atype
     rows["mask"] = 1
     rows["x"] = x
-    rows["xref"] = x
+    if "xref" in rows.dtype.names:
+        rows["xref"] = x
+    if "rho" in rows.dtype.names:
+        rows["rho"] = 1.0            # LAMMPS's AtomVecRheo(Thermal)::create_atom_post
     rows["mass"] = sim.type_mass[rows["type"]]
     for k, v in (extra or {}).items():
         rows[k] = v

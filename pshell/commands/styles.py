@@ -3,7 +3,7 @@ uncompute, dump, dump_modify, undump, write_dump."""
 
 from ..deck.args import need
 from ..errors import DeckError, NotImplementedInPshell
-from ..state.atom_style import has_bonds
+from ..state.fields import has_bonds
 from ..styles.base import lookup
 from . import command
 

@@ -29,7 +29,7 @@ MAX_RUN_STEPS = 2**31 - 1
 MAX_STEP = 2**63 - 1
 
 #: estimated bytes one atom costs while it is created and stored: the row being added, the
-#: particle arrays, ghost and exchange copies (MIGRATE_DTYPE is 180 bytes; 4 copies plus slack)
+#: particle arrays, ghost and exchange copies (a hybrid rheo/thermal bond row with fix rheo is 240 bytes; 4 copies plus slack)
 BYTES_PER_ATOM = 1024
 #: estimated bytes per ghost atom (its particle arrays and the exchange buffers)
 BYTES_PER_GHOST = 512

@@ -6,27 +6,32 @@ The format is LAMMPS's (``read_data`` doc page): a title line (always skipped), 
 the header says.  ``#`` starts a comment anywhere; blank lines are skipped.
 
 Columns of the ``Atoms`` section per pshell atom style (checked against LAMMPS's ``atom_style`` and
-``read_data`` pages and the ``fields_data_atom`` lists of ``atom_vec_bond.cpp`` / ``atom_vec_rheo.cpp``,
-and against files written by LAMMPS 22 Jul 2025 itself, see ``tests/data/lammps_data``):
+``read_data`` pages and the ``fields_data_atom`` lists of ``atom_vec_bond.cpp`` / ``atom_vec_rheo.cpp`` /
+``atom_vec_rheo_thermal.cpp``, and against files written by LAMMPS 22 Jul 2025 itself, see
+``tests/data/lammps_data``):
 
-================= ===================================== ==========================
+================= ===================================== =====================================
 pshell style       LAMMPS atom_style                     Atoms columns
-================= ===================================== ==========================
+================= ===================================== =====================================
 atomic             atomic                                id type x y z
 bond               bond                                  id mol type x y z
 rheo               rheo                                  id type status rho x y z
+rheo/thermal       rheo/thermal                          id type status rho esph x y z
 rheo/bond          hybrid rheo bond                      id type x y z status rho mol
-================= ===================================== ==========================
+bond/rheo          hybrid bond rheo                      id type x y z mol status rho
+rheo/thermal/bond  hybrid rheo/thermal bond              id type x y z status rho esph mol
+bond/rheo/thermal  hybrid bond rheo/thermal              id type x y z mol status rho esph
+================= ===================================== =====================================
 
 each optionally followed by the 3 image flags ``ix iy iz`` (all lines or none).  For ``hybrid`` the
 sub-style columns follow ``id type x y z`` in the order of the ``atom_style`` command; LAMMPS writes the
-section as ``Atoms # hybrid`` without naming the sub-styles, so pshell assumes ``hybrid rheo bond``
-unless the comment names them (``Atoms # hybrid bond rheo`` gives ``... mol status rho``).
+section as ``Atoms # hybrid`` without naming the sub-styles, so pshell takes the deck's order unless
+the comment names the sub-styles (``Atoms # hybrid bond rheo`` read with ``atom_style hybrid rheo
+bond`` gives ``... mol status rho``).
 
-``status`` is LAMMPS's full RHEO status integer; pshell keeps its solid bit as the phase
-(``phase = status & 1``) and its surface-class bits as ``status``; ``rho`` and ``mol`` are read and
-dropped (pshell has neither SPH densities nor molecules) and written as 1 (fix rheo's default rho0) and
-0.
+``status`` is LAMMPS's full RHEO status word (:mod:`pshell.state.status`), read and written as it is;
+``rho`` (mass/length^dim) and ``esph`` (energy) are the per-atom fields of the same names; ``mol`` is
+read and dropped (pshell has no molecules) and written as 0.
 
 Everything here works on plain numpy arrays on one rank; :mod:`pshell.commands.datafile` reads on rank
 0 and scatters, and gathers to rank 0 to write.  Errors are :class:`~pshell.errors.DeckError` with
@@ -40,24 +45,29 @@ import re
 import numpy as np
 
 from ..errors import DeckError, NotImplementedInPshell
-from ..state.atom_style import has_bonds
+from ..state.fields import LAMMPS_NAME, SUBSTYLES_OF, has_bonds
 
 # ---- format tables -------------------------------------------------------------------------------------
-ATOM_COLUMNS = {
-    "atomic": ("id", "type", "x", "y", "z"),
-    "bond": ("id", "mol", "type", "x", "y", "z"),
-    "rheo": ("id", "type", "status", "rho", "x", "y", "z"),
-    "rheo/bond": ("id", "type", "x", "y", "z", "status", "rho", "mol"),
-    "bond/rheo": ("id", "type", "x", "y", "z", "mol", "status", "rho"),
+#: per sub-style: its Atoms columns when alone, and the columns it adds after ``id type x y z`` in a hybrid
+SUB_COLUMNS = {
+    "atomic": (("id", "type", "x", "y", "z"), ()),
+    "bond": (("id", "mol", "type", "x", "y", "z"), ("mol",)),
+    "rheo": (("id", "type", "status", "rho", "x", "y", "z"), ("status", "rho")),
+    "rheo/thermal": (("id", "type", "status", "rho", "esph", "x", "y", "z"), ("status", "rho", "esph")),
 }
-INT_COLUMNS = ("id", "mol", "type", "status", "ix", "iy", "iz", "atom1", "atom2")
-ATOMS_COMMENT = {"atomic": "atomic", "bond": "bond", "rheo": "rheo", "rheo/bond": "hybrid", "bond/rheo": "hybrid"}
-LAMMPS_STYLE = {"atomic": "atomic", "bond": "bond", "rheo": "rheo", "rheo/bond": "hybrid rheo bond",
-                "bond/rheo": "hybrid bond rheo"}
 
-# status bits pshell knows (kernels/surface.py, the same values as LAMMPS's fix_rheo.h)
-SOLID = 1
-STATUS_BITS = 1 | 4 | 8 | 16 | 32
+
+def _columns_of(subs):
+    if len(subs) == 1:
+        return SUB_COLUMNS[subs[0]][0]
+    return ("id", "type", "x", "y", "z") + tuple(c for sub in subs for c in SUB_COLUMNS[sub][1])
+
+
+ATOM_COLUMNS = {name: _columns_of(subs) for name, subs in SUBSTYLES_OF.items()}
+INT_COLUMNS = ("id", "mol", "type", "status", "ix", "iy", "iz", "atom1", "atom2")
+ATOMS_COMMENT = {name: "hybrid" if len(subs) > 1 else subs[0] for name, subs in SUBSTYLES_OF.items()}
+#: per-atom float64 fields of the Atoms section (beyond x), with their value when a style lacks them
+FLOAT_FIELDS = {"rho": 1.0, "esph": 0.0}
 
 HEADER_COUNTS = {
     "atoms": "natoms", "bonds": "nbonds", "atom types": "ntypes", "bond types": "nbondtypes",
@@ -133,6 +143,8 @@ class DataFile:
         self.v = np.zeros((0, 3))
         self.image = np.zeros((0, 3), dtype=np.int32)
         self.status = np.zeros(0, dtype=np.int32)
+        self.rho = np.zeros(0)
+        self.esph = np.zeros(0)
         self.nvelocities = 0
         self.bond_type = np.zeros(0, dtype=np.int32)
         self.bond_tag1 = np.zeros(0, dtype=np.int64)
@@ -413,8 +425,9 @@ def _convert(df, sections, atom_style, dimension, boundary):
             df.image = arr[:, [c["ix"], c["iy"], c["iz"]]].astype(np.int32)
         else:
             df.image = np.zeros((len(arr), 3), dtype=np.int32)
-        df.status = (arr[:, c["status"]].astype(np.int64) & STATUS_BITS).astype(np.int32) if "status" in c \
-            else np.zeros(len(arr), dtype=np.int32)
+        df.status = arr[:, c["status"]].astype(np.int32) if "status" in c else np.zeros(len(arr), dtype=np.int32)
+        for field, default in FLOAT_FIELDS.items():
+            setattr(df, field, arr[:, c[field]].copy() if field in c else np.full(len(arr), default))
         bad = np.flatnonzero(df.tag <= 0)
         if len(bad):
             raise DeckError(f"{name}:{lines[bad[0]]}: Atoms: atom id must be a positive integer, got {df.tag[bad[0]]}")
@@ -480,18 +493,16 @@ def _atom_columns(atom_style, comment, name, ln):
     words = comment.split()
     if not words:
         return ATOM_COLUMNS[atom_style]
-    if atom_style in ("rheo/bond", "bond/rheo") and words[0] == "hybrid":
-        subs = words[1:]
-        if not subs:
+    subs = SUBSTYLES_OF[atom_style]
+    if len(subs) > 1 and words[0] == "hybrid":
+        if len(words) == 1:
             return ATOM_COLUMNS[atom_style]
-        if subs == ["rheo", "bond"]:
-            return ATOM_COLUMNS["rheo/bond"]
-        if subs == ["bond", "rheo"]:
-            return ATOM_COLUMNS["bond/rheo"]
+        if sorted(words[1:]) == sorted(subs):
+            return _columns_of(tuple(words[1:]))
     elif words == [ATOMS_COMMENT[atom_style]]:
         return ATOM_COLUMNS[atom_style]
     raise DeckError(f"{name}:{ln}: Atoms: the section is for atom_style {comment} but the deck's atom_style is "
-                    f"{LAMMPS_STYLE[atom_style]} (set the matching atom_style before read_data)")
+                    f"{LAMMPS_NAME[atom_style]} (set the matching atom_style before read_data)")
 
 
 def _no_duplicates(tags, lines, name, section, what):
@@ -573,8 +584,8 @@ def write(path, info, atoms, bonds, bond_coeffs=None, masses=None):
 
     ``info``: dict with ``title``, ``atom_style`` (pshell name), ``ntypes``, ``nbondtypes``, ``lo``,
     ``hi``, ``dimension``.  ``atoms``: structured array sorted by tag with fields tag, type, x, v,
-    image, phase, status (positions wrapped).  ``bonds``: (m, 3) int array of (type, tag1, tag2) sorted
-    by (tag1, tag2).  ``bond_coeffs``: list of (type, k, eps_c, gamma) or None, written as comment lines
+    image, and the style's status, rho, esph (positions wrapped).  ``bonds``: (m, 3) int array of (type,
+    tag1, tag2) sorted by (tag1, tag2).  ``bond_coeffs``: list of (type, k, eps_c, gamma) or None, written as comment lines
     ``# bond_coeff T k eps_c gamma``; ``masses``: list of (type, mass) or None.
     """
     style = info["atom_style"]
@@ -599,23 +610,19 @@ def write(path, info, atoms, bonds, bond_coeffs=None, masses=None):
                 for t, k, e, g in bond_coeffs]
     out += ["", f"Atoms # {ATOMS_COMMENT[style]}", ""]
     tag = atoms["tag"].tolist()
-    typ = atoms["type"].tolist()
-    x = atoms["x"].tolist()
-    img = atoms["image"].tolist()
-    status = ((atoms["status"] & ~SOLID & STATUS_BITS) | (atoms["phase"] & SOLID)).tolist()
     f = format_float
-    if style == "atomic":
-        rows = (f"{t} {ty} {f(p[0])} {f(p[1])} {f(p[2])} {i[0]} {i[1]} {i[2]}"
-                for t, ty, p, i in zip(tag, typ, x, img))
-    elif style == "bond":
-        rows = (f"{t} 0 {ty} {f(p[0])} {f(p[1])} {f(p[2])} {i[0]} {i[1]} {i[2]}"
-                for t, ty, p, i in zip(tag, typ, x, img))
-    elif style == "rheo":
-        rows = (f"{t} {ty} {s} 1 {f(p[0])} {f(p[1])} {f(p[2])} {i[0]} {i[1]} {i[2]}"
-                for t, ty, s, p, i in zip(tag, typ, status, x, img))
-    else:
-        rows = (f"{t} {ty} {f(p[0])} {f(p[1])} {f(p[2])} {s} 1 0 {i[0]} {i[1]} {i[2]}"
-                for t, ty, s, p, i in zip(tag, typ, status, x, img))
+    text_of = {"id": [str(t) for t in tag], "type": [str(t) for t in atoms["type"].tolist()],
+               "mol": ["0"] * len(atoms)}
+    for d, c in enumerate("xyz"):
+        text_of[c] = [f(v) for v in atoms["x"][:, d].tolist()]
+    cols = ATOM_COLUMNS[style]
+    if "status" in cols:
+        text_of["status"] = [str(v) for v in atoms["status"].tolist()]
+    for field in FLOAT_FIELDS:
+        if field in cols:
+            text_of[field] = [f(v) for v in atoms[field].tolist()]
+    img = [f"{i[0]} {i[1]} {i[2]}" for i in atoms["image"].tolist()]
+    rows = (" ".join(r) for r in zip(*[text_of[c] for c in cols], img))
     out.extend(rows)
     if len(atoms):
         out += ["", "Velocities", ""]

@@ -1,19 +1,24 @@
 """Restart files: one HDF5 file written collectively by all ranks (parallel HDF5, h5py ``mpio``).
 
-Layout (version 2, documented for other readers in ``docs/restart-format.md``):
+Layout (version 3, documented for other readers in ``docs/restart-format.md``):
 
 * root attributes ``format = "pshell-restart"``, ``version``, ``pshell_version``, ``step``, ``time``,
   ``dt``, ``units``, ``dimension``, ``atom_style``, ``natoms``, ``nbonds``, ``nprocs`` (ranks that
-  wrote it), and ``state`` (JSON: box, types and masses, groups, styles and coefficients, fix states,
-  neighbour settings, cutoffs of the last neighbour build, energy/virial of the last force call);
-* ``/particles``: every particle, sorted by tag, one compound row each (fields of
-  :data:`pshell.state.particles.MIGRATE_DTYPE`: tag type mask x v f image mass phase status coord
-  rsurface xref xhold);
+  wrote it), ``fields`` (JSON: the per-atom fields of ``/particles``, each with dtype, shape and
+  flags, :meth:`pshell.state.fields.Field.spec`) and ``state`` (JSON: box, types and masses, groups,
+  styles and coefficients, fix states, neighbour settings, cutoffs of the last neighbour build,
+  energy/virial of the last force call);
+* ``/particles``: every particle, sorted by tag, one compound row each: the scene's fields with the
+  ``restart`` flag (:mod:`pshell.state.fields`; e.g. tag type mask x v f image mass xhold, plus xref
+  for bond styles, status rho drho pressure viscosity for rheo, and coord rsurface of fix rheo);
 * ``/bonds``: every bond, sorted by (tag1, tag2): tag1 tag2 btype r0 timer enabled fbond, plus
   ``slot``, the bond's row in its owner's table (so the same rank count restores the same order);
 * ``/broken_records``: broken-bond records not yet published (columns of
   :data:`pshell.output.broken_log.LOG_DTYPE`).  Version 1 files (records without type, step, r0,
-  strain) are still read: see :func:`_records_of`.
+  strain) are still read: see :func:`_records_of`.  Files before version 3 have no ``fields``
+  attribute: their particle columns are the fixed layout of their time (every field for every style,
+  the RHEO phase in a separate ``phase`` column), which :func:`_particle_fields` maps onto this
+  layout.
 
 Writing: rows are redistributed so that rank r holds the r-th range of tags, sorted; datasets and
 attributes are created collectively; each rank writes its slab at the offset of an exclusive scan.
@@ -49,11 +54,12 @@ from . import h5close
 from .outfiles import failure_reason, path_problem, remove_quietly, reserve_space, tmp_name
 from ..state.bonds import BOND_DTYPE
 from ..state.box import Box
-from ..state.particles import MIGRATE_DTYPE
+from ..state import fields as fl
+from ..state.status import PHASECHECK, SURFACECHECK
 from ..styles.broken_records import RECORD_DTYPE
 
 FORMAT = "pshell-restart"
-VERSION = 2               # 2: broken-bond records with type, step, time, r0, strain
+VERSION = 3               # 2: broken-bond records with type, step, time, r0, strain; 3: the field list
 OVERHEAD_BYTES = 65536     # HDF5 superblock, object headers and attributes besides ``state``
 BOND_FILE_DTYPE = np.dtype(BOND_DTYPE.descr + [("slot", np.int64)])
 
@@ -120,7 +126,7 @@ def write_restart(sim, path):
     par = sim.par
     sim.require_box("write_restart")
     p, b = sim.particles, sim.bonds
-    prows = _by_tag_range(par, p.pack(np.arange(p.nlocal), MIGRATE_DTYPE), "tag", max(sim.maxtag, 1))
+    prows = _by_tag_range(par, p.pack(np.arange(p.nlocal), p.dtype("restart")), "tag", max(sim.maxtag, 1))
     prows = prows[np.argsort(prows["tag"], kind="stable")]
     brows = np.zeros(b.n, dtype=BOND_FILE_DTYPE)
     for name in BOND_DTYPE.names:
@@ -197,8 +203,9 @@ def _write_file(sim, tmp, state, prows, brows, records):
         f.attrs["natoms"] = int(par.sum(len(prows)))
         f.attrs["nbonds"] = int(par.sum(len(brows)))
         f.attrs["nprocs"] = par.size
+        f.attrs["fields"] = json.dumps([fd.spec() for fd in sim.particles.fields.values() if fd.restart])
         f.attrs["state"] = state
-        _write_slab(par, f, "particles", prows, MIGRATE_DTYPE)
+        _write_slab(par, f, "particles", prows, sim.particles.dtype("restart"))
         _write_slab(par, f, "bonds", brows, BOND_FILE_DTYPE)
         _write_slab(par, f, "broken_records", records, RECORD_DTYPE)
         f.flush()
@@ -280,6 +287,11 @@ def read_restart(sim, path):
         recs = _records_of(_read_slab(par, f["broken_records"]), attrs)
     same = int(attrs["nprocs"]) == par.size and state["lists"]["valid"]
     _apply_state(sim, attrs, state)
+    for field in _particle_fields(attrs, prows):
+        try:
+            sim.particles.add_field(field)
+        except ValueError as e:          # a field this pshell declares with another layout
+            raise DeckError(f"read_restart: '{path}': {e}") from None
     # particles go where they were at the last neighbour build; bonds follow their tag1 particle
     mine = sim.exchange.distribute(prows, brows, where=prows["xhold"])
     if same:
@@ -297,6 +309,21 @@ def read_restart(sim, path):
     sim.forces_valid = bool(state["forces_valid"])
     sim.from_restart = True
     return time.perf_counter() - t0, same
+
+
+def _particle_fields(attrs, prows):
+    """The per-atom fields of the file (besides the atom style's) in this pshell's layout.  A file
+    before version 3 lists none: its columns were every field for every style, and the RHEO phase
+    was a separate ``phase`` column, folded here into the phase bits of ``status`` (in place)."""
+    if "fields" in attrs:
+        return [fl.Field.from_spec(d) for d in json.loads(attrs["fields"])]
+    names = prows.dtype.names
+    if "phase" in names:
+        prows["status"] = (prows["status"] & SURFACECHECK) | (prows["phase"] & PHASECHECK)
+    wanted = fl.style_fields(str(attrs["atom_style"]))
+    if fl.has_rheo(str(attrs["atom_style"])):
+        wanted += tuple(f.name for f in fl.RHEO_SURFACE)
+    return [fl.KNOWN[n] for n in names if n in wanted]
 
 
 def _records_of(rows, attrs):
@@ -317,6 +344,7 @@ def _apply_state(sim, attrs, state):
     sim.units = get_units(str(attrs["units"]))
     sim.dimension = int(attrs["dimension"])
     sim.atom_style = str(attrs["atom_style"])
+    sim.particles.set_style(sim.atom_style)
     sim.step = int(attrs["step"])
     sim.time = float(attrs["time"])
     sim.dt = float(attrs["dt"])

@@ -53,18 +53,6 @@ def forward_xv(x, v, idx, offsets, first, shift):
             g += 1
 
 
-@kernel("void(int32[::1], float64[::1], int64[::1], int64[::1], int64[::1])")
-def forward_status(status, rsurface, idx, offsets, first):
-    """Surface status and rsurface of a run in one pass."""
-    for s in range(len(first)):
-        g = first[s]
-        for k in range(offsets[s], offsets[s + 1]):
-            src = idx[k]
-            status[g] = status[src]
-            rsurface[g] = rsurface[src]
-            g += 1
-
-
 @kernel("void(int32[::1], int64[::1], int64[::1], int64[::1])")
 def forward_i32(arr, idx, offsets, first):
     for s in range(len(first)):
@@ -122,26 +110,43 @@ def pack_rows(arr, idx, shift, buf):
             buf[i, c] = arr[j, c] + shift[c]
 
 
-@kernel("void(float64[:, ::1], int64[::1], float64[:, ::1], int64)")
-def scatter_rows(arr, idx, buf, op):
-    """arr[idx[i]] (op)= buf[i]: op 0 sum, 1 min, 2 max."""
+@kernel("void(float64[:, ::1], int64[::1], float64[:, ::1], int64, int64)")
+def scatter_rows(arr, idx, buf, c0, op):
+    """arr[idx[i]] (op)= buf[i, c0:c0 + k] (k = arr's width): op 0 sum, 1 min, 2 max."""
     k = arr.shape[1]
     for i in range(len(idx)):
         j = idx[i]
         for c in range(k):
-            arr[j, c] = _fold(arr[j, c], buf[i, c], op)
+            arr[j, c] = _fold(arr[j, c], buf[i, c0 + c], op)
 
 
-@kernel("void(int32[::1], float64[::1], int64[::1], float64[:, ::1])")
-def pack_status(status, rsurface, idx, buf):
-    """buf[i] = (status, rsurface) of row idx[i]; int32 status is exact in float64."""
+@kernel("void(float64[:, ::1], int64[::1], float64[:, ::1], int64)")
+def pack_cols(arr, idx, buf, c0):
+    """buf[i, c0:c0 + k] = arr[idx[i]] (k = arr's width): one field's columns of a multi-field message."""
+    k = arr.shape[1]
     for i in range(len(idx)):
-        buf[i, 0] = status[idx[i]]
-        buf[i, 1] = rsurface[idx[i]]
+        j = idx[i]
+        for c in range(k):
+            buf[i, c0 + c] = arr[j, c]
 
 
-@kernel("void(int32[::1], float64[::1], int64, float64[:, ::1])")
-def unpack_status(status, rsurface, first, buf):
-    for i in range(buf.shape[0]):
-        status[first + i] = np.int32(buf[i, 0])
-        rsurface[first + i] = buf[i, 1]
+@kernel("void(float64[:, ::1], int64, int64, float64[:, ::1], int64)")
+def unpack_cols(arr, first, n, buf, c0):
+    """arr[first + i] = buf[i, c0:c0 + k] for i < n."""
+    k = arr.shape[1]
+    for i in range(n):
+        for c in range(k):
+            arr[first + i, c] = buf[i, c0 + c]
+
+
+@kernel("void(int32[::1], int64[::1], float64[:, ::1], int64)")
+def pack_col_i32(arr, idx, buf, c):
+    """buf[i, c] = arr[idx[i]]; an int32 is exact in a float64."""
+    for i in range(len(idx)):
+        buf[i, c] = arr[idx[i]]
+
+
+@kernel("void(int32[::1], int64, int64, float64[:, ::1], int64)")
+def unpack_col_i32(arr, first, n, buf, c):
+    for i in range(n):
+        arr[first + i] = np.int32(buf[i, c])

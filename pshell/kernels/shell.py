@@ -4,8 +4,8 @@ One call processes every bond of this rank in table order.  For a bond between r
 owned) and ``b`` (nearest copy of tag2): ``d = x[a] - x[b]``, ``r = |d|``, ``dv = v[a] - v[b]``.
 
 Pending bond (``enabled == 0``), in a timestep (``tick``): deleted (``btype = -1``) if ``r > cut``
-or a fluid end has ``rsurface > rsurf``, where ``cut[type]`` and ``rsurf[type]`` come from the
-``fix rheo/oxidation`` that makes bonds of that type (-1: no such fix, no test); otherwise
+or a fluid end (RHEO ``status`` phase bits 0) has ``rsurface > rsurf``, where ``cut[type]`` and
+``rsurf[type]`` come from the ``fix rheo/oxidation`` that makes bonds of that type (-1: no such fix, no test); otherwise
 ``timer += dt`` and, once ``timer >= tform`` (within 1e-6 dt, so ten ticks of 0.1 reach 1.0),
 enabled with ``r0 = r``, its force applied in the same step.
 
@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 
+from ..state.status import PHASECHECK
 from .jit import kernel
 
 TIMER_TOLERANCE = 1e-6  # fraction of dt by which the timer may fall short of t/form and still enable
@@ -33,7 +34,7 @@ TIMER_TOLERANCE = 1e-6  # fraction of dt by which the timer may fall short of t/
         "int64[::1], int64[::1], int32[::1], float64[::1], float64[::1], int8[::1], float64[::1], "
         "int64, float64[::1], float64[::1], float64[::1], float64, float64, int64, int64, float64[::1], "
         "float64[::1], int64[::1], int32[::1], int64[::1])")
-def shell_bonds(x, v, f, phase, rsurface, i1, i2, btype, r0, timer, enabled, fbond,
+def shell_bonds(x, v, f, status, rsurface, i1, i2, btype, r0, timer, enabled, fbond,
                 nb, k, ecrit, gamma, dt, tform, tick, law, cut, rsurf,
                 events, broken_type, counts):
     """Process bonds [0, nb).  Writes ``fbond`` (scalar F) per bond.
@@ -71,7 +72,8 @@ def shell_bonds(x, v, f, phase, rsurface, i1, i2, btype, r0, timer, enabled, fbo
             ct = cut[t]
             rs = rsurf[t]
             if (ct >= 0.0 and r > ct) or (rs >= 0.0 and (
-                    (phase[a] == 0 and rsurface[a] > rs) or (phase[b] == 0 and rsurface[b] > rs))):
+                    ((status[a] & PHASECHECK) == 0 and rsurface[a] > rs)
+                    or ((status[b] & PHASECHECK) == 0 and rsurface[b] > rs))):
                 btype[n] = -1
                 ndeleted += 1
                 continue
@@ -172,7 +174,7 @@ def bond_virial(x, i1, i2, fbond, nb, tally):
 @kernel("int64(float64[:, ::1], int64[::1], int64[::1], int32[::1], float64[::1], int64, int64[::1], "
         "int32[::1], int64[::1], int64[::1], int32[::1], int64, int64, float64, float64, int64, "
         "int64[::1], int64[::1])")
-def oxidation_candidates(x, tag, mask, phase, rsurface, nlocal, start, nbr,
+def oxidation_candidates(x, tag, mask, status, rsurface, nlocal, start, nbr,
                          bond_i1, bond_tag2, bond_type, nb, groupbit, cut, rsurf, btype,
                          out_a, out_b):
     """Pairs that ``fix rheo/oxidation`` bonds this step (SPEC 5), in neighbour-list order.
@@ -202,14 +204,14 @@ def oxidation_candidates(x, tag, mask, phase, rsurface, nlocal, start, nbr,
     for i in range(nlocal):
         if not (mask[i] & groupbit):
             continue
-        fluid_i = phase[i] == 0
+        fluid_i = (status[i] & PHASECHECK) == 0
         if fluid_i and rsurface[i] > rsurf:
             continue
         for kk in range(start[i], start[i + 1]):
             j = nbr[kk]
             if not (mask[j] & groupbit):
                 continue
-            fluid_j = phase[j] == 0
+            fluid_j = (status[j] & PHASECHECK) == 0
             if not fluid_i and not fluid_j:
                 continue
             if fluid_j and rsurface[j] > rsurf:

@@ -1,7 +1,7 @@
 """Surface classification of ``fix rheo ... surface/detection coordination Zsurf Zsplash``.
 
-Status bits follow LAMMPS's RHEO package (``fix_rheo.h``) so that ``status`` values compare
-directly: bit 0 (1) solid phase; surface class BULK 4, LAYER 8, SURFACE 16, SPLASH 32 (exclusive).
+Status bits are LAMMPS's (:mod:`pshell.state.status`): these passes set and clear only the surface
+class (BULK 4, LAYER 8, SURFACE 16, SPLASH 32, exclusive), and read the phase (bits 0-1).
 
 Three passes over the neighbour lists of the owned particles (the half list plus the owned-ghost
 pairs it leaves to the other rank, so no pass needs reverse communication; see
@@ -9,8 +9,8 @@ pairs it leaves to the other rank, so no pass needs reverse communication; see
 
 1. :func:`coordination` counts, for every owned particle, the other particles closer than ``h``
    (strict).
-2. :func:`classify` sets status and the initial ``rsurface`` of owned particles in the group: a solid
-   is BULK with ``rsurface = h``; a fluid with ``z < Zsplash`` is SPLASH, with ``z < Zsurf`` SURFACE
+2. :func:`classify` sets the surface class and the initial ``rsurface`` of owned particles in the
+   group (others lose their class and get ``rsurface = 0``): a solid is BULK with ``rsurface = h``; a fluid with ``z < Zsplash`` is SPLASH, with ``z < Zsurf`` SURFACE
    (both ``rsurface = 0``); otherwise BULK with ``rsurface = h``.  The ghosts then get the status.
 3. :func:`surface_distance` lowers ``rsurface`` of each owned fluid particle to the distance of its
    nearest SURFACE neighbour within ``h`` and marks BULK fluids with such a neighbour as LAYER; the
@@ -21,13 +21,8 @@ import math
 
 import numpy as np
 
+from ..state.status import BULK, LAYER, PHASECHECK, SPLASH, SURFACE, SURFACEMASK
 from .jit import kernel
-
-SOLID = 1
-BULK = 4
-LAYER = 8
-SURFACE = 16
-SPLASH = 32
 
 
 @kernel("void(float64[:, ::1], int64, int64, int64[::1], int32[::1], int64[::1], int32[::1], float64, int32[::1])")
@@ -66,26 +61,26 @@ def coordination(x, nlocal, nall, start, nbr, start2, nbr2, h, coord):
         coord[i] += c
 
 
-@kernel("int64(int32[::1], int32[::1], int64[::1], int64, int64, int64, int64, float64, int32[::1], "
-        "float64[::1])")
-def classify(coord, phase, mask, groupbit, nlocal, zsurf, zsplash, h, status, rsurface):
-    """Status and initial rsurface of owned rows in the group (others: status 0, rsurface 0).
-    Returns the number of owned BULK fluids: the rows :func:`surface_distance` may change (0: that
-    pass has nothing to do on this rank)."""
+@kernel("int64(int32[::1], int64[::1], int64, int64, int64, int64, float64, int32[::1], float64[::1])")
+def classify(coord, mask, groupbit, nlocal, zsurf, zsplash, h, status, rsurface):
+    """Surface class and initial rsurface of owned rows in the group (others: no class, rsurface 0);
+    the other status bits are kept.  Returns the number of owned BULK fluids: the rows
+    :func:`surface_distance` may change (0: that pass has nothing to do on this rank)."""
     nopen = 0
     for i in range(nlocal):
+        keep = status[i] & SURFACEMASK
         if not (mask[i] & groupbit):
-            status[i] = phase[i] & SOLID
+            status[i] = keep
             rsurface[i] = 0.0
             continue
-        if phase[i] != 0:
-            status[i] = SOLID | BULK
+        if keep & PHASECHECK:
+            status[i] = keep | BULK
             rsurface[i] = h
         elif coord[i] < zsurf:
-            status[i] = SPLASH if coord[i] < zsplash else SURFACE
+            status[i] = keep | (SPLASH if coord[i] < zsplash else SURFACE)
             rsurface[i] = 0.0
         else:
-            status[i] = BULK
+            status[i] = keep | BULK
             rsurface[i] = h
             nopen += 1
     return nopen
@@ -102,8 +97,8 @@ def count_with_bits(status, n, bits):
 
 
 @kernel("void(float64[:, ::1], int64, int64[::1], int32[::1], int64[::1], int32[::1], float64, int32[::1], "
-        "int32[::1], float64[::1])")
-def surface_distance(x, nlocal, start, nbr, start2, nbr2, h, phase, status, rsurface):
+        "float64[::1])")
+def surface_distance(x, nlocal, start, nbr, start2, nbr2, h, status, rsurface):
     """Lower rsurface of owned fluid rows to the nearest SURFACE neighbour within h; mark LAYER.
 
     Needs the ghosts' status.  Over the half list an owned partner is updated too, a ghost partner is
@@ -114,13 +109,13 @@ def surface_distance(x, nlocal, start, nbr, start2, nbr2, h, phase, status, rsur
     hsq = h * h
     for i in range(nlocal):
         si = status[i]
-        open_i = phase[i] == 0 and (si & (BULK | LAYER)) != 0
+        open_i = (si & PHASECHECK) == 0 and (si & (BULK | LAYER)) != 0
         surf_i = (si & SURFACE) != 0
         for kk in range(start[i], start[i + 1]):
             j = nbr[kk]
             sj = status[j]
             upd_i = open_i and (sj & SURFACE) != 0
-            upd_j = j < nlocal and surf_i and phase[j] == 0 and (sj & (BULK | LAYER)) != 0
+            upd_j = j < nlocal and surf_i and (sj & PHASECHECK) == 0 and (sj & (BULK | LAYER)) != 0
             if not (upd_i or upd_j):
                 continue
             d0 = x[i, 0] - x[j, 0]
@@ -131,11 +126,11 @@ def surface_distance(x, nlocal, start, nbr, start2, nbr2, h, phase, status, rsur
                 continue
             r = math.sqrt(rsq)
             if upd_i:
-                si = LAYER
+                si = (si & SURFACEMASK) | LAYER
                 if r < rsurface[i]:
                     rsurface[i] = r
             if upd_j:
-                status[j] = LAYER
+                status[j] = (sj & SURFACEMASK) | LAYER
                 if r < rsurface[j]:
                     rsurface[j] = r
         if open_i:
@@ -150,7 +145,7 @@ def surface_distance(x, nlocal, start, nbr, start2, nbr2, h, phase, status, rsur
                 if rsq >= hsq:
                     continue
                 r = math.sqrt(rsq)
-                si = LAYER
+                si = (si & SURFACEMASK) | LAYER
                 if r < rsurface[i]:
                     rsurface[i] = r
         status[i] = si

@@ -18,7 +18,6 @@ from mpi4py import MPI
 
 from ..kernels import comm as kcomm
 from ..state.bonds import BOND_DTYPE
-from ..state.particles import BORDER_DTYPE, MIGRATE_DTYPE
 
 
 class Swap:
@@ -105,7 +104,7 @@ class Exchange:
         if not par.any(nmove > 0):
             return
         idx = np.flatnonzero(moving)
-        rows = p.pack(idx, MIGRATE_DTYPE)
+        rows = p.pack(idx, p.migrate_dtype)
         # bonds follow their lower-tag particle: find the owner row of each bond by tag
         brows = np.zeros(0, dtype=BOND_DTYPE)
         bdest = np.zeros(0, dtype=np.int64)
@@ -207,7 +206,8 @@ class Exchange:
 
     def _exchange_border_rows(self, sel, send_rank, recv_rank, shift):
         p = self.p
-        rows = p.pack(sel, BORDER_DTYPE)
+        dtype = p.border_dtype
+        rows = p.pack(sel, dtype)
         rows["x"] += shift
         if send_rank == self.par.rank:
             p.append_ghosts(rows)
@@ -216,7 +216,7 @@ class Exchange:
         cnt = np.array([len(rows)], dtype=np.int64)
         rcnt = np.zeros(1, dtype=np.int64)
         par.sendrecv(cnt, send_rank, rcnt, recv_rank)
-        recv = np.empty(int(rcnt[0]), dtype=BORDER_DTYPE)
+        recv = np.empty(int(rcnt[0]), dtype=dtype)
         par.sendrecv(rows.view(np.uint8), send_rank, recv.view(np.uint8), recv_rank)
         p.append_ghosts(recv)
         return len(recv)
@@ -282,11 +282,21 @@ class Exchange:
             for s, buf in zip(reversed(seg), reversed(sbufs)):
                 scatter(s, buf)
 
-    def forward(self, name):
-        """Copy field ``name`` (or an array of per-row values) of the owners onto their ghosts;
-        positions (``"x"``) get the periodic shift."""
-        arr = getattr(self.p, name) if isinstance(name, str) else name
-        is_x = isinstance(name, str) and name == "x"
+    def forward(self, names):
+        """Copy fields of the owners onto their ghosts, one message per MPI swap: ``names`` is a field
+        name, a tuple of names (int32 and float64 fields; e.g. ``("x", "v", "status", "rho")``) or an
+        array of per-row values.  Positions (``"x"``) get the periodic shift."""
+        if isinstance(names, tuple):
+            if names == ("x", "v"):
+                return self._forward_xv()
+            if len(names) > 1:
+                cols, k = self._columns(names)
+                self._forward(k, lambda s, buf: _pack(cols, s, buf), lambda s, buf: _unpack(cols, s, buf, s.nrecv),
+                              lambda run: _self_forward(cols, run))
+                return
+            names = names[0]
+        arr = getattr(self.p, names) if isinstance(names, str) else names
+        is_x = isinstance(names, str) and names == "x"
         a = _rows(arr)
         k = a.shape[1]
 
@@ -302,51 +312,69 @@ class Exchange:
 
         self._forward(k, pack, unpack, lambda run: run.forward(arr, is_x))
 
-    def forward_xv(self):
-        """Positions and velocities to the ghosts in one message per MPI swap."""
+    def _forward_xv(self):
+        """Positions and velocities to the ghosts in one message per MPI swap (the every-step case,
+        one kernel per swap)."""
         x, v = self.p.x, self.p.v
         self._forward(6, lambda s, buf: kcomm.pack_xv(x, v, s.sendlist, s.shift, buf),
                       lambda s, buf: kcomm.unpack_xv(x, v, s.first, buf),
                       lambda run: kcomm.forward_xv(x, v, run.idx, run.offsets, run.first, run.shift))
 
-    def forward_status(self, may_change):
-        """Surface status (int32) and rsurface (float64) to the ghosts, one message per MPI swap, and
-        the plan for :meth:`refresh_status`.
+    def _columns(self, names):
+        """[(name, array, 2-D view or None for int32, first column)] of a multi-field message, and its
+        width."""
+        cols, k = [], 0
+        for name in names:
+            arr = getattr(self.p, name)
+            if arr.dtype == np.float64:
+                a = _rows(arr)
+                cols.append((name, arr, a, k))
+                k += a.shape[1]
+            elif arr.dtype == np.int32 and arr.ndim == 1:
+                cols.append((name, arr, None, k))
+                k += 1
+            else:
+                raise TypeError(f"forward communication of field '{name}' ({arr.dtype}, {arr.ndim}-D) is not "
+                                f"supported (float64 fields and 1-D int32 fields)")
+        return cols, k
 
-        ``may_change`` says whether this rank may still change its owned rows (fix rheo's second
-        pass).  Each message carries, in one extra row, whether any row it holds may change: this
-        rank's flag or-ed with the flags received on earlier swaps, so the flag follows relayed ghosts
-        exactly as the rows do.  The plan lists, per segment, whether this rank will re-send and, per
-        swap, whether it will receive again; both ends of every swap hold the same answer, so the
-        refresh needs no collective."""
-        st, rs = self.p.status, self.p.rsurface
+    def forward_changing(self, names, may_change):
+        """Forward fields ``names`` (a tuple, as :meth:`forward`) and make the plan for :meth:`refresh`,
+        which sends them again after a pass that may change some owners' rows.
+
+        ``may_change`` says whether this rank may still change its owned rows.  Each message carries,
+        in one extra row, whether any row it holds may change: this rank's flag or-ed with the flags
+        received on earlier swaps, so the flag follows relayed ghosts exactly as the rows do.  The plan
+        lists, per segment, whether this rank will re-send and, per swap, whether it will receive
+        again; both ends of every swap hold the same answer, so the refresh needs no collective."""
+        cols, k = self._columns(names)
         plan = []
         running = bool(may_change)
-        for seg, sbufs, rbufs, reqs in self._channel(2, extra=1).steps:
+        for seg, sbufs, rbufs, reqs in self._channel(k, extra=1).steps:
             if reqs is None:
-                kcomm.forward_status(st, rs, seg.idx, seg.offsets, seg.first)
+                _self_forward(cols, seg)
                 plan.append(running)
                 continue
             for s, buf in zip(seg, sbufs):
-                kcomm.pack_status(st, rs, s.sendlist, buf)
+                _pack(cols, s, buf)
                 buf[-1, 0] = 1.0 if running else 0.0
             self.par.start(reqs)
             again = []
             for s, buf in zip(seg, rbufs):
-                kcomm.unpack_status(st, rs, s.first, buf[:s.nrecv])
+                _unpack(cols, s, buf, s.nrecv)
                 again.append(s.recv_rank != MPI.PROC_NULL and buf[-1, 0] != 0.0)
             plan.append((running, again))
             running = running or any(again)
         return plan
 
-    def refresh_status(self, plan):
-        """Re-send status and rsurface along the swaps of ``plan`` (from :meth:`forward_status`) whose
-        sender said its rows may have changed; the others are skipped at both ends."""
-        st, rs = self.p.status, self.p.rsurface
-        for (seg, sbufs, rbufs, reqs), step in zip(self._channel(2).steps, plan):
+    def refresh(self, names, plan):
+        """Re-send fields ``names`` along the swaps of ``plan`` (from :meth:`forward_changing` with the
+        same names) whose sender said its rows may have changed; the others are skipped at both ends."""
+        cols, k = self._columns(names)
+        for (seg, sbufs, rbufs, reqs), step in zip(self._channel(k).steps, plan):
             if reqs is None:
                 if step:
-                    kcomm.forward_status(st, rs, seg.idx, seg.offsets, seg.first)
+                    _self_forward(cols, seg)
                 continue
             send, again = step
             nseg = len(seg)
@@ -356,29 +384,69 @@ class Exchange:
                 continue
             if send:
                 for s, buf in zip(seg, sbufs):
-                    kcomm.pack_status(st, rs, s.sendlist, buf)
+                    _pack(cols, s, buf)
             self.par.start(active)
             for s, buf, recv in zip(seg, rbufs, again):
                 if recv:
-                    kcomm.unpack_status(st, rs, s.first, buf)
+                    _unpack(cols, s, buf, s.nrecv)
 
-    def reverse(self, name, op="sum"):
-        """Fold ghost values of field ``name`` (or an array) back into their owners: ``sum``
-        (forces, counts), ``min`` (distances) or ``max`` (flags), walking the swaps in reverse."""
-        arr = getattr(self.p, name) if isinstance(name, str) else name
-        a = _rows(arr)
-        k = a.shape[1]
+    def reverse(self, names, op="sum"):
+        """Fold ghost values back into their owners, walking the swaps in reverse, one message per MPI
+        swap: ``names`` is a float64 field name, a tuple of them (e.g. ``("f", "drho")``) or an array;
+        ``op`` is ``sum`` (forces, counts), ``min`` (distances) or ``max`` (flags)."""
+        if not isinstance(names, tuple):
+            names = (names,)
+        arrs = [getattr(self.p, n) if isinstance(n, str) else n for n in names]
+        for arr in arrs:
+            if arr.dtype != np.float64:
+                raise TypeError(f"reverse communication of {arr.dtype} is not supported (float64 only)")
+        views = [_rows(arr) for arr in arrs]
+        offsets = np.concatenate(([0], np.cumsum([a.shape[1] for a in views]))).tolist()
+        k = offsets[-1]
+        fold = OPS[op]
+        if len(views) == 1:
+            a = views[0]
 
-        def pack(s, buf):
-            buf[:] = a[s.first:s.first + s.nrecv]
-
-        if arr.dtype != np.float64:
-            raise TypeError(f"reverse communication of {arr.dtype} is not supported (float64 only)")
+            def pack(s, buf):
+                buf[:] = a[s.first:s.first + s.nrecv]
+        else:
+            def pack(s, buf):
+                for a, c0, c1 in zip(views, offsets, offsets[1:]):
+                    buf[:, c0:c1] = a[s.first:s.first + s.nrecv]
 
         def scatter(s, buf):
-            kcomm.scatter_rows(a, s.sendlist, buf, OPS[op])
+            for a, c0 in zip(views, offsets):
+                kcomm.scatter_rows(a, s.sendlist, buf, c0, fold)
 
-        self._reverse(k, pack, scatter, lambda run: run.reverse(arr, op))
+        def self_run(run):
+            for arr in arrs:
+                run.reverse(arr, op)
+
+        self._reverse(k, pack, scatter, self_run)
+
+
+def _pack(cols, s, buf):
+    """Fill ``buf`` with the columns ``cols`` (see :meth:`Exchange._columns`) of swap ``s``'s send rows."""
+    for name, arr, a, c0 in cols:
+        if a is None:
+            kcomm.pack_col_i32(arr, s.sendlist, buf, c0)
+        else:
+            kcomm.pack_cols(a, s.sendlist, buf, c0)
+            if name == "x":
+                buf[:len(s.sendlist), c0:c0 + 3] += s.shift
+
+
+def _unpack(cols, s, buf, n):
+    for _, arr, a, c0 in cols:
+        if a is None:
+            kcomm.unpack_col_i32(arr, s.first, n, buf, c0)
+        else:
+            kcomm.unpack_cols(a, s.first, n, buf, c0)
+
+
+def _self_forward(cols, run):
+    for name, arr, _, _ in cols:
+        run.forward(arr, name == "x")
 
 
 OPS = {"sum": 0, "min": 1, "max": 2}

@@ -5,7 +5,14 @@ ghost copies of particles owned here or elsewhere (periodic images carry shifted
 are allocated with spare capacity, so ``p.x`` is longer than ``nall``: always slice with
 ``p.x[:p.nall]`` or pass ``nall`` to a kernel.
 
-Fields and units:
+The store holds only the fields of the scene (:mod:`pshell.state.fields`): the core fields of every
+atom style, those of the deck's ``atom_style`` (:meth:`Particles.set_style`) and those fixes add
+(:meth:`Particles.add_field`).  Each field is an attribute (``p.x``, ``p.rho``); a field the scene
+does not have is not allocated (``p.has("rho")`` is False), so a shell-only scene allocates,
+migrates and communicates no SPH array.  Every field is carried when a particle migrates;
+``border`` fields are copied to ghosts.
+
+Core fields and units:
 
 ========== ======= ====================================================================
 name        shape   meaning
@@ -18,40 +25,13 @@ v           (n,3)   velocity (length/time)
 f           (n,3)   force (force); part of the state, kept between runs and in restarts
 image       (n,3)   periodic image counts (unwrapped x = x + image * box length)
 mass        (n,)    mass (mass)
-phase       (n,)    RHEO phase set by ``set ... rheo/status``: 0 fluid, 1 solid
-status      (n,)    surface class bits of ``fix rheo`` (see :mod:`pshell.kernels.surface`)
-coord       (n,)    coordination number of ``fix rheo`` surface detection
-rsurface    (n,)    distance to the nearest surface particle (length)
-xref        (n,3)   reference position: unwrapped position when ``bond_style`` ran (length)
 xhold       (n,3)   position at the last neighbour-list build (for the skin check)
 ========== ======= ====================================================================
-
-Every field is carried when a particle migrates; ``BORDER_FIELDS`` are copied to ghosts.
 """
 
 import numpy as np
 
-FIELDS = {
-    "tag": (np.int64, ()),
-    "type": (np.int32, ()),
-    "mask": (np.int64, ()),
-    "x": (np.float64, (3,)),
-    "v": (np.float64, (3,)),
-    "f": (np.float64, (3,)),
-    "image": (np.int32, (3,)),
-    "mass": (np.float64, ()),
-    "phase": (np.int32, ()),
-    "status": (np.int32, ()),
-    "coord": (np.int32, ()),
-    "rsurface": (np.float64, ()),
-    "xref": (np.float64, (3,)),
-    "xhold": (np.float64, (3,)),
-}
-
-BORDER_FIELDS = ("tag", "type", "mask", "x", "v", "mass", "phase", "status", "rsurface", "xref")
-
-MIGRATE_DTYPE = np.dtype([(name, dt, shape) for name, (dt, shape) in FIELDS.items()])
-BORDER_DTYPE = np.dtype([(name, FIELDS[name][0], FIELDS[name][1]) for name in BORDER_FIELDS])
+from . import fields as fl
 
 
 class Particles:
@@ -61,13 +41,68 @@ class Particles:
         self.capacity = 0
         self.nlocal = 0
         self.nghost = 0
-        for name, (dt, shape) in FIELDS.items():
-            setattr(self, name, np.zeros((0,) + shape, dtype=dt))
+        self.fields = {}                 # name -> Field, in the order fields were added
+        self._dtypes = {}
+        for name in fl.CORE:
+            self.add_field(name)
         self.ensure_capacity(capacity)
 
     @property
     def nall(self):
         return self.nlocal + self.nghost
+
+    # ---- the fields ---------------------------------------------------------------------------------
+    def set_style(self, style):
+        """Add the fields of pshell atom style ``style`` (zeros for the rows already present)."""
+        for name in fl.style_fields(style):
+            self.add_field(name)
+
+    def add_field(self, field, dtype=None, shape=(), **flags):
+        """Allocate per-atom field ``field`` (a :class:`~pshell.state.fields.Field`, a name of
+        :data:`~pshell.state.fields.KNOWN`, or a new name with ``dtype``, ``shape`` and flags, which
+        declares it) with zeros in every row.  A field already present is kept as it is.  Every rank
+        must add the same fields in the same order (border and migration messages carry them)."""
+        if isinstance(field, str):
+            field = fl.declare(field, dtype, shape, **flags) if dtype is not None else fl.KNOWN[field]
+        if field.name in self.fields:
+            if self.fields[field.name] != field:
+                raise ValueError(f"per-atom field '{field.name}' is already allocated as {self.fields[field.name]}")
+            return
+        self.fields[field.name] = field
+        setattr(self, field.name, np.zeros((self.capacity,) + field.shape, dtype=field.dtype))
+        self._dtypes = {}
+        self._clear = self.names_with("clear")
+
+    def force_clear(self):
+        """Zero the fields with the ``clear`` flag (``f``; ``drho``, ``heatflow`` of the rheo styles) on
+        owned and ghost rows, as LAMMPS's force_clear before the force passes."""
+        n = self.nall
+        for name in self._clear:
+            getattr(self, name)[:n] = 0
+
+    def has(self, name):
+        """True if field ``name`` is allocated."""
+        return name in self.fields
+
+    def names_with(self, flag):
+        """Names of the allocated fields with ``flag`` set (in store order)."""
+        return tuple(n for n, f in self.fields.items() if getattr(f, flag))
+
+    def dtype(self, flag="migrate"):
+        """Structured row dtype of the fields with ``flag`` (``migrate``, ``border``, ``restart``)."""
+        dt = self._dtypes.get(flag)
+        if dt is None:
+            dt = self._dtypes[flag] = np.dtype([(f.name, f.dtype, f.shape) for f in self.fields.values()
+                                                if getattr(f, flag)])
+        return dt
+
+    @property
+    def migrate_dtype(self):
+        return self.dtype("migrate")
+
+    @property
+    def border_dtype(self):
+        return self.dtype("border")
 
     def ensure_capacity(self, n):
         """Grow every array to hold at least ``n`` rows, keeping rows ``[0, nall)``."""
@@ -75,9 +110,9 @@ class Particles:
             return
         new = max(int(n * 1.25) + 64, 2 * self.capacity)
         keep = self.nall
-        for name, (dt, shape) in FIELDS.items():
+        for name, f in self.fields.items():
             old = getattr(self, name)
-            arr = np.zeros((new,) + shape, dtype=dt)
+            arr = np.zeros((new,) + f.shape, dtype=f.dtype)
             arr[:keep] = old[:keep]
             setattr(self, name, arr)
         self.capacity = new
@@ -86,22 +121,28 @@ class Particles:
     def clear_ghosts(self):
         self.nghost = 0
 
-    def pack(self, index, dtype=MIGRATE_DTYPE):
-        """Rows ``index`` as a structured array of ``dtype`` (migration or border layout)."""
+    def pack(self, index, dtype=None):
+        """Rows ``index`` as a structured array of ``dtype`` (default: the migration layout)."""
+        dtype = self.migrate_dtype if dtype is None else dtype
         rows = np.empty(len(index), dtype=dtype)
         for name in dtype.names:
             rows[name] = getattr(self, name)[index]
         return rows
 
+    def new_rows(self, n):
+        """``n`` zero rows of the migration layout (for creating particles)."""
+        return np.zeros(n, dtype=self.migrate_dtype)
+
     def append_local(self, rows):
-        """Append structured ``rows`` (any subset of fields; others zero) as owned particles.
+        """Append structured ``rows`` (any subset of fields; others zero, unknown ones dropped) as owned
+        particles.
 
         Ghosts are discarded (they are rebuilt after any change of the owned set).
         """
         self.nghost = 0
         n0, n = self.nlocal, len(rows)
         self.ensure_capacity(n0 + n)
-        for name in FIELDS:
+        for name in self.fields:
             arr = getattr(self, name)
             if name in rows.dtype.names:
                 arr[n0:n0 + n] = rows[name]
@@ -113,7 +154,7 @@ class Particles:
         """Append border ``rows`` as ghosts; ``shift`` (3,) is added to their positions."""
         n0, n = self.nall, len(rows)
         self.ensure_capacity(n0 + n)
-        for name in BORDER_FIELDS:
+        for name in rows.dtype.names:
             getattr(self, name)[n0:n0 + n] = rows[name]
         if shift is not None:
             self.x[n0:n0 + n] += shift
@@ -125,7 +166,7 @@ class Particles:
         self.nghost = 0
         idx = np.flatnonzero(keep)
         n = len(idx)
-        for name in FIELDS:
+        for name in self.fields:
             arr = getattr(self, name)
             arr[:n] = arr[idx]
         self.nlocal = n
@@ -139,7 +180,7 @@ class Particles:
         n = self.nlocal
         order = np.argsort(self.tag[:n], kind="stable")
         if np.any(order != np.arange(n)):
-            for name in FIELDS:
+            for name in self.fields:
                 arr = getattr(self, name)
                 arr[:n] = arr[order]
         return order

@@ -21,6 +21,8 @@ from ..numbers import round_down
 from .base import register
 from .broken_records import DEFAULT_EVERY, DEFAULT_LOG, RECORD_ATTRS, BrokenBondRecords
 
+_NO_STATUS = np.zeros(0, dtype=np.int32)        # stand-ins when the scene has no fix rheo surface fields
+_NO_RSURFACE = np.zeros(0, dtype=np.float64)
 LAWS = ("soften", "stiffen")
 
 
@@ -196,7 +198,9 @@ class BondRheoShell:
             self._broken_type = np.zeros(2 * nb + 64, dtype=np.int32)
         ev, cnt = self._events, self._counts
         law = 0 if self.law == "soften" else 1
-        kshell.shell_bonds(p.x, p.v, p.f, p.phase, p.rsurface, b.i1, b.i2, b.btype, b.r0, b.timer, b.enabled,
+        # status and rsurface are read only for types made by fix rheo/oxidation, which needs fix rheo's fields
+        status, rsurface = (p.status, p.rsurface) if p.has("rsurface") else (_NO_STATUS, _NO_RSURFACE)
+        kshell.shell_bonds(p.x, p.v, p.f, status, rsurface, b.i1, b.i2, b.btype, b.r0, b.timer, b.enabled,
                            b.fbond, nb, self.k, self.ecrit, self.gamma, sim.dt, self.tform,
                            1 if tick else 0, law, self.cut_t, self.rsurf_t, ev, self._broken_type, cnt)
         nbroken, nenabled, ndeleted, ncoincident = cnt[:4].tolist()

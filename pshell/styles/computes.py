@@ -13,6 +13,7 @@ import numpy as np
 from ..deck.context import PERATOM, SimContext, check_column, compute_value
 from ..deck.expression import ExpressionError
 from ..errors import DeckError, NotImplementedInPshell
+from ..state.status import PHASECHECK
 from .base import Compute, register
 
 REF = re.compile(r"^([cfv])_([A-Za-z0-9_]+)(?:\[(\d+|\*)\])?$")
@@ -72,8 +73,9 @@ RHEO_PROPS = {
     "surface/r": lambda p, n: p.rsurface[:n].copy(),
     "status": lambda p, n: p.status[:n].astype(np.float64),
     "coordination": lambda p, n: p.coord[:n].astype(np.float64),
-    "phase": lambda p, n: p.phase[:n].astype(np.float64),
+    "phase": lambda p, n: (p.status[:n] & PHASECHECK).astype(np.float64),
 }
+RHEO_FIELD = {"surface/r": "rsurface", "status": "status", "coordination": "coord", "phase": "status"}
 RHEO_SPH_PROPS = ("rho", "pressure", "viscosity", "temperature", "heatflow", "conductivity", "cv",
                   "chi", "surface/n/x", "surface/n/y", "surface/n/z", "surface/divr", "shift/v/x", "shift/v/y",
                   "shift/v/z", "energy", "grad/v/xx", "kernel/order")
@@ -109,6 +111,10 @@ class ComputeRheoPropertyAtom(Compute):
                 w = ((b.btype[:b.n] > 0) & (b.enabled[:b.n] == 1)).astype(np.float64)
                 cols.append(bonds_per_atom(sim, w))
             else:
+                field = RHEO_FIELD[a]
+                if not p.has(field):
+                    raise DeckError(f"compute {self.id} rheo/property/atom {a} needs "
+                                    + ("fix rheo" if field in ("coord", "rsurface") else "atom_style rheo or rheo/thermal"))
                 cols.append(RHEO_PROPS[a](p, n))
         mask = (p.mask[:n] & self.groupbit) != 0
         out = np.stack(cols, axis=1) * mask[:, None]

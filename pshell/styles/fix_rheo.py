@@ -18,12 +18,13 @@ from ..deck.args import to_float, to_int
 from ..errors import DeckError, NotImplementedInPshell
 from ..kernels import shell as kshell
 from ..kernels import surface as ksurf
-from ..state.atom_style import has_phase
+from ..state.fields import RHEO_SURFACE, has_rheo
 from ..state.bonds import BOND_DTYPE
 from .base import Fix, register
 from .fix_integrate import VerletFix
 
 KERNELS = ("quintic", "wendland/c4", "RK0", "RK1", "RK2")
+SURFACE_FIELDS = ("status", "rsurface")      # what surface detection sends to the ghosts
 SPH_KEYWORDS = ("thermal", "shift", "rho/sum", "self/mass", "density", "speed/sound", "interface/reconstruct",
                 "surface/detection divergence")
 
@@ -63,8 +64,10 @@ class FixRheo(VerletFix):
                                              "integration and surface detection that shell bonds need")
             else:
                 raise DeckError(f"fix rheo: unknown keyword '{kw}'")
-        if not has_phase(sim.atom_style):
-            raise DeckError("fix rheo needs atom_style rheo or hybrid rheo bond")
+        if not has_rheo(sim.atom_style):
+            raise DeckError("fix rheo needs atom_style rheo, rheo/thermal or a hybrid with one of them")
+        for field in RHEO_SURFACE:
+            sim.particles.add_field(field)
         self._coord = None
 
     def neighbor_cutoff(self):
@@ -79,14 +82,13 @@ class FixRheo(VerletFix):
         start, nbr = sim.neighbor_pairs()
         start2, nbr2 = sim.ghost_pairs()
         ksurf.coordination(p.x, p.nlocal, p.nall, start, nbr, start2, nbr2, self.h, p.coord)
-        nopen = ksurf.classify(p.coord, p.phase, p.mask, self.groupbit, p.nlocal, self.zsurf, self.zsplash,
+        nopen = ksurf.classify(p.coord, p.mask, self.groupbit, p.nlocal, self.zsurf, self.zsplash,
                                self.h, p.status, p.rsurface)
-        plan = ex.forward_status(may_change=nopen > 0)
+        plan = ex.forward_changing(SURFACE_FIELDS, may_change=nopen > 0)
         if nopen and ksurf.count_with_bits(p.status, p.nall, ksurf.SURFACE):
-            ksurf.surface_distance(p.x, p.nlocal, start, nbr, start2, nbr2, self.h, p.phase, p.status,
-                                   p.rsurface)
+            ksurf.surface_distance(p.x, p.nlocal, start, nbr, start2, nbr2, self.h, p.status, p.rsurface)
         # only ranks with bulk fluid can have changed rows: their ghosts are refreshed, without a collective
-        ex.refresh_status(plan)
+        ex.refresh(SURFACE_FIELDS, plan)
 
 
 class _Inert(Fix):
@@ -163,7 +165,7 @@ class FixRheoOxidation(Fix):
             return
         start, nbr = sim.neighbor_pairs()
         while True:
-            m = kshell.oxidation_candidates(p.x, p.tag, p.mask, p.phase, p.rsurface, p.nlocal, start, nbr,
+            m = kshell.oxidation_candidates(p.x, p.tag, p.mask, p.status, p.rsurface, p.nlocal, start, nbr,
                                             b.i1, b.tag2, b.btype, b.n, self.groupbit, self.cut, self.rsurf,
                                             self.btype, self._a, self._b)
             if m <= len(self._a):
