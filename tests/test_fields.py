@@ -82,6 +82,11 @@ run 20
         assert not hasattr(p, name), name
 
 
+def test_a_second_atom_style_replaces_the_first(rundir):
+    sim = run_deck("in.two", {}, text="atom_style rheo/thermal\natom_style bond\n").sim
+    assert list(sim.particles.fields) == list(fl.CORE) + ["xref"]
+
+
 def test_add_field_is_one_call_and_grows_with_the_store():
     p = _style_store("rheo")
     p.nlocal = 3

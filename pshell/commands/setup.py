@@ -10,6 +10,7 @@ from ..geometry.lattice import Lattice
 from ..geometry.region import Region
 from ..geometry.region_compound import CompoundRegion
 from ..state.fields import ATOM_STYLES, has_bonds
+from ..state.particles import Particles
 from ..state.box import Box
 from ..units import get_units
 from . import command
@@ -62,6 +63,7 @@ def atom_style(deck, args):
             raise NotImplementedInPshell(f"atom_style {key}", f"supported: {known}")
         raise DeckError(f"expected one of {known}; got '{key}'")
     sim.atom_style = ATOM_STYLES[key][0]
+    sim.particles = Particles()            # no atoms before the box: a second atom_style replaces the first
     sim.particles.set_style(sim.atom_style)
 
 
