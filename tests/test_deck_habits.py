@@ -230,7 +230,7 @@ pair_style zero 2.0
 pair_coeff * *
 dump brk all local 100 broken.dump index f_brk[*]
 dump a all custom 1000 atoms.dump id c_n[*] c_one
-compute n all rheo/property/atom status coordination
+compute n all rheo/property/atom nbond/shell nbond/shell
 compute one all nbond/atom
 bond_style rheo/shell t/form 0.5 store/local brk 100 id1 id2 time x log none
 bond_coeff 1 1.0 0.15 0.0
