@@ -53,6 +53,43 @@ def forward_xv(x, v, idx, offsets, first, shift):
             g += 1
 
 
+@kernel("void(float64[::1], int64[::1], int64[::1], int64[::1])")
+def forward_f64_1d(arr, idx, offsets, first):
+    """:func:`forward_f64` for a 1-D field (half the time of its 2-D loop over one column)."""
+    for s in range(len(first)):
+        g = first[s]
+        for k in range(offsets[s], offsets[s + 1]):
+            arr[g] = arr[idx[k]]
+            g += 1
+
+
+@kernel("void(int32[::1], float64[::1], int64[::1], int64[::1], int64[::1])")
+def forward_i32_f64(a, b, idx, offsets, first):
+    """A 1-D int32 and a 1-D float64 field of a run in one pass (e.g. a status word with a distance)."""
+    for s in range(len(first)):
+        g = first[s]
+        for k in range(offsets[s], offsets[s + 1]):
+            src = idx[k]
+            a[g] = a[src]
+            b[g] = b[src]
+            g += 1
+
+
+@kernel("void(int32[::1], float64[::1], int64[::1], float64[:, ::1])")
+def pack_i32_f64(a, b, idx, buf):
+    """buf[i] = (a[idx[i]], b[idx[i]]): a 1-D int32 (exact in a float64) and a 1-D float64 field."""
+    for i in range(len(idx)):
+        buf[i, 0] = a[idx[i]]
+        buf[i, 1] = b[idx[i]]
+
+
+@kernel("void(int32[::1], float64[::1], int64, int64, float64[:, ::1])")
+def unpack_i32_f64(a, b, first, n, buf):
+    for i in range(n):
+        a[first + i] = np.int32(buf[i, 0])
+        b[first + i] = buf[i, 1]
+
+
 @kernel("void(int32[::1], int64[::1], int64[::1], int64[::1])")
 def forward_i32(arr, idx, offsets, first):
     for s in range(len(first)):

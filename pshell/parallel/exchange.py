@@ -83,6 +83,7 @@ class Exchange:
         self.swaps = []
         self._segs = None
         self._channels = {}
+        self._cols = {}
         self.cutghost = 0.0
 
     # ---- migration ------------------------------------------------------------------------------------
@@ -290,8 +291,8 @@ class Exchange:
             if names == ("x", "v"):
                 return self._forward_xv()
             if len(names) > 1:
-                cols, k = self._columns(names)
-                self._forward(k, lambda s, buf: _pack(cols, s, buf), lambda s, buf: _unpack(cols, s, buf, s.nrecv),
+                cols = self._columns(names)
+                self._forward(cols[1], lambda s, buf: _pack(cols, s, buf), lambda s, buf: _unpack(cols, s, buf, s.nrecv),
                               lambda run: _self_forward(cols, run))
                 return
             names = names[0]
@@ -321,8 +322,15 @@ class Exchange:
                       lambda run: kcomm.forward_xv(x, v, run.idx, run.offsets, run.first, run.shift))
 
     def _columns(self, names):
-        """[(name, array, 2-D view or None for int32, first column)] of a multi-field message, and its
-        width."""
+        """[(name, array, 2-D view or None for int32, first column)] of a multi-field message, its
+        width and whether it is the (1-D int32, 1-D float64) pair that has one-pass kernels; cached
+        while the store keeps the same arrays (it reallocates them as it grows, and swaps ``x``)."""
+        got = self._cols.get(names)
+        if got is None or any(getattr(self.p, c[0]) is not c[1] for c in got[0]):
+            got = self._cols[names] = self._make_columns(names)
+        return got
+
+    def _make_columns(self, names):
         cols, k = [], 0
         for name in names:
             arr = getattr(self.p, name)
@@ -336,7 +344,8 @@ class Exchange:
             else:
                 raise TypeError(f"forward communication of field '{name}' ({arr.dtype}, {arr.ndim}-D) is not "
                                 f"supported (float64 fields and 1-D int32 fields)")
-        return cols, k
+        pair = len(cols) == 2 and cols[0][2] is None and cols[1][1].ndim == 1
+        return cols, k, pair
 
     def forward_changing(self, names, may_change):
         """Forward fields ``names`` (a tuple, as :meth:`forward`) and make the plan for :meth:`refresh`,
@@ -347,7 +356,8 @@ class Exchange:
         received on earlier swaps, so the flag follows relayed ghosts exactly as the rows do.  The plan
         lists, per segment, whether this rank will re-send and, per swap, whether it will receive
         again; both ends of every swap hold the same answer, so the refresh needs no collective."""
-        cols, k = self._columns(names)
+        cols = self._columns(names)
+        k = cols[1]
         plan = []
         running = bool(may_change)
         for seg, sbufs, rbufs, reqs in self._channel(k, extra=1).steps:
@@ -370,8 +380,8 @@ class Exchange:
     def refresh(self, names, plan):
         """Re-send fields ``names`` along the swaps of ``plan`` (from :meth:`forward_changing` with the
         same names) whose sender said its rows may have changed; the others are skipped at both ends."""
-        cols, k = self._columns(names)
-        for (seg, sbufs, rbufs, reqs), step in zip(self._channel(k).steps, plan):
+        cols = self._columns(names)
+        for (seg, sbufs, rbufs, reqs), step in zip(self._channel(cols[1]).steps, plan):
             if reqs is None:
                 if step:
                     _self_forward(cols, seg)
@@ -425,8 +435,12 @@ class Exchange:
         self._reverse(k, pack, scatter, self_run)
 
 
-def _pack(cols, s, buf):
-    """Fill ``buf`` with the columns ``cols`` (see :meth:`Exchange._columns`) of swap ``s``'s send rows."""
+def _pack(columns, s, buf):
+    """Fill ``buf`` with the columns (see :meth:`Exchange._columns`) of swap ``s``'s send rows."""
+    cols, _, pair = columns
+    if pair:
+        kcomm.pack_i32_f64(cols[0][1], cols[1][1], s.sendlist, buf)
+        return
     for name, arr, a, c0 in cols:
         if a is None:
             kcomm.pack_col_i32(arr, s.sendlist, buf, c0)
@@ -436,7 +450,11 @@ def _pack(cols, s, buf):
                 buf[:len(s.sendlist), c0:c0 + 3] += s.shift
 
 
-def _unpack(cols, s, buf, n):
+def _unpack(columns, s, buf, n):
+    cols, _, pair = columns
+    if pair:
+        kcomm.unpack_i32_f64(cols[0][1], cols[1][1], s.first, n, buf)
+        return
     for _, arr, a, c0 in cols:
         if a is None:
             kcomm.unpack_col_i32(arr, s.first, n, buf, c0)
@@ -444,7 +462,11 @@ def _unpack(cols, s, buf, n):
             kcomm.unpack_cols(a, s.first, n, buf, c0)
 
 
-def _self_forward(cols, run):
+def _self_forward(columns, run):
+    cols, _, pair = columns
+    if pair:
+        kcomm.forward_i32_f64(cols[0][1], cols[1][1], run.idx, run.offsets, run.first)
+        return
     for name, arr, _, _ in cols:
         run.forward(arr, name == "x")
 
@@ -469,6 +491,8 @@ class SelfRun:
     def forward(self, arr, shifted):
         if arr.dtype == np.int32:
             kcomm.forward_i32(arr, self.idx, self.offsets, self.first)
+        elif arr.ndim == 1:
+            kcomm.forward_f64_1d(arr, self.idx, self.offsets, self.first)
         else:
             a = self._view(arr)
             kcomm.forward_f64(a, self.idx, self.offsets, self.first, self.shift if shifted else self.noshift,
