@@ -110,6 +110,9 @@ class Simulation:
         self.nbuilds = 0
         self.run_wall_start = 0.0
         self.newton = True
+        self.newton_bond = True
+        self.special_lj = (0.0, 0.0, 0.0)     # special_bonds weights of 1-2, 1-3, 1-4 pairs (LAMMPS defaults)
+        self.special_coul = (0.0, 0.0, 0.0)
         self.user_grid = None
         # neighbour list (rank-local)
         self.nbr_start = np.zeros(1, dtype=np.int64)

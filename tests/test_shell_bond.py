@@ -31,7 +31,7 @@ def one_bond(d, dv=(0.0, 0.0, 0.0), r0=1.0, enabled=1, timer=0.0, k=K, ec=EC, ga
     broken_type = np.zeros(4, dtype=np.int32)
     i1, i2 = np.array([0]), np.array([1])
     ks.shell_bonds(x, v, f, np.array(phase, dtype=np.int32), np.array(rsurface, dtype=np.float64),
-                   i1, i2, btype, r0a, timera, en, fb, 1,
+                   i1, i2, btype, r0a, timera, en, fb, 1, np.ones(2, dtype=np.int8),
                    np.array([0.0, k]), np.array([0.0, ec]), np.array([0.0, gamma]), dt, tform, tick, law,
                    np.array([cut, cut]), np.array([rsurf, rsurf]), events, broken_type, counts)
     tally = np.zeros(7)

@@ -4,12 +4,9 @@ uncompute, dump, dump_modify, undump, write_dump."""
 from ..deck.args import need
 from ..errors import DeckError, NotImplementedInPshell
 from ..state.atom_style import has_bonds
-from ..styles.base import lookup
+from ..styles.base import REGISTRY, lookup
+from ..styles.bond_hybrid import LAMMPS_BOND_STYLES
 from . import command
-
-LAMMPS_BOND_STYLES = ("harmonic", "fene", "morse", "bpm/spring", "bpm/rotational", "zero", "hybrid", "quartic",
-                      "gromos", "class2", "table", "nonlinear", "fene/expand", "harmonic/shift")
-
 
 @command("pair_style")
 def pair_style(deck, args):
@@ -44,8 +41,9 @@ def bond_style(deck, args):
     sim.require_box("bond_style")
     if not has_bonds(sim.atom_style):
         raise DeckError(f"bond_style: atom_style {sim.atom_style} has no bonds (use bond or hybrid rheo bond)")
-    if args[0] in LAMMPS_BOND_STYLES:
-        raise NotImplementedInPshell(f"bond_style {args[0]}", "pshell implements rheo/shell")
+    if args[0] in LAMMPS_BOND_STYLES and args[0] not in REGISTRY["bond"]:
+        raise NotImplementedInPshell(f"bond_style {args[0]}", "pshell implements "
+                                     f"{', '.join(sorted(REGISTRY['bond']))}")
     cls = lookup("bond", args[0])
     new = cls(sim, args[1:])
     old = sim.bond_style

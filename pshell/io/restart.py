@@ -47,7 +47,6 @@ from ..errors import DeckError, RunError
 from ..output.broken_log import from_layout_1
 from . import h5close
 from .outfiles import failure_reason, path_problem, remove_quietly, reserve_space, tmp_name
-from ..state.bonds import BOND_DTYPE
 from ..state.box import Box
 from ..state.particles import MIGRATE_DTYPE
 from ..styles.broken_records import RECORD_DTYPE
@@ -55,7 +54,12 @@ from ..styles.broken_records import RECORD_DTYPE
 FORMAT = "pshell-restart"
 VERSION = 2               # 2: broken-bond records with type, step, time, r0, strain
 OVERHEAD_BYTES = 65536     # HDF5 superblock, object headers and attributes besides ``state``
-BOND_FILE_DTYPE = np.dtype(BOND_DTYPE.descr + [("slot", np.int64)])
+
+
+def bond_file_dtype(bonds):
+    """Row of the ``/bonds`` dataset: the table's persistent columns (core and the styles' history)
+    and the row's slot in its rank's table."""
+    return np.dtype(bonds.dtype.descr + [("slot", np.int64)])
 
 
 # ---- writing ---------------------------------------------------------------------------------------------
@@ -105,6 +109,7 @@ def simulation_state(sim):
         "neighbor": {"skin": sim.neighbor.skin, "every": sim.neighbor.every, "delay": sim.neighbor.delay,
                      "check": sim.neighbor.check, "once": sim.neighbor.once},
         "comm": {"vel": sim.comm_vel, "cutoff": sim.comm_cutoff, "newton": sim.newton},
+        "special": {"newton_bond": sim.newton_bond, "lj": sim.special_lj, "coul": sim.special_coul},
         "lists": {"cutneigh": sim.cutneigh, "cutghost": sim.cutghost, "last_build": sim.last_build,
                   "nbuilds": sim.nbuilds, "valid": not sim.needs_rebuild},
         "forces_valid": sim.forces_valid,
@@ -122,8 +127,8 @@ def write_restart(sim, path):
     p, b = sim.particles, sim.bonds
     prows = _by_tag_range(par, p.pack(np.arange(p.nlocal), MIGRATE_DTYPE), "tag", max(sim.maxtag, 1))
     prows = prows[np.argsort(prows["tag"], kind="stable")]
-    brows = np.zeros(b.n, dtype=BOND_FILE_DTYPE)
-    for name in BOND_DTYPE.names:
+    brows = np.zeros(b.n, dtype=bond_file_dtype(b))
+    for name in b.dtype.names:
         brows[name] = getattr(b, name)[:b.n]
     brows["slot"] = np.arange(b.n)
     brows = _by_tag_range(par, brows, "tag1", max(sim.maxtag, 1))
@@ -199,7 +204,7 @@ def _write_file(sim, tmp, state, prows, brows, records):
         f.attrs["nprocs"] = par.size
         f.attrs["state"] = state
         _write_slab(par, f, "particles", prows, MIGRATE_DTYPE)
-        _write_slab(par, f, "bonds", brows, BOND_FILE_DTYPE)
+        _write_slab(par, f, "bonds", brows, brows.dtype)
         _write_slab(par, f, "broken_records", records, RECORD_DTYPE)
         f.flush()
     finally:
@@ -284,10 +289,7 @@ def read_restart(sim, path):
     mine = sim.exchange.distribute(prows, brows, where=prows["xhold"])
     if same:
         mine = mine[np.argsort(mine["slot"], kind="stable")]
-    plain = np.zeros(len(mine), dtype=BOND_DTYPE)
-    for name in BOND_DTYPE.names:
-        plain[name] = mine[name]
-    sim.bonds.append(plain)
+    sim.bonds.append(mine)   # the file's columns; a history column it lacks starts at 0
     if sim.bond_style is not None:
         sim.bond_style.records.append(recs)
     sim.update_natoms()
@@ -334,6 +336,9 @@ def _apply_state(sim, attrs, state):
     sim.comm_vel = state["comm"]["vel"]
     sim.comm_cutoff = state["comm"]["cutoff"]
     sim.newton = state["comm"]["newton"]
+    if "special" in state:      # files before bpm/spring: LAMMPS's defaults
+        sp = state["special"]
+        sim.newton_bond, sim.special_lj, sim.special_coul = sp["newton_bond"], tuple(sp["lj"]), tuple(sp["coul"])
     lists = state["lists"]
     sim.cutneigh, sim.cutghost = lists["cutneigh"], lists["cutghost"]
     sim.last_build, sim.nbuilds = lists["last_build"], lists["nbuilds"]

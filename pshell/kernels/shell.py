@@ -31,12 +31,14 @@ TIMER_TOLERANCE = 1e-6  # fraction of dt by which the timer may fall short of t/
 
 @kernel("int64(float64[:, ::1], float64[:, ::1], float64[:, ::1], int32[::1], float64[::1], "
         "int64[::1], int64[::1], int32[::1], float64[::1], float64[::1], int8[::1], float64[::1], "
-        "int64, float64[::1], float64[::1], float64[::1], float64, float64, int64, int64, float64[::1], "
+        "int64, int8[::1], float64[::1], float64[::1], float64[::1], float64, float64, int64, int64, float64[::1], "
         "float64[::1], int64[::1], int32[::1], int64[::1])")
 def shell_bonds(x, v, f, phase, rsurface, i1, i2, btype, r0, timer, enabled, fbond,
-                nb, k, ecrit, gamma, dt, tform, tick, law, cut, rsurf,
+                nb, owns, k, ecrit, gamma, dt, tform, tick, law, cut, rsurf,
                 events, broken_type, counts):
-    """Process bonds [0, nb).  Writes ``fbond`` (scalar F) per bond.
+    """Process the bonds in [0, nb) whose type ``t`` has ``owns[t] == 1`` (the others belong to
+    another sub-style of ``bond_style hybrid`` and are left untouched).  Writes ``fbond`` (scalar
+    F) per bond.
 
     ``events`` (>= 2 nb) receives bond indices: broken ones from the front, newly enabled ones from
     the back; ``broken_type[j]`` is the type the j-th broken bond had before it became 0 (the
@@ -55,6 +57,8 @@ def shell_bonds(x, v, f, phase, rsurface, i1, i2, btype, r0, timer, enabled, fbo
         t = btype[n]
         if t <= 0:
             fbond[n] = 0.0
+            continue
+        if owns[t] == 0:
             continue
         a = i1[n]
         b = i2[n]

@@ -17,7 +17,6 @@ import numpy as np
 from mpi4py import MPI
 
 from ..kernels import comm as kcomm
-from ..state.bonds import BOND_DTYPE
 from ..state.particles import BORDER_DTYPE, MIGRATE_DTYPE
 
 
@@ -107,7 +106,7 @@ class Exchange:
         idx = np.flatnonzero(moving)
         rows = p.pack(idx, MIGRATE_DTYPE)
         # bonds follow their lower-tag particle: find the owner row of each bond by tag
-        brows = np.zeros(0, dtype=BOND_DTYPE)
+        brows = bonds.empty_rows(0)
         bdest = np.zeros(0, dtype=np.int64)
         if bonds.n:
             row_of = _owned_row_of_tags(p.tag[:n], bonds.tag1[:bonds.n])

@@ -1,15 +1,26 @@
 """The bond table: one row per bond, kept by the rank that owns the bond's lower-tag particle.
 
-Rank-local.  Persistent columns (carried by migration and restarts):
+Rank-local.  Persistent columns (carried by migration and restarts): the core columns
 
 ========= ========================================================================================
 tag1,tag2 global particle ids, ``tag1 < tag2``
 btype     bond type (1..nbondtypes); 0 = broken (kept until ``delete_bonds ... remove``)
-r0        reference length set when the bond enables (length); 0 while pending
-timer     formation timer (time): sum of the timesteps it has been eligible
-enabled   0 pending, 1 enabled
-fbond     scalar force applied in the last force evaluation (force; positive = repulsive), 0 if none;
-          part of the force state, so kept by restarts
+========= ========================================================================================
+
+and the per-bond history of the bond styles (each style declares its columns in
+:attr:`pshell.styles.base.BondStyle.history`; the table carries their union).  Every table carries
+the columns of ``rheo/shell``, which ``bpm/spring`` shares (r0, fbond), so every scene's table
+and restart layout is the same unless a style declares a column beyond them
+(:meth:`BondTable.declare`):
+
+========= ========================================================================================
+r0        reference length (length); rheo/shell: set when the bond enables, 0 while pending;
+          bpm/spring: set at the first force call of the first run, or of the bond if made later
+timer     formation timer (time, rheo/shell): sum of the timesteps it has been eligible
+enabled   0 pending, 1 enabled (rheo/shell)
+fbond     scalar force F applied in the last force evaluation, the force on tag1 being F d / |d|
+          with d = x1 - x2 (force; positive = repulsive), 0 if none; part of the force state, so
+          kept by restarts
 ========= ========================================================================================
 
 Derived columns, rebuilt by the engine and not saved:
@@ -25,18 +36,12 @@ are appended in the (deterministic) order they are made.  Restarts keep it.
 
 import numpy as np
 
-PERSISTENT = {
-    "tag1": np.int64,
-    "tag2": np.int64,
-    "btype": np.int32,
-    "r0": np.float64,
-    "timer": np.float64,
-    "enabled": np.int8,
-    "fbond": np.float64,
-}
+CORE = {"tag1": np.int64, "tag2": np.int64, "btype": np.int32}
+SHARED_HISTORY = {"r0": np.float64, "timer": np.float64, "enabled": np.int8, "fbond": np.float64}
+PERSISTENT = {**CORE, **SHARED_HISTORY}
 DERIVED = {"i1": np.int64, "i2": np.int64}
 
-BOND_DTYPE = np.dtype([(k, v) for k, v in PERSISTENT.items()])
+BOND_DTYPE = np.dtype([(k, v) for k, v in PERSISTENT.items()])   # the layout of every table without extra columns
 
 
 class BondTable:
@@ -45,15 +50,40 @@ class BondTable:
     def __init__(self, capacity=64):
         self.n = 0
         self.capacity = 0
+        self.persistent = dict(PERSISTENT)
         for name, dt in {**PERSISTENT, **DERIVED}.items():
             setattr(self, name, np.zeros(0, dtype=dt))
         self.ensure_capacity(capacity)
+
+    @property
+    def dtype(self):
+        """Structured dtype of this table's persistent columns (the migration and restart row)."""
+        return np.dtype([(k, v) for k, v in self.persistent.items()])
+
+    def declare(self, history, who):
+        """Carry the per-bond columns ``history`` (name -> dtype) of bond style ``who``: a column not
+        yet in the table is added (zeros in existing rows); one already there must have the same dtype."""
+        for name, dt in history.items():
+            have = self.persistent.get(name)
+            if have is None:
+                self.persistent[name] = dt
+                setattr(self, name, np.zeros(self.capacity, dtype=dt))
+            elif np.dtype(have) != np.dtype(dt):
+                raise ValueError(f"bond style {who}: history column {name} is {np.dtype(dt)}, the bond table "
+                                 f"holds it as {np.dtype(have)}")
+
+    def empty_rows(self, n):
+        """``n`` zeroed rows of this table's persistent layout (new bonds: pending, r0 0)."""
+        return np.zeros(n, dtype=self.dtype)
+
+    def _columns(self):
+        return {**self.persistent, **DERIVED}
 
     def ensure_capacity(self, n):
         if n <= self.capacity:
             return
         new = max(int(n * 1.25) + 64, 2 * self.capacity)
-        for name, dt in {**PERSISTENT, **DERIVED}.items():
+        for name, dt in self._columns().items():
             old = getattr(self, name)
             arr = np.zeros(new, dtype=dt)
             arr[:self.n] = old[:self.n]
@@ -63,17 +93,19 @@ class BondTable:
     def rows(self, index=None):
         """Persistent columns of rows ``index`` (default all) as a structured array."""
         sl = slice(0, self.n) if index is None else index
-        out = np.empty(self.n if index is None else len(index), dtype=BOND_DTYPE)
-        for name in PERSISTENT:
+        out = np.empty(self.n if index is None else len(index), dtype=self.dtype)
+        for name in self.persistent:
             out[name] = getattr(self, name)[sl]
         return out
 
     def append(self, rows, i1=None, i2=None):
-        """Append structured ``rows`` (BOND_DTYPE); optional resolved local indices."""
+        """Append structured ``rows`` (any layout holding the core columns; history columns they
+        lack are zero); optional resolved local indices."""
         n0, n = self.n, len(rows)
         self.ensure_capacity(n0 + n)
-        for name in PERSISTENT:
-            getattr(self, name)[n0:n0 + n] = rows[name]
+        given = rows.dtype.names
+        for name in self.persistent:
+            getattr(self, name)[n0:n0 + n] = rows[name] if name in given else 0
         self.i1[n0:n0 + n] = -1 if i1 is None else i1
         self.i2[n0:n0 + n] = -1 if i2 is None else i2
         self.n = n0 + n
@@ -84,7 +116,7 @@ class BondTable:
         m = len(idx)
         if m == self.n:
             return
-        for name in {**PERSISTENT, **DERIVED}:
+        for name in self._columns():
             arr = getattr(self, name)
             arr[:m] = arr[idx]
         self.n = m
@@ -110,6 +142,6 @@ class BondTable:
             return
         order = np.lexsort((self.tag2[:n], self.tag1[:n]))
         if np.any(order != np.arange(n)):
-            for name in {**PERSISTENT, **DERIVED}:
+            for name in self._columns():
                 arr = getattr(self, name)
                 arr[:n] = arr[order]

@@ -1,4 +1,5 @@
-"""Base classes and the registry of styles (pair, bond, fix, compute, dump), by LAMMPS name.
+"""Base classes (bond style, fix, compute) and the registry of styles (pair, bond, fix, compute, dump), by
+LAMMPS name.
 
 A style module defines a subclass, decorates it with ``@register(kind, name)``, and is imported by
 :mod:`pshell.styles`; the deck commands ``pair_style``, ``bond_style``, ``fix``, ``compute`` and
@@ -6,7 +7,10 @@ A style module defines a subclass, decorates it with ``@register(kind, name)``, 
 implement ...".
 """
 
+import numpy as np
+
 from ..errors import DeckError, NotImplementedInPshell
+from ..kernels import shell as kshell
 
 REGISTRY = {"pair": {}, "bond": {}, "fix": {}, "compute": {}, "dump": {}}
 
@@ -93,6 +97,113 @@ class Fix:
         return None
 
     def load_state(self, state):
+        pass
+
+
+class BondStyle:
+    """A bond style: settings from ``bond_style``, coefficients per bond type from ``bond_coeff``.
+
+    ``history`` declares the per-bond columns the style keeps in the bond table besides tag1, tag2 and
+    btype (name -> numpy dtype; :mod:`pshell.state.bonds`): each style declares them to the table when
+    it is defined, so the table carries the union of the columns of the scene's styles.  ``owns[t]`` is 1 for the bond types this style computes
+    (every type for a plain style; the types ``bond_coeff`` gave it under ``bond_style hybrid``), so
+    a style's kernel skips bonds of other styles' types.  ``records`` is the scene's one broken-bond
+    record buffer (:class:`pshell.styles.broken_records.BrokenBondRecords`), shared by the sub-styles
+    of a hybrid.  Methods taking ``sim`` and not marked collective are rank-local.
+    """
+
+    style = None
+    history = {}
+
+    def __init__(self, sim, args, in_hybrid=False):
+        self.args = list(args)
+        n = sim.nbondtypes
+        self.setflag = np.zeros(n + 1, dtype=bool)
+        self.owns = np.full(n + 1, 0 if in_hybrid else 1, dtype=np.int8)
+        self.records = None        # a plain style makes it; a hybrid makes one for its sub-styles
+        sim.bonds.declare(self.history, self.style)
+
+    def style_of_type(self, t):
+        """The style that computes bonds of type ``t`` (None: ``none`` under hybrid)."""
+        return self
+
+    def subs(self):
+        """The styles that compute bonds (itself; a hybrid's sub-styles in the order of its line)."""
+        return [self]
+
+    def same_settings(self, other):
+        return type(self) is type(other) and self.args == other.args
+
+    def adopt(self, old):
+        """Keep what a re-issued ``bond_style`` must not reset: the unpublished records and counts,
+        and the coefficients of the types whose style stays the same (:meth:`adopt_coeffs`)."""
+        self.records.adopt(old.records)
+        for sub in self.subs():
+            for was in old.subs():
+                if type(was) is type(sub):
+                    sub.adopt_coeffs(was)
+
+    def adopt_coeffs(self, old):
+        """Take the coefficients of ``old``, a definition of the same style."""
+
+    def init(self, sim):
+        """Before a run (collective): every bond type in use has coefficients, the style's own
+        checks (:meth:`init_style`), the broken-bond records' fix and log."""
+        self.check_used_types(sim)
+        self.init_style(sim)
+        self.records.init(sim)
+
+    def init_style(self, sim):
+        """The style's own checks and set-up before a run (collective)."""
+
+    def check_used_types(self, sim):
+        """Every bond type present in the table has coefficients (collective)."""
+        b = sim.bonds
+        used = np.unique(b.btype[:b.n][b.btype[:b.n] > 0]).astype(np.int64)
+        used = np.unique(sim.par.allgather_rows(used))
+        for t in used:
+            if not self.setflag[t]:
+                raise DeckError(f"bond type {int(t)} has bonds but no bond_coeff")
+
+    def max_stretch(self):
+        """Largest length / reference length a bond of this style survives (dimensionless)."""
+        return 1.0
+
+    def reach(self, sim):
+        """Longest bond possible (length): the longest creation distance times :meth:`max_stretch`
+        (collective); the ghost cutoff covers it."""
+        return sim.par.max(sim.max_bond_created) * self.max_stretch()
+
+    def elastic_energy(self, b, rows, r):
+        """Elastic energy of table rows ``rows`` at lengths ``r`` (energy); 0 unless overridden."""
+        return np.zeros(len(rows))
+
+    def compute(self, sim, tick):
+        """Forces of this style's bonds (rank-local); ``tick`` is False at run set-up."""
+        raise NotImplementedError
+
+    def add_virial(self, sim):
+        """Add the virial of the last force call to ``sim.tally`` from the bond table's ``fbond``
+        (rank-local; see :meth:`pshell.simulation.Simulation.local_tally`)."""
+        b = sim.bonds
+        kshell.bond_virial(sim.particles.x, b.i1, b.i2, b.fbond, b.n, sim.tally)
+
+    def check_network(self, sim):
+        """Stability checks of the bond network at a rebuild and run set-up (collective)."""
+
+    def end_of_force(self, sim):
+        """Publish the interval's broken-bond records when ``step % N == 0`` (collective)."""
+        if sim.step % self.records.every == 0:
+            self.records.publish(sim)
+
+    def finish(self, sim):
+        """End of the deck: records never published go to the log (collective)."""
+        self.records.publish(sim, visible=False)
+
+    def state(self):
+        return {"style": self.style, "args": self.args}
+
+    def load_state(self, s):
         pass
 
 

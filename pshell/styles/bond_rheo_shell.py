@@ -18,29 +18,32 @@ from ..errors import DeckError
 from ..kernels import shell as kshell
 from ..kernels import stability as kstab
 from ..numbers import round_down
-from .base import register
-from .broken_records import DEFAULT_EVERY, DEFAULT_LOG, RECORD_ATTRS, BrokenBondRecords
+from .base import BondStyle, register
+from .broken_records import RecordOptions
 
 LAWS = ("soften", "stiffen")
 
 
 @register("bond", "rheo/shell")
-class BondRheoShell:
+class BondRheoShell(BondStyle):
     """Settings and coefficients of the shell bond style; per-bond state lives in the bond table."""
 
-    def __init__(self, sim, args):
+    history = {"r0": np.float64, "timer": np.float64, "enabled": np.int8, "fbond": np.float64}
+
+    def __init__(self, sim, args, in_hybrid=False):
+        super().__init__(sim, args, in_hybrid)
         self.tform = None
         self.law = "soften"
-        self.store_id = None
-        self.store_every = 0
-        self.store_attrs = []
         self.overlay_pair = True
         self.breakable = True
-        self.log = DEFAULT_LOG
+        self.record_options = RecordOptions("rheo/shell")
         i = 0
         while i < len(args):
             kw = args[i]
-            if kw == "t/form":
+            after = self.record_options.parse(args, i)
+            if after is not None:
+                i = after
+            elif kw == "t/form":
                 self.tform = _value(args, i, "t/form")
                 if self.tform < 0:
                     raise DeckError(f"bond_style rheo/shell: t/form must be >= 0, got {self.tform:g}")
@@ -50,37 +53,11 @@ class BondRheoShell:
                     raise DeckError("bond_style rheo/shell: law expects soften or stiffen")
                 self.law = args[i + 1]
                 i += 2
-            elif kw == "store/local":
-                if i + 3 >= len(args) + 1 or i + 2 >= len(args):
-                    raise DeckError("bond_style rheo/shell: store/local expects FIXID N and attributes")
-                self.store_id = args[i + 1]
-                n = _value(args, i + 1, "store/local N")
-                if n < 1 or not float(n).is_integer():
-                    raise DeckError(f"bond_style rheo/shell: store/local N must be a positive integer, got {args[i + 2]}")
-                self.store_every = int(n)
-                j = i + 3
-                attrs = []
-                while j < len(args) and args[j] in RECORD_ATTRS:
-                    attrs.append(args[j])
-                    j += 1
-                if not attrs:
-                    got = args[j] if j < len(args) else "nothing"
-                    raise DeckError(f"bond_style rheo/shell: store/local expects attributes from "
-                                    f"{' '.join(RECORD_ATTRS)}, got {got}")
-                self.store_attrs = attrs
-                i = j
             elif kw == "overlay/pair":
                 self.overlay_pair = yes_no(args[i + 1] if i + 1 < len(args) else None, "overlay/pair")
                 i += 2
             elif kw == "break":
                 self.breakable = yes_no(args[i + 1] if i + 1 < len(args) else None, "break")
-                i += 2
-            elif kw == "log":
-                if i + 1 >= len(args):
-                    raise DeckError("bond_style rheo/shell: log expects a file name (.h5 or .csv) or none")
-                self.log = args[i + 1]
-                if self.log != "none" and not self.log.lower().endswith((".h5", ".hdf5", ".csv")):
-                    raise DeckError(f"bond_style rheo/shell: log file '{self.log}' must end in .h5, .hdf5 or .csv")
                 i += 2
             elif kw in ("smooth", "normalize", "r/max"):
                 raise DeckError(f"bond_style rheo/shell: keyword '{kw}' is not part of this style "
@@ -90,16 +67,12 @@ class BondRheoShell:
                                 f"store/local, overlay/pair, break, log)")
         if self.tform is None:
             raise DeckError("bond_style rheo/shell: t/form is required")
-        if self.log != "none":
-            sim.out.claims.claim(self.log, "bond_style rheo/shell log")
-        self.args = list(args)
+        if not in_hybrid:
+            self.records = self.record_options.make(sim)
         n = sim.nbondtypes
         self.k = np.zeros(n + 1)
         self.ecrit = np.zeros(n + 1)
         self.gamma = np.zeros(n + 1)
-        self.setflag = np.zeros(n + 1, dtype=bool)
-        self.records = BrokenBondRecords(self.store_attrs or list(RECORD_ATTRS),
-                                         self.store_every or DEFAULT_EVERY, self.log)
         self._events = np.zeros(16, dtype=np.int64)
         self._broken_type = np.zeros(16, dtype=np.int32)   # type of each broken bond of a step (kernel output)
         self._counts = np.zeros(5, dtype=np.int64)
@@ -129,11 +102,8 @@ class BondRheoShell:
         return isinstance(other, BondRheoShell) and (self.tform, self.law, self.breakable) == \
             (other.tform, other.law, other.breakable)
 
-    def adopt(self, old):
-        """Keep what a re-issued ``bond_style`` must not reset: coefficients and unpublished records."""
-        if isinstance(old, BondRheoShell):
-            self.k, self.ecrit, self.gamma, self.setflag = old.k, old.ecrit, old.gamma, old.setflag
-            self.records.adopt(old.records)
+    def adopt_coeffs(self, old):
+        self.k, self.ecrit, self.gamma, self.setflag = old.k, old.ecrit, old.gamma, old.setflag
 
     def state(self):
         return {"style": "rheo/shell", "args": self.args, "k": self.k.tolist(), "ecrit": self.ecrit.tolist(),
@@ -146,19 +116,12 @@ class BondRheoShell:
         self.setflag = np.array(s["setflag"], dtype=bool)
 
     # ---- run set-up ------------------------------------------------------------------------------------
-    def init(self, sim):
-        b = sim.bonds
-        used = np.unique(b.btype[:b.n][b.btype[:b.n] > 0]).astype(np.int64)
-        used = np.unique(sim.par.allgather_rows(used))
-        for t in used:
-            if not self.setflag[t]:
-                raise DeckError(f"bond type {int(t)} has bonds but no bond_coeff")
+    def init_style(self, sim):
         self.cut_t[:] = -1.0
         self.rsurf_t[:] = -1.0
         for f in sim.fix_by_style("rheo/oxidation"):
             self.cut_t[f.btype] = f.cut
             self.rsurf_t[f.btype] = f.rsurf
-        self.records.init(sim, self.store_id)
 
     def max_stretch(self):
         set_ec = self.ecrit[self.setflag]
@@ -197,7 +160,7 @@ class BondRheoShell:
         ev, cnt = self._events, self._counts
         law = 0 if self.law == "soften" else 1
         kshell.shell_bonds(p.x, p.v, p.f, p.phase, p.rsurface, b.i1, b.i2, b.btype, b.r0, b.timer, b.enabled,
-                           b.fbond, nb, self.k, self.ecrit, self.gamma, sim.dt, self.tform,
+                           b.fbond, nb, self.owns, self.k, self.ecrit, self.gamma, sim.dt, self.tform,
                            1 if tick else 0, law, self.cut_t, self.rsurf_t, ev, self._broken_type, cnt)
         nbroken, nenabled, ndeleted, ncoincident = cnt[:4].tolist()
         if ncoincident and tick:
@@ -221,21 +184,6 @@ class BondRheoShell:
                 self.records.record(sim, broken, self._broken_type[:nbroken])
         if ndeleted:
             b.keep(b.btype[:nb] >= 0)
-
-    def add_virial(self, sim):
-        """Add the virial of the last force call to ``sim.tally`` (rank-local; see
-        :meth:`pshell.simulation.Simulation.local_tally`)."""
-        b = sim.bonds
-        kshell.bond_virial(sim.particles.x, b.i1, b.i2, b.fbond, b.n, sim.tally)
-
-    def end_of_force(self, sim):
-        """Phase 6: publish the interval's broken-bond records when ``step % N == 0``."""
-        if sim.step % self.records.every == 0:
-            self.records.publish(sim)
-
-    def finish(self, sim):
-        """End of the deck: records never published go to the log (collective)."""
-        self.records.publish(sim, visible=False)
 
     def check_network(self, sim):
         """Stability of the whole bond network (collective): the per-atom bound of

@@ -1,4 +1,5 @@
-"""Broken-bond records of ``bond_style rheo/shell`` (SPEC 6).
+"""Broken-bond records of the bond styles (SPEC 6): one buffer and one log per scene, shared by the
+sub-styles of ``bond_style hybrid``; each record carries its bond type.
 
 A record is made once, by the rank owning the bond, in the step the bond breaks (never for a deleted
 pending bond).  Records gather in a rank-local buffer; at every step that is a multiple of N one
@@ -21,6 +22,7 @@ Record columns (:data:`pshell.output.broken_log.COLUMNS`, all kept and logged): 
 
 import numpy as np
 
+from ..deck.args import to_float
 from ..errors import DeckError, RunError
 from ..output.broken_log import LOG_DTYPE, BrokenBondLog
 from .base import Fix
@@ -34,11 +36,64 @@ STORE_ATTRS = {"id1": "id1", "id2": "id2", "time": "step", "x": "x", "y": "y", "
 RECORD_ATTRS = tuple(STORE_ATTRS)
 
 
+class RecordOptions:
+    """The ``store/local FIXID N attr ...`` and ``log FILE|none`` keywords of a bond style's line."""
+
+    def __init__(self, style):
+        self.style = style
+        self.store_id = None
+        self.store_every = 0
+        self.store_attrs = []
+        self.log = DEFAULT_LOG
+        self.explicit = False      # store/local or log given
+
+    def parse(self, args, i):
+        """Parse the keyword at ``args[i]`` if it is one of these; the index after it, else None."""
+        kw = args[i]
+        if kw == "store/local":
+            if i + 2 >= len(args):
+                raise DeckError(f"bond_style {self.style}: store/local expects FIXID N and attributes")
+            self.store_id = args[i + 1]
+            n = to_float(args[i + 2], "store/local N")
+            if n < 1 or not float(n).is_integer():
+                raise DeckError(f"bond_style {self.style}: store/local N must be a positive integer, got {args[i + 2]}")
+            self.store_every = int(n)
+            j = i + 3
+            attrs = []
+            while j < len(args) and args[j] in RECORD_ATTRS:
+                attrs.append(args[j])
+                j += 1
+            if not attrs:
+                got = args[j] if j < len(args) else "nothing"
+                raise DeckError(f"bond_style {self.style}: store/local expects attributes from "
+                                f"{' '.join(RECORD_ATTRS)}, got {got}")
+            self.store_attrs = attrs
+            self.explicit = True
+            return j
+        if kw == "log":
+            if i + 1 >= len(args):
+                raise DeckError(f"bond_style {self.style}: log expects a file name (.h5 or .csv) or none")
+            self.log = args[i + 1]
+            if self.log != "none" and not self.log.lower().endswith((".h5", ".hdf5", ".csv")):
+                raise DeckError(f"bond_style {self.style}: log file '{self.log}' must end in .h5, .hdf5 or .csv")
+            self.explicit = True
+            return i + 2
+        return None
+
+    def make(self, sim):
+        """Claim the log file (collective) and create the record buffer."""
+        if self.log != "none":
+            sim.out.claims.claim(self.log, f"bond_style {self.style} log")
+        return BrokenBondRecords(self.store_attrs or list(RECORD_ATTRS), self.store_every or DEFAULT_EVERY,
+                                 self.log, self.store_id)
+
+
 class BrokenBondRecords:
     """The record buffer of the bond style (rank-local), its publication, log and summary counts."""
 
-    def __init__(self, attrs, every, log_path):
+    def __init__(self, attrs, every, log_path, store_id=None):
         self.attrs = list(attrs)
+        self.store_id = store_id
         self.every = every
         self.log_path = log_path
         self.log = None
@@ -58,8 +113,9 @@ class BrokenBondRecords:
         if old.log_path == self.log_path:
             self.log = old.log
 
-    def init(self, sim, fid):
-        """At run set-up: install (or refresh) the STORE/LOCAL fix ``fid`` and the log."""
+    def init(self, sim):
+        """At run set-up: install (or refresh) the STORE/LOCAL fix of ``store/local`` and the log."""
+        fid = self.store_id
         if fid is not None:
             existing = sim.fix_by_id(fid)
             if existing is not None and not isinstance(existing, StoreLocalFix):

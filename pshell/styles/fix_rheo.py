@@ -143,9 +143,13 @@ class FixRheoOxidation(Fix):
             raise DeckError(f"fix {self.id} rheo/oxidation: rsurf {self.rsurf:g} must be < h = {rheo.h:g}")
         if not rheo.detect:
             raise DeckError(f"fix {self.id} rheo/oxidation needs fix rheo ... surface/detection coordination")
-        if sim.bond_style is None or sim.bond_style.style != "rheo/shell":
-            raise DeckError(f"fix {self.id} rheo/oxidation needs bond_style rheo/shell")
-        if not sim.bond_style.setflag[self.btype]:
+        sub = sim.bond_style.style_of_type(self.btype) if sim.bond_style is not None else None
+        if sub is None or sub.style != "rheo/shell":
+            got = ("there is no bond_style" if sim.bond_style is None else
+                   f"it is {sub.style}" if sub is not None else "bond_coeff gave it no sub-style")
+            raise DeckError(f"fix {self.id} rheo/oxidation needs bond_style rheo/shell for its bond type "
+                            f"{self.btype} ({got})")
+        if not sub.setflag[self.btype]:
             raise DeckError(f"fix {self.id} rheo/oxidation creates bonds of type {self.btype}, which has no "
                             f"bond_coeff")
         self.rheo = rheo
