@@ -397,13 +397,49 @@ def newton(deck, args):
     if len(args) not in (1, 2) or any(a not in ("on", "off") for a in args):
         raise DeckError("newton: expected on or off (and optionally a second on/off for bonds)")
     deck.sim.newton = args[0] == "on"
+    deck.sim.newton_bond = args[-1] == "on"
+
+
+SPECIAL_PRESETS = {"amber": ((0.0, 0.0, 0.5), (0.0, 0.0, 5.0 / 6.0)), "charmm": ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
+                   "dreiding": ((0.0, 0.0, 1.0), (0.0, 0.0, 1.0)), "fene": ((0.0, 1.0, 1.0), (0.0, 1.0, 1.0))}
 
 
 @command("special_bonds")
 def special_bonds(deck, args):
-    # accepted: shell bonds never change special lists, and pshell has no other bond style
-    deck.sim.warn_once("special_bonds", "special_bonds has no effect in pshell: rheo/shell bonds never "
-                       "change special lists, so pair forces act between bonded particles as between any others")
+    """The 1-2, 1-3, 1-4 weights (LAMMPS's keywords lj/coul, lj, coul and the presets); they matter
+    only to bpm/spring's checks (docs/commands.md): rheo/shell bonds never enter special lists, and
+    pshell excludes no bonded pair from pair forces."""
+    sim = deck.sim
+    lj, coul = list(sim.special_lj), list(sim.special_coul)
+    i = 0
+    while i < len(args):
+        kw = args[i]
+        if kw in ("lj/coul", "lj", "coul"):
+            if len(args) - i < 4:
+                raise DeckError(f"special_bonds: {kw} expects three weights")
+            w = [to_float(a, f"special_bonds {kw} weight") for a in args[i + 1:i + 4]]
+            if any(not 0.0 <= x <= 1.0 for x in w):
+                raise DeckError(f"special_bonds: {kw} weights must be between 0 and 1, got {' '.join(args[i + 1:i + 4])}")
+            if kw != "coul":
+                lj = w
+            if kw != "lj":
+                coul = w
+            i += 4
+        elif kw in SPECIAL_PRESETS:
+            lj, coul = (list(x) for x in SPECIAL_PRESETS[kw])
+            i += 1
+        elif kw in ("angle", "dihedral", "one/five"):
+            if i + 1 >= len(args) or args[i + 1] not in ("yes", "no"):
+                raise DeckError(f"special_bonds: {kw} expects yes or no")
+            if args[i + 1] == "yes":
+                raise NotImplementedInPshell(f"special_bonds {kw} yes", "pshell has no angles or dihedrals")
+            i += 2
+        else:
+            raise DeckError(f"special_bonds: unknown keyword '{kw}' (expected lj/coul, lj, coul, amber, charmm, "
+                            f"dreiding, fene, angle, dihedral, one/five)")
+    sim.special_lj, sim.special_coul = tuple(lj), tuple(coul)
+    sim.warn_once("special_bonds", "special_bonds has no effect in pshell: rheo/shell bonds never "
+                  "change special lists, so pair forces act between bonded particles as between any others")
 
 
 @command("processors")

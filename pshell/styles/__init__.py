@@ -1,5 +1,5 @@
 """Styles by LAMMPS name (see :mod:`pshell.styles.base` for the registry)."""
 
-from . import (bond_hybrid, bond_rheo_shell, compute_temp, computes, dump_gsd,  # noqa: F401
+from . import (bond_bpm_spring, bond_hybrid, bond_rheo_shell, compute_temp, computes, dump_gsd,  # noqa: F401
                dumps, fix_addforce, fix_ave_time, fix_gravity, fix_integrate, fix_print, fix_rheo,
                fix_wall_harmonic, pair)

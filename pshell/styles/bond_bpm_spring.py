@@ -1,0 +1,168 @@
+"""``bond_style bpm/spring``: LAMMPS's breakable spring of bonded particle models (RHEO_SPEC 3.14).
+
+Syntax::
+
+    bond_style bpm/spring [smooth yes|no] [normalize yes|no] [break yes|no] [overlay/pair yes|no]
+                          [volume/factor no] [store/local FIXID N attr ...] [log FILE|none]
+    bond_coeff T k ecrit gamma             (T a type or a range such as * or 2*)
+
+``k`` force/length (force with ``normalize yes``), ``ecrit`` dimensionless, ``gamma``
+force/velocity.  Defaults as LAMMPS: smooth yes, normalize no, break yes, overlay/pair no,
+volume/factor no.  ``log`` is pshell's (the broken-bond log, as for rheo/shell).  ``volume/factor
+yes`` is refused (not implemented).  The reference length r0 of every bond is stored at the first
+force call of the first run (LAMMPS's ``store_data``), that of a bond made later at its first force
+call.  The physics of one bond is in :func:`pshell.kernels.bpm.bpm_spring_bonds`.
+"""
+
+import numpy as np
+
+from ..deck.args import bounds, to_float, yes_no
+from ..errors import DeckError, NotImplementedInPshell
+from ..kernels import bpm as kbpm
+from .base import BondStyle, register
+from .broken_records import RecordOptions
+
+FLAGS = ("smooth", "normalize", "break", "overlay/pair", "volume/factor")
+
+
+@register("bond", "bpm/spring")
+class BondBpmSpring(BondStyle):
+    """Settings and coefficients of bpm/spring; r0 and the last force live in the bond table."""
+
+    history = {"r0": np.float64, "fbond": np.float64}
+
+    def __init__(self, sim, args, in_hybrid=False):
+        super().__init__(sim, args, in_hybrid)
+        self.flags = {"smooth": True, "normalize": False, "break": True, "overlay/pair": False,
+                      "volume/factor": False}
+        self.record_options = RecordOptions("bpm/spring")
+        i = 0
+        while i < len(args):
+            kw = args[i]
+            after = self.record_options.parse(args, i)
+            if after is not None:
+                i = after
+            elif kw in FLAGS:
+                if i + 1 >= len(args):
+                    raise DeckError(f"bond_style bpm/spring: {kw} expects yes or no")
+                self.flags[kw] = yes_no(args[i + 1], f"bond_style bpm/spring {kw}")
+                i += 2
+            else:
+                raise DeckError(f"bond_style bpm/spring: unknown keyword '{kw}' (expected {', '.join(FLAGS)}, "
+                                f"store/local, log)")
+        if self.flags["volume/factor"]:
+            raise NotImplementedInPshell("bond_style bpm/spring volume/factor yes",
+                                         "the volume term of LAMMPS's bpm/spring is not implemented")
+        if self.flags["smooth"] and not self.flags["break"]:
+            raise DeckError("bond_style bpm/spring: break no needs smooth no (as LAMMPS: the smoothing "
+                            "uses the break strain)")
+        if not in_hybrid:
+            self.records = self.record_options.make(sim)
+        n = sim.nbondtypes
+        self.k = np.zeros(n + 1)
+        self.ecrit = np.zeros(n + 1)
+        self.gamma = np.zeros(n + 1)
+        self.r0_stored = False          # LAMMPS's stored_flag: r0 of all bonds set once, at the first force call
+        self._events = np.zeros(16, dtype=np.int64)
+        self._broken_type = np.zeros(16, dtype=np.int32)
+        self._counts = np.zeros(5, dtype=np.int64)
+
+    # ---- settings -----------------------------------------------------------------------------------
+    def coeff(self, sim, args):
+        if len(args) != 4:
+            raise DeckError(f"bond_coeff for bpm/spring: expected T k ecrit gamma, got {len(args)} values")
+        lo, hi = bounds(args[0], sim.nbondtypes, "bond type")
+        new = (to_float(args[1], "k"), to_float(args[2], "ecrit"), to_float(args[3], "gamma"))
+        if not new[1] > 0:
+            raise DeckError(f"bond_coeff for bpm/spring: ecrit must be > 0, got {new[1]:g}")
+        changed = False
+        for t in range(lo, hi + 1):
+            if not self.setflag[t] or (self.k[t], self.ecrit[t], self.gamma[t]) != new:
+                changed = True
+            self.k[t], self.ecrit[t], self.gamma[t] = new
+            self.setflag[t] = True
+        return changed
+
+    def same_settings(self, other):
+        return isinstance(other, BondBpmSpring) and self.flags == other.flags
+
+    def adopt_coeffs(self, old):
+        self.k, self.ecrit, self.gamma, self.setflag = old.k, old.ecrit, old.gamma, old.setflag
+        self.r0_stored = old.r0_stored
+
+    def state(self):
+        return {"style": "bpm/spring", "args": self.args, "k": self.k.tolist(), "ecrit": self.ecrit.tolist(),
+                "gamma": self.gamma.tolist(), "setflag": self.setflag.tolist(), "r0_stored": self.r0_stored}
+
+    def load_state(self, s):
+        self.k = np.array(s["k"])
+        self.ecrit = np.array(s["ecrit"])
+        self.gamma = np.array(s["gamma"])
+        self.setflag = np.array(s["setflag"], dtype=bool)
+        self.r0_stored = bool(s["r0_stored"])
+
+    # ---- run set-up ------------------------------------------------------------------------------------
+    def init_style(self, sim):
+        """LAMMPS's init checks of BondBPM and BondBPMSpring (collective; same on all ranks)."""
+        lj, coul = sim.special_lj, sim.special_coul
+        if self.flags["overlay/pair"]:
+            if any(w != 1.0 for w in lj + coul):
+                raise DeckError("bond_style bpm/spring: with overlay/pair yes, every special_bonds weight must "
+                                f"be 1.0 (got lj {_w(lj)} coul {_w(coul)})")
+        else:
+            if sim.newton_bond and self.flags["break"]:
+                raise DeckError("bond_style bpm/spring: with overlay/pair no or break yes, newton bond must be "
+                                "off (newton on off)")
+            if lj != (0.0, 1.0, 1.0):
+                raise DeckError(f"bond_style bpm/spring: with overlay/pair no, special_bonds lj weights must be "
+                                f"0 1 1 (got {_w(lj)})")
+            if self.flags["break"] and coul != (1.0, 1.0, 1.0):
+                raise DeckError(f"bond_style bpm/spring: with overlay/pair no and break yes, special_bonds coul "
+                                f"weights must be 1 1 1 (got {_w(coul)})")
+            if sim.pair is not None and sim.pair.style != "zero":
+                raise NotImplementedInPshell(f"bond_style bpm/spring overlay/pair no with pair_style {sim.pair.style}",
+                                             "pshell does not exclude bonded pairs from pair forces; use "
+                                             "overlay/pair yes or pair_style zero")
+        if lj[1:] != (1.0, 1.0) or coul[1:] != (1.0, 1.0):
+            raise DeckError(f"bond_style bpm/spring: the 1-3 and 1-4 special_bonds weights must be 1.0 (got lj "
+                            f"{_w(lj)} coul {_w(coul)})")
+        if not sim.comm_vel:
+            raise DeckError("bond_style bpm/spring needs ghost velocities (comm_modify vel yes)")
+
+    def max_stretch(self):
+        set_ec = self.ecrit[self.setflag & (self.owns == 1)]
+        return 1.0 + (float(set_ec.max()) if len(set_ec) else 0.0)
+
+    # ---- the timestep -------------------------------------------------------------------------------------
+    def compute(self, sim, tick):
+        """Forces of this style's bonds (rank-local); bonds break at run set-up too, as in LAMMPS."""
+        p, b = sim.particles, sim.bonds
+        nb = b.n
+        if len(self._events) < nb:
+            self._events = np.zeros(nb + 64, dtype=np.int64)
+            self._broken_type = np.zeros(nb + 64, dtype=np.int32)
+        cnt = self._counts
+        store_all = 0 if self.r0_stored else 1
+        self.r0_stored = True
+        kbpm.bpm_spring_bonds(p.x, p.v, p.f, b.i1, b.i2, b.btype, b.r0, b.fbond, nb, self.owns, self.k,
+                              self.ecrit, self.gamma, int(self.flags["smooth"]), int(self.flags["normalize"]),
+                              int(self.flags["break"]), store_all, self._events, self._broken_type, cnt)
+        nbroken, nover, first_over, ncoincident, first_coincident = cnt.tolist()
+        if ncoincident:
+            n = first_coincident
+            sim.local_error = (f"bond {int(b.tag1[n])}-{int(b.tag2[n])}: the two atoms coincide (r = 0) at step "
+                               f"{sim.step}; the bpm/spring force has no direction (separate the atoms or delete "
+                               f"the bond)")
+        if nover:
+            n = first_over
+            sim.local_error = (f"bond {int(b.tag1[n])}-{int(b.tag2[n])} exceeded its critical strain at step "
+                               f"{sim.step} (r = {b.lengths(p.x, [n])[0]:.10g}, r0 = {b.r0[n]:.10g}), and "
+                               f"bond_style bpm/spring has 'break no'")
+        if sim.checks is not None:
+            sim.checks.bonds_broken(nbroken)
+        if nbroken:
+            self.records.record(sim, self._events[:nbroken].copy(), self._broken_type[:nbroken])
+
+
+def _w(weights):
+    return " ".join(f"{w:g}" for w in weights)

@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# Regenerates the bpm/spring LAMMPS references in this folder with LAMMPS 22 Jul 2025 update 4.
+# Usage: LMP=/path/to/lammps (holding bin/lmp and lib/) tests/data/lammps_bpm/make_refs.sh
+# (this project's machine: LMP=/work/lmp).  The deck in.bpm_lattice is run unchanged by the tests.
+set -euo pipefail
+here=$(cd "$(dirname "$0")" && pwd)
+lmp=${LMP:?set LMP to a LAMMPS 22Jul2025u4 install (bin/lmp, lib/)}
+cd "$here"
+run() { LD_LIBRARY_PATH="$lmp/lib" "$lmp/bin/lmp" -in in.bpm_lattice -screen none -log none -var tag "$@"; }
+run base
+run smooth_no -var opts "smooth no"
+run normalize -var opts "normalize yes" -var k 0.8
+run nobreak -var opts "break no smooth no" -var temp 0.002 -var ecrit 0.5
+run periodic -var bc "p p p" -var lo 0 -var hi 4 -var gam 0.3
