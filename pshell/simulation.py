@@ -568,7 +568,7 @@ class Simulation:
             self.bond_style.check_network(self)   # the timestep may have changed since the last build
         if not self.forces_valid:
             # a command such as velocity changed owned rows without a rebuild: refresh the ghosts
-            self.exchange.forward(("x", "v"))
+            self.exchange.forward(self.passes.ghost_fields if len(self.passes.ghost_fields) > 2 else ("x", "v"))
             self.passes.hooks["pre_force"].run_untimed()
             self.compute_forces(tick=False)
             self.passes.hooks["post_force"].run_untimed()

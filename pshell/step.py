@@ -90,8 +90,13 @@ class Step:
         self._add("next step", self.next_step, "step += 1, time += dt")
         self._add_hook("initial_integrate")
         xv = sim.comm_vel or sim.bond_style is not None
-        self._add("forward ghosts", self.forward_xv if xv else self.forward_x,
-                  "owners' x and v to their ghosts" if xv else "owners' x to their ghosts")
+        extra = tuple(name for f in sim.fixes if hasattr(f, "ghost_fields") for name in f.ghost_fields())
+        self.ghost_fields = ("x", "v") + extra if extra else (("x", "v") if xv else ("x",))
+        if extra:
+            self._add("forward ghosts", self.forward_fields, f"owners' {', '.join(self.ghost_fields)} to their ghosts")
+        else:
+            self._add("forward ghosts", self.forward_xv if xv else self.forward_x,
+                      "owners' x and v to their ghosts" if xv else "owners' x to their ghosts")
         self._add_hook("post_integrate")
         self._add("neighbor", self.neighbor,
                   "rebuild decision (the step's one collective); on a rebuild: pre_exchange fixes, wrap, "
@@ -148,6 +153,12 @@ class Step:
         t = self.sim.timers
         t.start("comm")
         self.sim.exchange.forward(("x", "v"))
+        t.stop("comm")
+
+    def forward_fields(self):
+        t = self.sim.timers
+        t.start("comm")
+        self.sim.exchange.forward(self.ghost_fields)
         t.stop("comm")
 
     def neighbor(self):

@@ -13,7 +13,7 @@ import numpy as np
 from ..deck.context import PERATOM, SimContext, check_column, compute_value
 from ..deck.expression import ExpressionError
 from ..errors import DeckError, NotImplementedInPshell
-from ..state.status import PHASECHECK
+from ..state.status import PHASECHECK, SPLASH, SURFACE
 from .base import Compute, register
 
 REF = re.compile(r"^([cfv])_([A-Za-z0-9_]+)(?:\[(\d+|\*)\])?$")
@@ -68,17 +68,44 @@ class ComputeNBondAtom(Compute):
         return np.where(sim.particles.mask[:sim.particles.nlocal] & self.groupbit, out, 0.0)
 
 
+def _surface_label(p, n):
+    st = p.status[:n]
+    return np.where(st & SURFACE, 1.0, np.where(st & SPLASH, 2.0, 0.0))
+
+
+def _column(name, col=None):
+    if col is None:
+        return lambda p, n: getattr(p, name)[:n].astype(np.float64)
+    return lambda p, n: getattr(p, name)[:n, col].astype(np.float64)
+
+
+# property -> (field it reads, value of the owned rows); LAMMPS's names (compute_rheo_property_atom.cpp)
 RHEO_PROPS = {
-    "nbond/shell": None,
-    "surface/r": lambda p, n: p.rsurface[:n].copy(),
-    "status": lambda p, n: p.status[:n].astype(np.float64),
-    "coordination": lambda p, n: p.coord[:n].astype(np.float64),
-    "phase": lambda p, n: (p.status[:n] & PHASECHECK).astype(np.float64),
+    "nbond/shell": (None, None),
+    "surface/r": ("rsurface", _column("rsurface")),
+    "status": ("status", _column("status")),
+    "coordination": ("coord", _column("coord")),
+    "phase": ("status", lambda p, n: (p.status[:n] & PHASECHECK).astype(np.float64)),
+    "surface": ("status", _surface_label),
+    "rho": ("rho", _column("rho")),
+    "viscosity": ("viscosity", _column("viscosity")),
+    "surface/divr": ("divr", _column("divr")),
+    "energy": ("esph", _column("esph")),
+    "temperature": ("temperature", _column("temperature")),
+    "heatflow": ("heatflow", _column("heatflow")),
+    "conductivity": ("conductivity", _column("conductivity")),
+    "pressure": ("rho", None),
 }
-RHEO_FIELD = {"surface/r": "rsurface", "status": "status", "coordination": "coord", "phase": "status"}
-RHEO_SPH_PROPS = ("rho", "pressure", "viscosity", "temperature", "heatflow", "conductivity", "cv",
-                  "chi", "surface/n/x", "surface/n/y", "surface/n/z", "surface/divr", "shift/v/x", "shift/v/y",
-                  "shift/v/z", "energy", "grad/v/xx", "kernel/order")
+for _a, _c in enumerate("xyz"):
+    RHEO_PROPS[f"surface/n/{_c}"] = ("nsurface", _column("nsurface", _a))
+    RHEO_PROPS[f"shift/v/{_c}"] = ("vshift", _column("vshift", _a))
+for _a, _c in enumerate("xyz"):
+    for _b, _d in enumerate("xyz"):
+        RHEO_PROPS[f"grad/v/{_c}{_d}"] = ("gradv", (_a, _b))
+RHEO_NEEDS = {"rsurface": "fix rheo", "coord": "fix rheo", "divr": "fix rheo ... surface/detection with pair rheo",
+              "nsurface": "fix rheo ... surface/detection with pair rheo", "vshift": "fix rheo ... shift with pair rheo",
+              "gradv": "fix rheo with pair rheo", "viscosity": "atom_style rheo or rheo/thermal"}
+RHEO_NOT_IMPLEMENTED = ("cv", "chi", "kernel/order")
 
 
 @register("compute", "rheo/property/atom")
@@ -92,13 +119,22 @@ class ComputeRheoPropertyAtom(Compute):
         if not args:
             raise DeckError("compute rheo/property/atom: expected at least one property")
         for a in args:
-            if a in RHEO_SPH_PROPS:
-                raise NotImplementedInPshell(f"compute rheo/property/atom {a}", "pshell has no SPH solver")
+            if a in RHEO_NOT_IMPLEMENTED or a.startswith("stress/"):
+                raise NotImplementedInPshell(f"compute rheo/property/atom {a}")
             if a not in RHEO_PROPS:
                 raise DeckError(f"compute rheo/property/atom: unknown property '{a}' "
                                 f"(expected {', '.join(RHEO_PROPS)})")
         self.props = list(args)
         self.peratom_cols = 0 if len(args) == 1 else len(args)
+
+    def _pressure(self, sim, n):
+        """p(rho) of the owned rows from fix rheo/pressure's law, recomputed as LAMMPS does."""
+        fixes = sim.fix_by_style("rheo/pressure")
+        if not fixes or not sim.fix_by_style("rheo"):
+            raise DeckError(f"compute {self.id} rheo/property/atom pressure needs fix rheo and fix rheo/pressure")
+        out = np.zeros(n)
+        fixes[0].pressure_of(sim, sim.particles.rho, n, out)
+        return out
 
     def peratom(self, sim):
         p = sim.particles
@@ -111,11 +147,20 @@ class ComputeRheoPropertyAtom(Compute):
                 w = ((b.btype[:b.n] > 0) & (b.enabled[:b.n] == 1)).astype(np.float64)
                 cols.append(bonds_per_atom(sim, w))
             else:
-                field = RHEO_FIELD[a]
+                field, value = RHEO_PROPS[a]
                 if not p.has(field):
                     raise DeckError(f"compute {self.id} rheo/property/atom {a} needs "
-                                    + ("fix rheo" if field in ("coord", "rsurface") else "atom_style rheo or rheo/thermal"))
-                cols.append(RHEO_PROPS[a](p, n))
+                                    + RHEO_NEEDS.get(field, "atom_style rheo or rheo/thermal"))
+                if a == "pressure":
+                    cols.append(self._pressure(sim, n))
+                elif field == "gradv":
+                    ai, bi = value
+                    dim = sim.box.dimension
+                    if ai >= dim or bi >= dim:
+                        raise DeckError(f"compute {self.id} rheo/property/atom {a}: no such component in {dim}d")
+                    cols.append(p.gradv[:n, ai * dim + bi].copy())
+                else:
+                    cols.append(value(p, n))
         mask = (p.mask[:n] & self.groupbit) != 0
         out = np.stack(cols, axis=1) * mask[:, None]
         return out[:, 0] if self.peratom_cols == 0 else out

@@ -1,10 +1,17 @@
-"""The RHEO fixes pshell needs for shell bonds: ``rheo`` (integration and surface detection),
-``rheo/viscosity`` and ``rheo/pressure`` (accepted, no effect), ``rheo/oxidation`` (bond creation).
+"""``fix rheo`` (integration, surface detection and the SPH solver) and ``fix rheo/oxidation``.
 
-``fix ID group rheo h kernel zmin [surface/detection coordination Zsurf Zsplash]``: ``h`` is the kernel
-cutoff (length); the group is integrated exactly like ``fix nve``; with surface detection, every step
-(phase 4) each particle of the group is classified (see :mod:`pshell.kernels.surface`).  Keywords that
-need the SPH solver are refused by name.
+``fix ID group rheo h kernel zmin [keyword values ...]`` (RHEO_SPEC 2.1, 3.2-3.4, 3.9, 3.10): ``h`` is
+the kernel cutoff (length), ``kernel`` one of quintic, wendland/c4, RK0, RK1, RK2, ``zmin`` the
+coordination below which an atom gets no RK corrections.  Keywords: ``shift [exclude/type TYPES]``,
+``rho/sum [self/mass]``, ``density rho0_1 .. rho0_N``, ``speed/sound c_1 .. c_N``,
+``surface/detection coordination Zsurf Zsplash`` or ``surface/detection divergence divR Zsplash``.
+
+With ``pair_style rheo`` in the scene the fix runs the SPH solver (:mod:`pshell.styles.rheo_sph`).
+Without it (a scene of shell bonds on particles that feel no fluid forces) the fix integrates its
+group like ``fix nve`` and, with surface detection, classifies the surface every step (phase 4; see
+:mod:`pshell.kernels.surface`): nothing of the SPH solver is compiled, allocated or run, so rho stays
+as set (LAMMPS would evolve it by continuity, with no effect on the motion).  The keywords that only
+the solver uses are refused there, naming the missing pair style.
 
 ``fix ID group rheo/oxidation cut btype rsurf``: every step (phase 2) pending bonds of type ``btype``
 are created between group members closer than ``cut`` (length, ``0 < cut <= h``), not both solid, whose
@@ -14,100 +21,192 @@ Distances use the minimum image, so bonds form across periodic boundaries.
 
 import numpy as np
 
-from ..deck.args import to_float, to_int
+from ..deck.args import bounds, to_float, to_int
 from ..errors import DeckError, NotImplementedInPshell
 from ..kernels import shell as kshell
 from ..kernels import surface as ksurf
+from ..kernels.sph.smoothing import KERNEL_IDS
 from ..state.fields import RHEO_SURFACE, has_rheo
 from ..state.bonds import BOND_DTYPE
 from .base import Fix, register
 from .fix_integrate import VerletFix
 
-KERNELS = ("quintic", "wendland/c4", "RK0", "RK1", "RK2")
 SURFACE_FIELDS = ("status", "rsurface")      # what surface detection sends to the ghosts
-SPH_KEYWORDS = ("thermal", "shift", "rho/sum", "self/mass", "density", "speed/sound", "interface/reconstruct",
-                "surface/detection divergence")
+SOLVER_KEYWORDS = ("shift", "rho/sum", "density", "speed/sound")
+
+
+def uses_sph(sim):
+    """True when the scene's pair style is ``rheo`` or a hybrid with it: the fluid is simulated."""
+    pair = sim.pair
+    if pair is None:
+        return False
+    subs = getattr(pair, "styles", None)
+    names = [s.style for s in subs] if subs is not None else [pair.style]
+    return "rheo" in names
 
 
 @register("fix", "rheo")
 class FixRheo(VerletFix):
-    """``fix rheo``: Verlet integration of its group plus optional coordination surface detection."""
+    """``fix rheo``: the RHEO integrator, surface detection and (with pair rheo) the SPH solver."""
 
     def __init__(self, sim, fid, group, args):
         super().__init__(sim, fid, group, args)
         if len(args) < 3:
-            raise DeckError("fix rheo: expected h kernel zmin [surface/detection coordination Zsurf Zsplash]")
+            raise DeckError("fix rheo: expected h kernel zmin [keyword values ...]")
         self.h = to_float(args[0], "kernel cutoff h")
         if not self.h > 0:
             raise DeckError(f"fix rheo: kernel cutoff h must be > 0, got {self.h:g}")
-        if args[1] not in KERNELS:
-            raise DeckError(f"fix rheo: expected a kernel ({', '.join(KERNELS)}), got '{args[1]}'")
+        if args[1] not in KERNEL_IDS:
+            raise DeckError(f"fix rheo: expected a kernel ({', '.join(KERNEL_IDS)}), got '{args[1]}'")
+        self.kernel = args[1]
+        self.kernel_id = KERNEL_IDS[args[1]]
         self.zmin = to_int(args[2], "zmin")
-        self.detect = False
+        if self.zmin < 0:
+            raise DeckError(f"fix rheo: zmin must be >= 0, got {self.zmin}")
+        nt = sim.ntypes
+        self.detect = None            # None, "coordination" or "divergence"
+        self.shift = False
+        self.shift_exclude = []
+        self.cross_type = None
+        self.rho_sum = False
+        self.self_mass = False
+        self.rho0 = np.ones(nt + 1)
+        self.csq = np.ones(nt + 1)
+        self.given = []               # solver keywords present, for the check at init
         i = 3
         while i < len(args):
             kw = args[i]
             if kw == "surface/detection":
-                if i + 1 < len(args) and args[i + 1] == "divergence":
-                    raise NotImplementedInPshell("fix rheo surface/detection divergence",
-                                                 "pshell implements coordination")
-                if i + 3 >= len(args) or args[i + 1] != "coordination":
-                    raise DeckError("fix rheo: expected surface/detection coordination Zsurf Zsplash")
-                self.zsurf = to_int(args[i + 2], "Zsurf")
+                if i + 3 >= len(args) or args[i + 1] not in ("coordination", "divergence"):
+                    raise DeckError("fix rheo: expected surface/detection coordination Zsurf Zsplash or "
+                                    "surface/detection divergence divR Zsplash")
+                self.detect = args[i + 1]
+                if self.detect == "coordination":
+                    self.zsurf = to_int(args[i + 2], "Zsurf")
+                    if self.zsurf < 0:
+                        raise DeckError("fix rheo: Zsurf must be >= 0")
+                else:
+                    self.divr_limit = to_float(args[i + 2], "divergence limit divR")
                 self.zsplash = to_int(args[i + 3], "Zsplash")
-                if self.zsurf < 0 or self.zsplash < 0:
-                    raise DeckError("fix rheo: Zsurf and Zsplash must be >= 0")
-                self.detect = True
+                if self.zsplash < 0:
+                    raise DeckError("fix rheo: Zsplash must be >= 0")
                 i += 4
-            elif kw in SPH_KEYWORDS:
-                raise NotImplementedInPshell(f"fix rheo {kw}", "pshell has no SPH solver; it keeps the "
-                                             "integration and surface detection that shell bonds need")
+            elif kw == "shift":
+                self.shift = True
+                self.given.append(kw)
+                i += 1
+                while i < len(args) and args[i] in ("exclude/type", "scale/cross/type"):
+                    if args[i] == "scale/cross/type":
+                        raise NotImplementedInPshell("fix rheo shift scale/cross/type")
+                    if i + 1 >= len(args):
+                        raise DeckError("fix rheo: expected shift exclude/type TYPES")
+                    lo, hi = bounds(args[i + 1], nt, "shift exclude/type")
+                    self.shift_exclude.extend(range(lo, hi + 1))
+                    i += 2
+            elif kw == "rho/sum":
+                self.rho_sum = True
+                self.given.append(kw)
+                i += 1
+                if i < len(args) and args[i] == "self/mass":
+                    self.self_mass = True
+                    i += 1
+            elif kw in ("density", "speed/sound"):
+                if i + nt >= len(args):
+                    raise DeckError(f"fix rheo: expected {kw} followed by {nt} values (one per atom type)")
+                vals = [to_float(a, f"{kw} value") for a in args[i + 1:i + 1 + nt]]
+                for t, v in enumerate(vals, 1):
+                    if not (v > 0 and np.isfinite(v)):
+                        raise DeckError(f"fix rheo: {kw} of type {t} must be a finite number > 0, got {v:g}")
+                if kw == "density":
+                    self.rho0[1:] = vals
+                else:
+                    self.csq[1:] = np.square(vals)
+                self.given.append(kw)
+                i += 1 + nt
+            elif kw == "thermal":
+                raise NotImplementedInPshell("fix rheo thermal", "fix rheo/thermal and the rheo/thermal solver "
+                                             "are not implemented yet")
+            elif kw == "interface/reconstruct":
+                raise NotImplementedInPshell("fix rheo interface/reconstruct")
             else:
                 raise DeckError(f"fix rheo: unknown keyword '{kw}'")
         if not has_rheo(sim.atom_style):
             raise DeckError("fix rheo needs atom_style rheo, rheo/thermal or a hybrid with one of them")
         for field in RHEO_SURFACE:
             sim.particles.add_field(field)
-        self._coord = None
+        self.sph = None
+
+    def init(self, sim):
+        if not uses_sph(sim):
+            if self.given:
+                raise DeckError(f"fix {self.id} rheo {self.given[0]} needs pair_style rheo: without it pshell's "
+                                f"fix rheo only integrates and detects surfaces")
+            if self.detect == "divergence":
+                raise DeckError(f"fix {self.id} rheo surface/detection divergence needs pair_style rheo "
+                                f"(the divergence is an SPH sum)")
+            self.sph = None
+            return
+        for style in ("rheo/viscosity", "rheo/pressure"):
+            if not sim.fix_by_style(style):
+                raise DeckError(f"fix {self.id} rheo with pair_style rheo needs a fix {style}")
+        if self.sph is None:
+            from .rheo_sph import RheoSPH
+            self.sph = RheoSPH(sim, self)
 
     def neighbor_cutoff(self):
-        return self.h if self.detect else 0.0
+        return self.h if (self.detect or self.sph is not None) else 0.0
+
+    def ghost_fields(self):
+        """Fields the ghosts need fresh at every step besides x and v (LAMMPS's atom-style forward
+        fields of the rheo styles): the status word and rho, when the solver runs."""
+        return ("status", "rho") if self.sph is not None else ()
+
+    def initial_integrate(self, sim):
+        if self.sph is not None:
+            self.sph.initial_integrate(sim)
+        else:
+            VerletFix.initial_integrate(self, sim)
+
+    def final_integrate(self, sim):
+        if self.sph is not None:
+            self.sph.final_integrate(sim)
+        else:
+            VerletFix.final_integrate(self, sim)
 
     def pre_force(self, sim):
-        """Phase 4: classify the surface from current positions (point-to-point with the neighbour
-        ranks; no collective)."""
+        """Phase 4: the SPH fields at the new positions and the surface classification (point-to-point
+        messages with the neighbour ranks; no collective)."""
+        if self.sph is not None:
+            self.sph.pre_force(sim)
+            return
         if not self.detect:
             return
-        p, ex = sim.particles, sim.exchange
+        p = sim.particles
         start, nbr = sim.neighbor_pairs()
         start2, nbr2 = sim.ghost_pairs()
         ksurf.coordination(p.x, p.nlocal, p.nall, start, nbr, start2, nbr2, self.h, p.coord)
-        nopen = ksurf.classify(p.coord, p.mask, self.groupbit, p.nlocal, self.zsurf, self.zsplash,
-                               self.h, p.status, p.rsurface)
+        self.classify_surface(sim)
+
+    def classify_surface(self, sim, divr=None):
+        """Surface class, rsurface and LAYER of the owned group atoms from the coordination (or, in
+        divergence mode, ``divr``) just computed, and both to the ghosts (RHEO_SPEC 3.9 steps 5-8)."""
+        p, ex = sim.particles, sim.exchange
+        if self.detect == "coordination":
+            nopen = ksurf.classify(p.coord, p.mask, self.groupbit, p.nlocal, self.zsurf, self.zsplash,
+                                   self.h, p.status, p.rsurface)
+        else:
+            from ..kernels.sph import surface as ksph_surf
+            ksph_surf.classify_divergence(divr=divr, coord=p.coord, mask=p.mask, groupbit=self.groupbit,
+                                          n=p.nlocal, dr=self.divr_limit, zsplash=self.zsplash, h=self.h,
+                                          status=p.status, rsurface=p.rsurface)
+            nopen = 1
         plan = ex.forward_changing(SURFACE_FIELDS, may_change=nopen > 0)
         if nopen and ksurf.count_with_bits(p.status, p.nall, ksurf.SURFACE):
+            start, nbr = sim.neighbor_pairs()
+            start2, nbr2 = sim.ghost_pairs()
             ksurf.surface_distance(p.x, p.nlocal, start, nbr, start2, nbr2, self.h, p.status, p.rsurface)
         # only ranks with bulk fluid can have changed rows: their ghosts are refreshed, without a collective
         ex.refresh(SURFACE_FIELDS, plan)
-
-
-class _Inert(Fix):
-    """A RHEO fix accepted for compatibility: it has no effect without an SPH pair style."""
-
-    def __init__(self, sim, fid, group, args):
-        super().__init__(sim, fid, group, args)
-        sim.warn_once(f"inert {self.style}", f"fix {self.style} has no effect in pshell "
-                      f"(it needs an SPH pair style, which pshell does not have)")
-
-
-@register("fix", "rheo/viscosity")
-class FixRheoViscosity(_Inert):
-    pass
-
-
-@register("fix", "rheo/pressure")
-class FixRheoPressure(_Inert):
-    pass
 
 
 @register("fix", "rheo/oxidation")

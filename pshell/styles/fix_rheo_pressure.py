@@ -1,0 +1,60 @@
+"""``fix ID group rheo/pressure TYPES STYLE [args] ...``: the equation of state of the RHEO fluid.
+
+Styles (RHEO_SPEC 3.5, :mod:`pshell.kernels.sph.eos`): ``linear``, ``tait/water``, ``tait/general
+gamma``, ``cubic c3``, ``ideal/gas gamma`` (needs rheo/thermal's esph) and ``background p_b`` added to
+a type's law; every type needs a law.  In pre_force (after fix rheo's density update) the pressure of
+the owned atoms is computed from rho and sent to the ghosts.  Units: pressure (force/length^(dim-1)).
+
+Without ``pair_style rheo`` nothing reads the pressure; the fix then checks its arguments and runs
+nothing (one note says so).  ``compute rheo/property/atom pressure`` recomputes p(rho) from the law as
+LAMMPS does, with or without the pair style.
+"""
+
+from ..errors import DeckError
+from ..state.fields import has_thermal
+from .base import Fix, register
+
+
+@register("fix", "rheo/pressure")
+class FixRheoPressure(Fix):
+    """Pressure from density, per type range (rank-local, forwarded to the ghosts)."""
+
+    def __init__(self, sim, fid, group, args):
+        super().__init__(sim, fid, group, args)
+        from ..kernels.sph import eos
+        try:
+            self.table = eos.parse_pressure(list(args), sim.ntypes, has_thermal(sim.atom_style))
+        except DeckError as e:
+            raise DeckError(f"fix rheo/pressure: {e}") from None
+        self.active = False
+        self.rheo = None
+
+    def init(self, sim):
+        from .fix_rheo import uses_sph
+        rheo = sim.fix_by_style("rheo")
+        if not rheo:
+            raise DeckError(f"fix {self.id} rheo/pressure needs a fix rheo")
+        if sim.fixes.index(rheo[0]) > sim.fixes.index(self):
+            raise DeckError(f"fix {self.id} rheo/pressure must come after fix {rheo[0].id} rheo "
+                            f"(as LAMMPS requires)")
+        self.rheo = rheo[0]
+        self.active = uses_sph(sim)
+        if not self.active:
+            sim.warn_once("rheo/pressure idle", f"fix {self.id} rheo/pressure: no pair_style rheo in this scene, "
+                          f"so nothing reads the pressure and pshell does not compute it")
+
+    def pressure_of(self, sim, rho, n, out):
+        """p(rho) of rows [0, n) into ``out`` (the law of each row's type)."""
+        from ..kernels.sph import eos
+        p = sim.particles
+        rheo = self.rheo or sim.fix_by_style("rheo")[0]
+        esph = p.esph if p.has("esph") else rho[:0]
+        eos.pressure(rho=rho, esph=esph, mass=p.mass, atype=p.type, n=n, table=self.table, rho0=rheo.rho0,
+                     csq=rheo.csq, out=out)
+
+    def pre_force(self, sim):
+        if not self.active:
+            return
+        p = sim.particles
+        self.pressure_of(sim, p.rho, p.nlocal, p.pressure)
+        sim.exchange.forward("pressure")

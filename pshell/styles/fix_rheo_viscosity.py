@@ -1,0 +1,53 @@
+"""``fix ID group rheo/viscosity TYPES LAW values ...``: the dynamic viscosity of the RHEO fluid.
+
+Laws (RHEO_SPEC 3.6, :mod:`pshell.kernels.sph.viscosity`): ``constant eta`` and ``power eta gd0 K n``,
+per type range; every type needs a law.  ``constant`` writes eta[type] into owned and ghost rows (no
+message); ``power`` updates the owned rows from fix rheo's velocity gradient and sends them to the
+ghosts.  Both run in pre_force, after fix rheo's gradients (LAMMPS sets the constant law at
+post_neighbor; the value is the same).  Units: viscosity (mass/(length^(dim-2) time)).
+
+Without ``pair_style rheo`` nothing reads the viscosity; the fix then checks its arguments and runs
+nothing (one note says so).
+"""
+
+from ..errors import DeckError
+from .base import Fix, register
+
+
+@register("fix", "rheo/viscosity")
+class FixRheoViscosity(Fix):
+    """Viscosity per type range (rank-local; ghost rows set or forwarded)."""
+
+    def __init__(self, sim, fid, group, args):
+        super().__init__(sim, fid, group, args)
+        from ..kernels.sph import viscosity
+        try:
+            self.table = viscosity.parse_viscosity(list(args), sim.ntypes)
+        except DeckError as e:
+            raise DeckError(f"fix rheo/viscosity: {e}") from None
+        self.active = False
+
+    def init(self, sim):
+        from .fix_rheo import uses_sph
+        rheo = sim.fix_by_style("rheo")
+        if not rheo:
+            raise DeckError(f"fix {self.id} rheo/viscosity needs a fix rheo")
+        if sim.fixes.index(rheo[0]) > sim.fixes.index(self):
+            raise DeckError(f"fix {self.id} rheo/viscosity must come after fix {rheo[0].id} rheo "
+                            f"(as LAMMPS requires)")
+        self.active = uses_sph(sim)
+        if not self.active:
+            sim.warn_once("rheo/viscosity idle", f"fix {self.id} rheo/viscosity: no pair_style rheo in this "
+                          f"scene, so nothing reads the viscosity and pshell does not compute it")
+
+    def pre_force(self, sim):
+        if not self.active:
+            return
+        from ..kernels.sph import viscosity
+        p = sim.particles
+        if self.table.constant:
+            viscosity.set_constant(atype=p.type, nall=p.nall, table=self.table, viscosity=p.viscosity)
+        if self.table.evolve:
+            viscosity.power_update(gradv=p.gradv, atype=p.type, n=p.nlocal, dim=sim.box.dimension,
+                                   table=self.table, viscosity=p.viscosity)
+            sim.exchange.forward("viscosity")

@@ -1,0 +1,153 @@
+"""The SPH solver behind ``fix rheo`` when the scene has ``pair_style rheo`` (RHEO_SPEC section 2.1).
+
+:class:`RheoSPH` holds the fix's SPH settings and runs its parts of the timestep, in LAMMPS's order:
+
+* ``initial_integrate``: half kick (not NO_INTEGRATION), v and rho to the ghosts, gradients at the old
+  positions with the half-kicked v and the previous step's kernel corrections, drift, continuity
+  (unless rho/sum), shifting with the previous step's vshift;
+* ``pre_force``: coordination, rho/sum, kernel corrections (RK), gradients at the new positions (to
+  the ghosts), vshift, clearing the temporary status bits, surface detection and the surface
+  correction of vshift;
+* ``final_integrate``: half kick and continuity with the pre_force gradients and the new drho.
+
+Per-atom state that lives from one step to the next (kernel corrections ``rk_c``/``rk_c0``/``rk_ok``,
+``vshift``) is kept in the particle store, so it migrates with its atoms and is restarted: a run
+continued from a restart is bitwise the uninterrupted one.  The gradients (``gradv`` row-major
+dv_a/dx_b in 1/time, ``gradr`` in mass/length^(dim+1)) are fields too, so one message carries them to
+the ghosts.  All arrays are rank-local; sums over the owned rows are complete without reverse
+communication (the half list plus its owned-ghost complement, :mod:`pshell.kernels.sph`).
+
+The SPH kernels are imported here, and this module is imported only when a scene has a RHEO pair
+style, so a shell-only scene compiles and allocates none of it.
+"""
+
+import numpy as np
+
+from ..kernels import surface as ksurf
+from ..kernels.sph import density as kdens
+from ..kernels.sph import gradients as kgrad
+from ..kernels.sph import integrate as kint
+from ..kernels.sph import rk as krk
+from ..kernels.sph import shift as kshift
+from ..kernels.sph import surface as ksph_surf
+from ..kernels.sph.smoothing import QUINTIC, RK0, RK1, RK2, WENDLAND_C4, prefactors
+from ..state.status import OPTIONSMASK
+
+
+class RheoSPH:
+    """SPH passes of one ``fix rheo`` (settings from the fix, arrays in ``sim.particles``)."""
+
+    def __init__(self, sim, fix):
+        self.fix = fix
+        self.dim = sim.box.dimension
+        self.kernel_id = fix.kernel_id
+        p = sim.particles
+        dim = self.dim
+        p.add_field("gradv", np.float64, (dim * dim,), migrate=False, restart=False)
+        p.add_field("gradr", np.float64, (dim,), migrate=False, restart=False)
+        if self.kernel_id in (RK0, RK1, RK2):
+            shape = (1, 1) if self.kernel_id == RK0 else krk.rk_shape(self.kernel_id, dim)
+            p.add_field("rk_c", np.float64, shape, border=True)
+            p.add_field("rk_c0", np.float64, border=True)
+            p.add_field("rk_ok", np.int32, border=True)
+        if fix.shift:
+            p.add_field("vshift", np.float64, (3,))
+        if fix.detect:
+            p.add_field("divr", np.float64)
+            p.add_field("gradc", np.float64, (3,), migrate=False, restart=False)
+            p.add_field("nsurface", np.float64, (3,))
+        self._pre_w, self._pre_wp = prefactors(QUINTIC, fix.h, dim)
+        self._shift_type = np.ones(sim.ntypes + 1, dtype=np.int32)
+        for t in fix.shift_exclude:
+            self._shift_type[t] = 0
+        self._rk_warned = False
+
+    # ---- helpers ---------------------------------------------------------------------------------------
+    def corrections(self, p):
+        """The kernel corrections as the kernels read them (views of the particle store)."""
+        k = self.kernel_id
+        if k in (QUINTIC, WENDLAND_C4):
+            return krk.KernelCorrections.none(k)
+        return krk.KernelCorrections(kernel_id=k, cmat=p.rk_c, c0=p.rk_c0, corrected=p.rk_ok)
+
+    def _lists(self, sim):
+        start, nbr = sim.neighbor_pairs()
+        start2, nbr2 = sim.ghost_pairs()
+        return dict(start=start, nbr=nbr, start2=start2, nbr2=nbr2)
+
+    def _gradients(self, sim):
+        p = sim.particles
+        kgrad.gradients(corrections=self.corrections(p), x=p.x, v=p.v, rho=p.rho, mass=p.mass, nlocal=p.nlocal,
+                        h=self.fix.h, dim=self.dim, gradv=p.gradv, gradr=p.gradr, **self._lists(sim))
+
+    # ---- passes ----------------------------------------------------------------------------------------
+    def initial_integrate(self, sim):
+        fix, p = self.fix, sim.particles
+        n, g = p.nlocal, fix.groupbit
+        dtf = 0.5 * sim.dt * sim.units.ftm2v
+        kint.half_kick(v=p.v, f=p.f, mass=p.mass, status=p.status, mask=p.mask, groupbit=g, nlocal=n, dtf=dtf)
+        sim.exchange.forward(("v", "rho"))
+        self._gradients(sim)
+        kint.drift(x=p.x, v=p.v, status=p.status, mask=p.mask, groupbit=g, nlocal=n, dtv=sim.dt)
+        if not fix.rho_sum:
+            kdens.continuity(rho=p.rho, drho=p.drho, gradv=p.gradv, status=p.status, mask=p.mask, groupbit=g,
+                             nlocal=n, dim=self.dim, dtf=dtf)
+        if fix.shift:
+            kint.apply_shift(x=p.x, v=p.v, rho=p.rho, vshift=p.vshift, gradv=p.gradv, gradr=p.gradr,
+                             status=p.status, mask=p.mask, groupbit=g, nlocal=n, dim=self.dim, dt=sim.dt,
+                             rho_sum=fix.rho_sum)
+
+    def pre_force(self, sim):
+        fix, p, ex = self.fix, sim.particles, sim.exchange
+        n, nall, h, dim = p.nlocal, p.nall, fix.h, self.dim
+        lists = self._lists(sim)
+        ksurf.coordination(p.x, n, nall, lists["start"], lists["nbr"], lists["start2"], lists["nbr2"], h, p.coord)
+        if fix.rho_sum:
+            kdens.rho_sum(kernel_id=self.kernel_id, x=p.x, mass=p.mass, nlocal=n, h=h, dim=dim,
+                          self_mass=fix.self_mass, rho=p.rho, **lists)
+            ex.forward("rho")
+        if self.kernel_id in (RK0, RK1, RK2):
+            nfail = krk.rk_coefficients(kernel_id=self.kernel_id, x=p.x, rho=p.rho, mass=p.mass, nlocal=n, h=h,
+                                        dim=dim, zmin=fix.zmin, coord=p.coord, cmat=p.rk_c, c0=p.rk_c0,
+                                        corrected=p.rk_ok, **lists)
+            if nfail and not self._rk_warned:
+                self._rk_warned = True
+                sim.warn_once("rk failure", f"fix {fix.id} rheo: the RK moment matrix of {nfail} atom(s) on a "
+                              f"rank could not be factorised at step {sim.step}; they use the plain kernel "
+                              f"gradient (pshell decision P3)")
+            ex.forward(("rk_c", "rk_c0", "rk_ok"))
+        self._gradients(sim)
+        ex.forward(("gradv", "gradr"))
+        if fix.shift:
+            kshift.vshift(x=p.x, v=p.v, rho=p.rho, mass=p.mass, atype=p.type, status=p.status, mask=p.mask,
+                          groupbit=fix.groupbit, nlocal=n, nall=nall, h=h, kernel_id=self.kernel_id,
+                          pre_w=self._pre_w, pre_wp=self._pre_wp, dim=dim, shift_type=self._shift_type,
+                          vshift=p.vshift, **lists)
+            if fix.cross_type is not None:
+                raise AssertionError("scale/cross/type is refused at the fix command")
+        st = p.status[:nall]
+        st &= OPTIONSMASK
+        if fix.detect:
+            self._surface(sim, lists)
+
+    def _surface(self, sim, lists):
+        fix, p = self.fix, sim.particles
+        n, nall = p.nlocal, p.nall
+        ksph_surf.divergence(x=p.x, rho=p.rho, mass=p.mass, nlocal=n, nall=nall, h=fix.h, pre_wp=self._pre_wp,
+                             divr=p.divr, gradc=p.gradc, **lists)
+        fix.classify_surface(sim, divr=p.divr)
+        # -gradC/|gradC| on the SURFACE atoms of the new labels, zero elsewhere (RHEO_SPEC 3.9 steps 4, 7)
+        ksph_surf.normals(gradc=p.gradc, status=p.status, mask=p.mask, groupbit=fix.groupbit, nlocal=n,
+                          dim=self.dim, nsurface=p.nsurface)
+        if fix.shift:
+            kshift.correct_surfaces(nsurface=p.nsurface, status=p.status, mask=p.mask, groupbit=fix.groupbit,
+                                    nlocal=n, dim=self.dim, vshift=p.vshift)
+
+    def final_integrate(self, sim):
+        fix, p = self.fix, sim.particles
+        n, g = p.nlocal, fix.groupbit
+        dtf = 0.5 * sim.dt * sim.units.ftm2v
+        kint.half_kick(v=p.v, f=p.f, mass=p.mass, status=p.status, mask=p.mask, groupbit=g, nlocal=n, dtf=dtf)
+        if not fix.rho_sum:
+            kdens.continuity(rho=p.rho, drho=p.drho, gradv=p.gradv, status=p.status, mask=p.mask, groupbit=g,
+                             nlocal=n, dim=self.dim, dtf=dtf)
