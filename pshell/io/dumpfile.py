@@ -1,13 +1,16 @@
 """Reading LAMMPS text dump files (``dump custom`` / ``dump local``), for tests and analysis."""
 
+import gzip
+
 import numpy as np
 
 
 def read_dump(path):
     """All snapshots of a text dump as a list of ``(step, columns, rows)``; rows is a float64 array
-    (n, len(columns)).  Works for per-atom (ATOMS) and local (ENTRIES) dumps."""
+    (n, len(columns)).  Works for per-atom (ATOMS) and local (ENTRIES) dumps, plain or gzipped
+    (``.gz``)."""
     snaps = []
-    with open(path) as fh:
+    with (gzip.open(path, "rt") if str(path).endswith(".gz") else open(path)) as fh:
         lines = fh.read().splitlines()
     i = 0
     while i < len(lines):
