@@ -1,0 +1,84 @@
+"""``pair_style rheo/solid``; ``pair_coeff I J k sigma gamma``: the contact force between solid RHEO
+particles (RHEO_SPEC 3.8, :mod:`pshell.kernels.sph.pair_rheo_solid`).
+
+Only pairs of two SOLID atoms closer than sigma (length) interact: ``f = k (sigma - r) - gamma (dx.dv)
+(1 - (r^2/sigma^2)^4)/r`` along dx (k force/length, gamma mass/time).  Unset I != J pairs mix: k and
+gamma geometrically, sigma arithmetically.  No energy.  ``single()`` equals the force kernel (P6).
+LAMMPS skips bonded pairs whose special lj weight is 0 (decision P14); pshell has no special lists
+yet, so a scene with a bond style other than rheo/shell is refused until they exist.
+"""
+
+import numpy as np
+
+from ..deck.args import bounds, positive, to_float
+from ..errors import DeckError, NotImplementedInPshell
+from .base import register
+from .pair import Pair
+from .pair_rheo import GhostRows
+
+_EMPTY = np.zeros(0)
+
+
+@register("pair", "rheo/solid")
+class PairRheoSolid(Pair):
+    """Solid-solid contacts of RHEO particles (rank-local; owned sums complete)."""
+
+    def __init__(self, sim, args):
+        super().__init__(sim, args)
+        if args:
+            raise DeckError("pair_style rheo/solid takes no arguments")
+
+    def coeff(self, sim, args):
+        if len(args) != 5:
+            raise DeckError(f"pair_coeff for rheo/solid: expected I J k sigma gamma, got {len(args)} values")
+        ilo, ihi = bounds(args[0], sim.ntypes, "atom type")
+        jlo, jhi = bounds(args[1], sim.ntypes, "atom type")
+        k = positive(to_float(args[2], "k"), "k", allow_zero=True)
+        sigma = positive(to_float(args[3], "sigma"), "sigma")
+        gamma = positive(to_float(args[4], "gamma"), "gamma", allow_zero=True)
+        for i in range(ilo, ihi + 1):
+            for j in range(max(i, jlo), jhi + 1):
+                self.coeffs[(i, j)] = [k, sigma, gamma]
+
+    def cutoff(self):
+        nt = max((max(i, j) for i, j in self.coeffs), default=0)
+        cut = 0.0
+        for i in range(1, nt + 1):
+            for j in range(i, nt + 1):
+                if (i, j) in self.coeffs:
+                    cut = max(cut, self.coeffs[(i, j)][1])
+                elif (i, i) in self.coeffs and (j, j) in self.coeffs:
+                    cut = max(cut, 0.5 * (self.coeffs[(i, i)][1] + self.coeffs[(j, j)][1]))
+        return cut
+
+    def init(self, sim):
+        from ..kernels.sph import pair_rheo_solid as ksolid
+        if not sim.particles.has("status"):
+            raise DeckError("pair rheo/solid needs atom_style rheo, rheo/thermal or a hybrid with one of them")
+        if not sim.comm_vel:
+            raise DeckError("pair rheo/solid needs ghost velocities: use comm_modify vel yes")
+        bond = sim.bond_style
+        if bond is not None and bond.style != "rheo/shell":
+            raise NotImplementedInPshell(f"pair rheo/solid with bond_style {bond.style}",
+                                         "its special-bond exclusions (decision P14) are not implemented yet")
+        try:
+            self.tables = ksolid.tables({k: tuple(v) for k, v in self.coeffs.items()}, sim.ntypes)
+        except KeyError as e:
+            i, j = e.args[0]
+            raise DeckError(f"pair rheo/solid: no pair_coeff for types {i} {j}") from None
+        self._vir = np.zeros(6)
+
+    def compute(self, sim):
+        from ..kernels.sph import pair_rheo_solid as ksolid
+        p = sim.particles
+        start, nbr = sim.neighbor_pairs()
+        start2, nbr2 = sim.ghost_pairs()
+        k, cutsq, cut, gamma = self.tables
+        vir = self._vir
+        vir[:] = 0.0
+        keep = GhostRows(p, ("f",))
+        ksolid.compute(x=p.x, v=p.v, atype=p.type, status=p.status, nlocal=p.nlocal, start=start, nbr=nbr,
+                       start2=start2, nbr2=nbr2, special_lj=_EMPTY, special_lj2=_EMPTY, ntypes=sim.ntypes, k=k,
+                       cutsq=cutsq, cut=cut, gamma=gamma, f=p.f, virial=vir)
+        keep.restore()
+        sim.tally[1:7] += vir

@@ -1,0 +1,44 @@
+"""pair_style hybrid/overlay rheo + rheo/solid, fix rheo shift and surface detection, against LAMMPS.
+
+The deck tests/data/rheo_lammps/in.hybrid_solid (README there) runs in pshell and its dump is
+compared with LAMMPS 22Jul2025u4's, atom by atom (IDs are LAMMPS's 1-rank IDs, decision P10), serially
+and at 2 ranks.  Tolerance: 1e-13 absolute on x, v, f and rho after 50 steps (values are O(0.01-10);
+pshell's pair order differs from LAMMPS's, decision P13, and the measured difference is 2e-15);
+status and coordination identical.
+"""
+
+import os
+import shutil
+
+import numpy as np
+from mpi4py import MPI
+
+from pshell import Simulation
+from pshell.io.dumpfile import read_dump
+
+HERE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "rheo_lammps")
+
+
+def test_hybrid_overlay_rheo_solid_shift_surface_matches_lammps(tmp_path):
+    comm = MPI.COMM_WORLD
+    work = comm.bcast(str(tmp_path) if comm.rank == 0 else None)
+    if comm.rank == 0:
+        shutil.copy(os.path.join(HERE, "in.hybrid_solid"), work)
+    comm.Barrier()
+    cwd = os.getcwd()
+    os.chdir(work)
+    try:
+        Simulation.from_file("in.hybrid_solid", log="none", screen=False).close()
+    finally:
+        os.chdir(cwd)
+    if comm.rank != 0:
+        return
+    ours = read_dump(os.path.join(work, "dump.hy"))
+    ref = read_dump(os.path.join(HERE, "hybrid_solid.lammps.dump"))
+    assert [s for s, _, _ in ours] == [s for s, _, _ in ref] == [0, 50]
+    for (step, cols, a), (_, rcols, b) in zip(ours, ref):
+        assert cols == rcols
+        for k, name in enumerate(cols):
+            err = float(np.max(np.abs(a[:, k] - b[:, k])))
+            tol = 0.0 if name in ("id", "c_p[2]", "c_p[3]") else 1e-13
+            assert err <= tol, f"step {step}: column {name} differs from LAMMPS by {err:.2e}"
