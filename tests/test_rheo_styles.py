@@ -11,6 +11,7 @@ import os
 import shutil
 
 import numpy as np
+import pytest
 from mpi4py import MPI
 
 from pshell import Simulation
@@ -42,3 +43,29 @@ def test_hybrid_overlay_rheo_solid_shift_surface_matches_lammps(tmp_path):
             err = float(np.max(np.abs(a[:, k] - b[:, k])))
             tol = 0.0 if name in ("id", "c_p[2]", "c_p[3]") else 1e-13
             assert err <= tol, f"step {step}: column {name} differs from LAMMPS by {err:.2e}"
+
+
+POISEUILLE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "lammps_shared", "rheo", "poiseuille",
+                          "in.rheo.poiseuille.short")
+
+
+def poiseuille(timestep):
+    with open(POISEUILLE) as fh:
+        lines = [line for line in fh.read().splitlines() if not line.strip().startswith("run")]
+    return "\n".join(f"timestep {timestep}" if line.startswith("timestep") else line for line in lines)
+
+
+def test_unstable_fluid_stops_with_step_and_atom():
+    """dt = 1 is 3 times the sound-speed limit of this deck (c dt/(h/3) = 1): the density of some atom
+    goes negative within a few dozen steps, and the run stops on every rank naming the step and atom,
+    after a warning at set-up that gives the CFL number."""
+    sim = Simulation.from_text(poiseuille(1.0), log="none", screen=False)
+    with pytest.raises(Exception, match=r"density -?[0-9.e+-]+ of atom \d+ at step \d+ is not positive"):
+        sim.run(400)
+    assert any("c dt / (h/3) = 1 > 0.25" in w for w in sim.engine.out.warnings)
+
+
+def test_stable_timestep_gives_no_warning():
+    sim = Simulation.from_text(poiseuille(0.1), log="none", screen=False)
+    sim.run(2)
+    assert not [w for w in sim.engine.out.warnings if "limit" in w]

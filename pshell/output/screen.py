@@ -33,6 +33,7 @@ class Output:
         self.log_bytes = 0             # bytes of whole lines in the log (rank 0)
         self.fault = None
         self.current_step = lambda: None
+        self.warnings = []             # every warning of the session, in order (all ranks; for the API and tests)
         self.claims = OutputClaims(par, self)
         if logfile and logfile != "none":
             self.open_log(logfile)
@@ -74,6 +75,7 @@ class Output:
             self.print(text, screen=False, log=True)
 
     def warning(self, text):
+        self.warnings.append(text)
         self.print(f"WARNING: {text}")
 
     def note(self, text):

@@ -153,6 +153,12 @@ class FixRheo(VerletFix):
             from .rheo_sph import RheoSPH
             self.sph = RheoSPH(sim, self)
 
+    def setup(self, sim):
+        if self.sph is not None:
+            visc = sim.fix_by_style("rheo/viscosity")[0].table
+            eta = float(np.max(visc.eta[1:] + visc.K[1:]))
+            self.sph.check_timestep(sim, float(np.max(self.csq[1:])), eta)
+
     def neighbor_cutoff(self):
         return self.h if (self.detect or self.sph is not None) else 0.0
 

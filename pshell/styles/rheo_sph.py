@@ -151,3 +151,27 @@ class RheoSPH:
         if not fix.rho_sum:
             kdens.continuity(rho=p.rho, drho=p.drho, gradv=p.gradv, status=p.status, mask=p.mask, groupbit=g,
                              nlocal=n, dim=self.dim, dtf=dtf)
+        rho = p.rho[:n]
+        if n and not rho.min() > 0.0 and sim.local_error is None:
+            bad = int(np.flatnonzero(~(rho > 0.0))[0])
+            # raised on every rank with the step's flags: no extra collective
+            sim.local_error = (f"fix {fix.id} rheo: density {rho[bad]:g} of atom {int(p.tag[bad])} at step {sim.step} "
+                               f"is not positive; the fluid is unstable (reduce the timestep or check the "
+                               f"equation of state and viscosity)")
+
+    def check_timestep(self, sim, csq, eta):
+        """Warn (rank 0, once per run) when dt exceeds the sound-speed (CFL) or viscous limit of the
+        scene: ``c dt / l > 0.25`` or ``eta dt / (rho0 l^2) > 0.125`` with l = h/3 the quintic
+        smoothing length (Monaghan's SPH limits).  ``csq``, ``eta``: the largest squared sound speed
+        and dynamic viscosity over the types; ``rho0`` the smallest reference density."""
+        l = self.fix.h / 3.0
+        dt = sim.dt
+        cfl = np.sqrt(csq) * dt / l
+        if cfl > 0.25:
+            sim.out.warning(f"fix {self.fix.id} rheo: timestep {dt:g} is beyond the sound-speed limit: "
+                            f"c dt / (h/3) = {cfl:.3g} > 0.25 (c = {np.sqrt(csq):g}, h = {self.fix.h:g})")
+        rho0 = float(np.min(self.fix.rho0[1:]))
+        visc = eta * dt / (rho0 * l * l)
+        if visc > 0.125:
+            sim.out.warning(f"fix {self.fix.id} rheo: timestep {dt:g} is beyond the viscous limit: "
+                            f"eta dt / (rho0 (h/3)^2) = {visc:.3g} > 0.125 (eta = {eta:g}, rho0 = {rho0:g})")
