@@ -90,7 +90,7 @@ class Step:
         self._add("next step", self.next_step, "step += 1, time += dt")
         self._add_hook("initial_integrate")
         xv = sim.comm_vel or sim.bond_style is not None
-        extra = tuple(name for f in sim.fixes if hasattr(f, "ghost_fields") for name in f.ghost_fields())
+        extra = tuple(name for f in sim.fixes if hasattr(f, "ghost_fields") for name in f.ghost_fields(sim))
         self.ghost_fields = ("x", "v") + extra if extra else (("x", "v") if xv else ("x",))
         if extra:
             self._add("forward ghosts", self.forward_fields, f"owners' {', '.join(self.ghost_fields)} to their ghosts")

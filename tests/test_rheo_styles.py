@@ -69,3 +69,18 @@ def test_stable_timestep_gives_no_warning():
     sim = Simulation.from_text(poiseuille(0.1), log="none", screen=False)
     sim.run(2)
     assert not [w for w in sim.engine.out.warnings if "limit" in w]
+
+
+def test_fluid_step_order_is_lammps_verlet_order():
+    """RHEO_SPEC 2.1: initial_integrate (fix rheo), the ghosts' x, v, status and rho, the neighbour
+    decision, pre_force (rheo, then viscosity, then pressure, in deck order), pair forces,
+    post_force, final_integrate."""
+    from pshell.step import Step
+    sim = Simulation.from_text(poiseuille(0.1), log="none", screen=False)
+    lines = Step(sim.engine).describe()
+    names = [line.split()[1] for line in lines]
+    assert names[:7] == ["next", "initial_integrate", "forward", "neighbor", "pre_force", "forces", "reverse"]
+    assert "x, v, status, rho" in lines[2]
+    assert "fix 1 rheo, fix 2 rheo/viscosity, fix 3 rheo/pressure" in lines[4]
+    assert "pair rheo" in lines[5]
+    assert names.index("post_force") < names.index("final_integrate")

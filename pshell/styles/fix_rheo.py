@@ -162,10 +162,10 @@ class FixRheo(VerletFix):
     def neighbor_cutoff(self):
         return self.h if (self.detect or self.sph is not None) else 0.0
 
-    def ghost_fields(self):
+    def ghost_fields(self, sim):
         """Fields the ghosts need fresh at every step besides x and v (LAMMPS's atom-style forward
         fields of the rheo styles): the status word and rho, when the solver runs."""
-        return ("status", "rho") if self.sph is not None else ()
+        return ("status", "rho") if uses_sph(sim) else ()
 
     def initial_integrate(self, sim):
         if self.sph is not None:
