@@ -27,7 +27,14 @@ class FixRheoPressure(Fix):
         except DeckError as e:
             raise DeckError(f"fix rheo/pressure: {e}") from None
         self.active = False
+        self._sim = sim
         self.rheo = None
+
+    def implements(self, hook):
+        """pre_force only where a RHEO pair style reads the result: a shell-bond scene's step has no
+        pass of this fix."""
+        from .fix_rheo import uses_sph
+        return super().implements(hook) and uses_sph(self._sim)
 
     def init(self, sim):
         from .fix_rheo import uses_sph

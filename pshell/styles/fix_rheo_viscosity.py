@@ -26,6 +26,13 @@ class FixRheoViscosity(Fix):
         except DeckError as e:
             raise DeckError(f"fix rheo/viscosity: {e}") from None
         self.active = False
+        self._sim = sim
+
+    def implements(self, hook):
+        """pre_force only where a RHEO pair style reads the result: a shell-bond scene's step has no
+        pass of this fix."""
+        from .fix_rheo import uses_sph
+        return super().implements(hook) and uses_sph(self._sim)
 
     def init(self, sim):
         from .fix_rheo import uses_sph
