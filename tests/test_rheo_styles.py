@@ -84,3 +84,30 @@ def test_fluid_step_order_is_lammps_verlet_order():
     assert "fix 1 rheo, fix 2 rheo/viscosity, fix 3 rheo/pressure" in lines[4]
     assert "pair rheo" in lines[5]
     assert names.index("post_force") < names.index("final_integrate")
+
+
+FLUID_FIELDS = ("tag", "x", "v", "f", "rho", "drho", "pressure", "viscosity", "status", "vshift")
+
+
+def fluid_state(session):
+    p = session.sim.particles
+    rows = session.sim.par.allgather_rows(p.pack(np.arange(p.nlocal)))
+    return rows[np.argsort(rows["tag"])]
+
+
+def test_fluid_restart_continues_bitwise(rundir):
+    """poiseuille (shift, rho/damp, artificial viscosity, walls): run 60 == run 30, write_restart,
+    read_restart in a new session with the fixes redefined, run 30 -- every fluid field bitwise
+    (the kernel corrections and the shift velocity carried between steps are in the file)."""
+    from lammps_refs import run_deck
+    body = poiseuille(0.1)
+    one = run_deck("one.in", {}, text=body + "\nrun 60\n")
+    first = run_deck("a.in", {}, text=body + "\nrun 30\nwrite_restart fluid.h5\n")
+    # the continuation redefines the writer's fixes with its (expanded) arguments, as a user would
+    fixes = "\n".join(f"fix {f.id} {f.group} {f.style} {' '.join(f.args)}" for f in first.sim.fixes)
+    fixes = f"timestep {first.sim.dt!r}\n" + fixes
+    two = run_deck("b.in", {}, text="read_restart fluid.h5\n" + fixes + "\nrun 30\n")
+    a, b = fluid_state(one), fluid_state(two)
+    for name in FLUID_FIELDS:
+        assert np.array_equal(a[name], b[name]), f"{name} differs after the restart"
+    assert not np.array_equal(a["vshift"], 0.0)
