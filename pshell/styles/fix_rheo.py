@@ -152,6 +152,7 @@ class FixRheo(VerletFix):
         if self.sph is None:
             from .rheo_sph import RheoSPH
             self.sph = RheoSPH(sim, self)
+        self.sph.init(sim)
 
     def setup(self, sim):
         if self.sph is not None:

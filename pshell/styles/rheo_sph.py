@@ -61,6 +61,18 @@ class RheoSPH:
         for t in fix.shift_exclude:
             self._shift_type[t] = 0
         self._rk_warned = False
+        # the gradients at the old positions feed only continuity and shifting (RHEO_SPEC 2.1 step 1)
+        self.early_gradients = fix.shift or not fix.rho_sum
+        self.want_normals = fix.shift
+
+    def init(self, sim):
+        """Which optional sums this scene reads: the divergence and normals of surface detection feed
+        the shifting correction and ``compute rheo/property/atom surface/divr|surface/n/*`` only."""
+        fix = self.fix
+        asked = any(getattr(c, "style", None) == "rheo/property/atom" and
+                    any(a == "surface/divr" or a.startswith("surface/n/") for a in c.props)
+                    for c in sim.computes.values())
+        self.want_normals = fix.shift or asked or fix.detect == "divergence"
 
     # ---- helpers ---------------------------------------------------------------------------------------
     def corrections(self, p):
@@ -86,8 +98,9 @@ class RheoSPH:
         n, g = p.nlocal, fix.groupbit
         dtf = 0.5 * sim.dt * sim.units.ftm2v
         kint.half_kick(v=p.v, f=p.f, mass=p.mass, status=p.status, mask=p.mask, groupbit=g, nlocal=n, dtf=dtf)
-        sim.exchange.forward(("v", "rho"))
-        self._gradients(sim)
+        if self.early_gradients:
+            sim.exchange.forward(("v", "rho"))
+            self._gradients(sim)
         kint.drift(x=p.x, v=p.v, status=p.status, mask=p.mask, groupbit=g, nlocal=n, dtv=sim.dt)
         if not fix.rho_sum:
             kdens.continuity(rho=p.rho, drho=p.drho, gradv=p.gradv, status=p.status, mask=p.mask, groupbit=g,
@@ -133,6 +146,9 @@ class RheoSPH:
     def _surface(self, sim, lists):
         fix, p = self.fix, sim.particles
         n, nall = p.nlocal, p.nall
+        if not self.want_normals:
+            fix.classify_surface(sim)
+            return
         ksph_surf.divergence(x=p.x, rho=p.rho, mass=p.mass, nlocal=n, nall=nall, h=fix.h, pre_wp=self._pre_wp,
                              divr=p.divr, gradc=p.gradc, **lists)
         fix.classify_surface(sim, divr=p.divr)
