@@ -131,6 +131,81 @@ fix 1 all nve
 run 0
 """
 SECS = re.compile(r"([\d.]+) s\)")
+RHEO = os.path.join(ROOT, "tests", "data", "lammps_shared", "rheo")
+# the official RHEO fluid decks (only ``run N`` changed) and the steps each benchmark runs
+FLUID = [("poiseuille", "in.rheo.poiseuille.short", 2000), ("dam-break", "in.rheo.dam.break.short", 500),
+         ("taylor-green", "in.rheo.taylor.green.short", 300), ("balloon", "in.rheo.balloon.short", 500)]
+SECTION = re.compile(r"^(Pair|Bond|Neigh|Comm|Output|Modify|Other)\s*\|(.*)$", re.M)
+
+
+def breakdown(log):
+    """{section: seconds (average over ranks)} of the last run's timing table in a log."""
+    out = {}
+    for name, rest in SECTION.findall(log.split("Loop time")[-1]):
+        cols = [c.strip() for c in rest.split("|")]
+        try:
+            out[name] = float(cols[1]) if name != "Other" else float(cols[1] or 0.0)
+        except (ValueError, IndexError):
+            pass
+    return out
+
+
+def fluid_table(args):
+    """pshell and LAMMPS atom-steps/s on the official fluid decks at 1 and 2 ranks (best of repeat),
+    with pshell's time breakdown; a deck pshell cannot run yet is reported as such."""
+    rows = []
+    for name, deck, steps in FLUID:
+        if args.quick:
+            steps = max(20, steps // 10)
+        src = os.path.join(RHEO, name, deck)
+        text = "\n".join(f"run {steps}" if ln.strip().startswith("run") else ln for ln in open(src).read().splitlines())
+        path = os.path.join(args.work, f"in.{name}")
+        open(path, "w").write(text + "\n")
+        for n in (1, 2):
+            row = {"case": name, "ranks": n, "steps": steps}
+            try:
+                best = None
+                for _ in range(args.repeat):
+                    d = tempfile.mkdtemp(dir=args.work)
+                    run(pshell_cmd(n, path, {}), d)
+                    log = open(os.path.join(d, "log.bench")).read()
+                    res = loop_rate(log)
+                    if best is None or res[3] > best[0][3]:
+                        best = (res, breakdown(log))
+                row["atoms"], row["pshell"], row["parts"] = best[0][2], best[0][3], best[1]
+            except RuntimeError as e:
+                row["error"] = str(e).strip().splitlines()[-1][:120]
+            if args.lammps:
+                env = {"LD_LIBRARY_PATH": os.path.join(args.lammps, "lib")}
+                res = best_rate(args, lammps_cmd(args.lammps, n, path, {}), env)
+                row["lammps"], row["atoms"] = res[3], res[2]
+            rows.append(row)
+            print(f"  {name} {n} ranks: " + (f"{row['pshell'] / 1e3:.0f} k atom-steps/s" if "pshell" in row
+                                              else f"does not run: {row['error']}"), flush=True)
+    return rows
+
+
+def fluid_markdown(rows, args):
+    head = "| deck | atoms | ranks | steps | pshell atom-steps/s |"
+    sep = "|---|---|---|---|---|"
+    if args.lammps:
+        head += " LAMMPS | pshell / LAMMPS |"
+        sep += "---|---|"
+    head += " pshell pair / modify / comm / neigh (s) |"
+    sep += "---|"
+    out = ["### Official RHEO fluid decks (only run N changed)", "", head, sep]
+    for r in rows:
+        if "pshell" not in r:
+            out.append(f"| {r['case']} | {r.get('atoms', '')} | {r['ranks']} | {r['steps']} | does not run: "
+                       f"{r['error']} |" + (f" {r['lammps'] / 1e3:.0f} k | |" if args.lammps else "") + " |")
+            continue
+        line = f"| {r['case']} | {r['atoms']:,} | {r['ranks']} | {r['steps']} | {r['pshell'] / 1e3:.0f} k |"
+        if args.lammps:
+            line += f" {r['lammps'] / 1e3:.0f} k | {r['pshell'] / r['lammps']:.2f}x |"
+        p = r["parts"]
+        line += " " + " / ".join(f"{p.get(k, 0.0):.2f}" for k in ("Pair", "Modify", "Comm", "Neigh")) + " |"
+        out.append(line)
+    return "\n".join(out) + "\n"
 
 
 def restart_io(args):
@@ -189,6 +264,7 @@ def main():
     ap.add_argument("--quick", action="store_true", help="smaller sizes (a check that the script works)")
     ap.add_argument("--repeat", type=int, default=3, help="runs per case; the best counts (default 3)")
     ap.add_argument("--out", help="also write the tables to this file")
+    ap.add_argument("--only", choices=("all", "fluid"), default="all", help="run every table, or only the fluid one")
     args = ap.parse_args()
     if args.repeat < 1:
         ap.error("--repeat must be at least 1")
@@ -196,10 +272,14 @@ def main():
     args.work = tempfile.mkdtemp(prefix="pshell-bench-")
     try:
         print("pshell benchmarks:", describe(), flush=True)
-        perf = perf_table(args)
-        lj = lj_table(args)
-        rst = restart_io(args)
-        text = markdown(perf, lj, rst, args, time.perf_counter() - t0)
+        fluid = fluid_markdown(fluid_table(args), args)
+        if args.only == "fluid":
+            text = f"Machine: {describe()}.  Best of {args.repeat} runs per case.\n\n" + fluid
+        else:
+            perf = perf_table(args)
+            lj = lj_table(args)
+            rst = restart_io(args)
+            text = markdown(perf, lj, rst, args, time.perf_counter() - t0) + "\n" + fluid
     finally:
         shutil.rmtree(args.work, ignore_errors=True)
     print(text)
