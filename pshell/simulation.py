@@ -91,6 +91,7 @@ class Simulation:
         self.type_mass_set = np.zeros(1, dtype=bool)
         self.groups = Groups()
         self.regions = {}
+        self.molecules = {}                   # molecule templates by ID (pshell.geometry.molecule), same on all ranks
         self.lattice = Lattice.from_args(["none", "1.0"], "lj", 3)   # LAMMPS's default lattice
         self.pair = None
         self.bond_style = None

@@ -11,7 +11,7 @@ KNOWN_LAMMPS = {
     "angle_coeff", "angle_style", "atom_modify", "balance", "bond_write", "box", "change_box", "clear",
     "compute_modify", "delete_atoms", "dielectric", "dihedral_coeff", "dihedral_style",
     "fix_modify", "group2ndx", "improper_coeff", "improper_style", "info", "kim", "kspace_modify",
-    "kspace_style", "min_modify", "min_style", "minimize", "molecule", "neb",
+    "kspace_style", "min_modify", "min_style", "minimize", "neb",
     "package", "pair_modify", "pair_write", "partition", "plugin", "prd", "python", "quit", "read_dump",
     "region2vmd", "replicate", "rerun", "reset_atoms", "reset_timestep", "run_style", "shell",
     "suffix", "tad", "temper", "timer", "write_coeff",
@@ -28,4 +28,4 @@ def command(*names):
     return deco
 
 
-from . import deckcmds, setup, modify, styles, bonds, run, datafile, restart, loops, displace  # noqa: E402,F401
+from . import deckcmds, setup, modify, styles, bonds, run, datafile, restart, loops, displace, molecule  # noqa: E402,F401

@@ -13,6 +13,7 @@ from ..state.fields import ATOM_STYLES, has_bonds
 from ..state.particles import Particles
 from ..state.box import Box
 from ..units import get_units
+from ..kernels import neighbor as kneigh
 from . import command
 
 
@@ -165,13 +166,19 @@ def create_box(deck, args):
     deck.out.print(f"  {g[0]} by {g[1]} by {g[2]} MPI processor grid")
 
 
-def add_atoms(sim, x, atype, extra=None):
+def add_atoms(sim, x, atype, extra=None, first=None):
     """Append atoms at positions ``x`` (n,3; the same array on all ranks, in tag order) with type(s)
-    ``atype``; each rank keeps the ones in its brick.  New tags follow the current maximum.
-    Collective.  ``extra`` maps field names to per-atom arrays (n,) to set.  Returns the count."""
+    ``atype``; each rank keeps the ones in its brick.  New tags are ``first, first + 1, ...``
+    (default: after the current maximum).  Collective.  ``extra`` maps field names to per-atom
+    arrays (n,) to set (names the atom style lacks are skipped).  Returns the count."""
     n = len(x)
-    first = sim.maxtag + 1
-    rows = sim.particles.new_rows(n)
+    first = sim.maxtag + 1 if first is None else first
+    p = sim.particles
+    if p.nghost:
+        # appending drops the ghosts: forget their tag-map entries too, or the next rebuild (which
+        # clears the entries of the rows it finds) would chain stale ghost rows into the new map
+        kneigh.clear_tag_map(p.tag, p.nall, sim.tagmap)
+    rows = p.new_rows(n)
     rows["tag"] = np.arange(first, first + n, dtype=np.int64)
     rows["type"] = atype
     rows["mask"] = 1
@@ -182,7 +189,8 @@ def add_atoms(sim, x, atype, extra=None):
         rows["rho"] = 1.0            # LAMMPS's AtomVecRheo(Thermal)::create_atom_post
     rows["mass"] = sim.type_mass[rows["type"]]
     for k, v in (extra or {}).items():
-        rows[k] = v
+        if k in rows.dtype.names:       # a field the atom style lacks (xref without bonds) is left out
+            rows[k] = v
     owner = sim.decomp.owner_rank(x) if n else np.zeros(0, dtype=np.int64)
     sim.particles.append_local(rows[owner == sim.par.rank])
     sim.update_natoms()
