@@ -1,0 +1,177 @@
+"""``molecule`` and ``fix deposit`` against LAMMPS 22 Jul 2025 update 4.
+
+References in tests/data/deposit/ (README.md there says how they were made): the final state of
+the deposited atoms (id type x y z vx vy vz) and every bond, after
+
+* ``in.deposit2d``: square.mol with the ice-cubes example's deposit (seed 37241459, region drop,
+  near 2.0, vy -0.02), every 10 steps onto a bed of 1470 atoms, 80 steps of fix nve without forces;
+  4 of the 8 insertions find room (the others overlap in all 10 attempts);
+* ``in.deposit3d``: tetra.mol (toff 1, boff 1, scale 1.1) with random 3d axes, ``global``,
+  ``units box``, a region reaching past the periodic x and y bounds (so remapped atoms and image
+  flags); then single atoms with ``local``, ``rate``, ``id next``, lattice units; then the molecule
+  with ``gaussian`` and ``target``; three runs, so each fix starts after a previous run.
+
+pshell runs the same decks (without LAMMPS's ``bond_style zero``, which pshell lacks and which does
+nothing here) at 1 rank and, under ``--with-mpi``, at 2 ranks, where insertions are owned by
+position: the IDs, positions, velocities and bonds must be LAMMPS's whatever the rank count.
+Tolerance: positions 1e-12 absolute (observed: identical bits; the rotation's sin/cos come from the
+C library, which may differ from LAMMPS's build by an ulp, times a molecule size of order 1, plus
+80 nve steps x += dt v that round identically), velocities exact (uniform draws times a width).
+"""
+
+import os
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from pshell.errors import DeckError, NotImplementedInPshell
+from pshell.geometry import molecule as gmol
+from pshell.parallel.comm import Parallel
+from pshell.session import Session
+
+COMM = MPI.COMM_WORLD
+DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "deposit")
+XTOL = 1e-12
+
+
+def pshell_deck(name):
+    """The LAMMPS deck as pshell runs it: without ``bond_style zero`` / ``bond_coeff *`` (pshell has
+    no zero bond style; the bonds exert no force either way) and without the final dumps."""
+    with open(os.path.join(DATA, name)) as fh:
+        text = fh.read()
+    text = text[:text.index("compute            bl")]
+    return "".join(ln + "\n" for ln in text.splitlines() if not ln.startswith(("bond_style", "bond_coeff")))
+
+
+def run(name, monkeypatch, grid=None):
+    """Run deck ``name`` in tests/data/deposit; ``grid`` ("2 1 1") adds a processors command."""
+    monkeypatch.chdir(DATA)
+    s = Session(Parallel(COMM), logfile="none", echo="none", screen=False)
+    text = pshell_deck(name)
+    if grid:
+        text = f"processors {grid}\n" + text
+    s.run_text(text, name)
+    return s
+
+
+def gathered(sim):
+    """All atoms (sorted by ID) and all bonds (sorted), gathered on every rank."""
+    p, b = sim.particles, sim.bonds
+    n = p.nlocal
+    parts = COMM.allgather((p.tag[:n].copy(), p.type[:n].copy(), p.x[:n].copy(), p.v[:n].copy(),
+                            np.full(n, COMM.Get_rank())))
+    tag = np.concatenate([q[0] for q in parts])
+    order = np.argsort(tag)
+    atoms = {k: np.concatenate([q[i] for q in parts])[order]
+             for i, k in enumerate(("id", "type", "x", "v", "rank"))}
+    bonds = np.concatenate(COMM.allgather(np.stack([b.tag1[:b.n], b.tag2[:b.n], b.btype[:b.n]], axis=1)))
+    return atoms, bonds[np.lexsort((bonds[:, 2], bonds[:, 1], bonds[:, 0]))]
+
+
+def reference(case):
+    atoms = _read_atoms(os.path.join(DATA, f"atoms.{case}"))
+    rows = _read_entries(os.path.join(DATA, f"bonds.{case}"))
+    b = np.stack([rows[:, :2].min(axis=1), rows[:, :2].max(axis=1), rows[:, 2]], axis=1)
+    return atoms, b[np.lexsort((b[:, 2], b[:, 1], b[:, 0]))]
+
+
+def _read_atoms(path):
+    with open(path) as fh:
+        lines = fh.read().splitlines()
+    k = next(i for i, ln in enumerate(lines) if ln.startswith("ITEM: ATOMS"))
+    a = np.array([[float(w) for w in ln.split()] for ln in lines[k + 1:] if ln.strip()])
+    return {"id": a[:, 0].astype(np.int64), "type": a[:, 1].astype(np.int64), "x": a[:, 2:5], "v": a[:, 5:8]}
+
+
+def _read_entries(path):
+    with open(path) as fh:
+        lines = fh.read().splitlines()
+    k = next(i for i, ln in enumerate(lines) if ln.startswith("ITEM: ENTRIES"))
+    return np.array([[int(w) for w in ln.split()] for ln in lines[k + 1:] if ln.strip()], dtype=np.int64)
+
+
+@pytest.mark.parametrize("grid", [None, "2 1 1"])
+@pytest.mark.parametrize("case, nbed", [("deposit2d", 1470), ("deposit3d", 288)])
+def test_deposit_matches_lammps(case, nbed, grid, monkeypatch):
+    """At 2 ranks ``grid`` 2 1 1 splits x, so that insertions land on both ranks and (3d) across the
+    rank boundary (asserted)."""
+    if grid and COMM.Get_size() != 2:
+        pytest.skip("the x split is a 2-rank case")
+    s = run(f"in.{case}", monkeypatch, grid)
+    try:
+        ours, our_bonds = gathered(s.sim)
+    finally:
+        s.close()
+    if grid:
+        # the 2d squares land on both sides of x = 0 (none across it); 3d tetrahedra straddle x = 5.13
+        assert set(ours["rank"][ours["id"] > nbed].tolist()) == {0, 1}
+        if case == "deposit3d":
+            tag_rank = dict(zip(ours["id"].tolist(), ours["rank"].tolist()))
+            split = sum(tag_rank[a] != tag_rank[b] for a, b, _ in our_bonds.tolist())
+            assert split > 0, "no deposited bond joins atoms of two ranks: the case does not test ownership"
+    ref, ref_bonds = reference(case)
+    new = ours["id"] > nbed
+    assert np.array_equal(ours["id"][new], ref["id"]), "deposited IDs differ from LAMMPS's"
+    assert np.array_equal(ours["type"][new], ref["type"])
+    err = np.abs(ours["x"][new] - ref["x"]).max()
+    assert err <= XTOL, f"{case}: max |x - x_LAMMPS| = {err:.3g}"
+    assert np.array_equal(ours["v"][new], ref["v"]), f"{case}: velocities differ from LAMMPS's"
+    assert np.array_equal(our_bonds, ref_bonds), f"{case}: bonds differ from LAMMPS's"
+
+
+def test_ice_cubes_deposit_counts_and_ids(monkeypatch):
+    """The ice-cubes deposit every 10 steps: f_7 counts the 4 successes, each molecule's IDs follow
+    the largest ID present, and the overlap test holds (no new atom within near = 2 of an older one
+    at its insertion step, checked here at the end where nothing has moved more than 80 dt 0.02)."""
+    s = run("in.deposit2d", monkeypatch)
+    try:
+        f = s.sim.fix_by_id("7")
+        assert f.value(s.sim, None) == 4.0
+        atoms, bonds = gathered(s.sim)
+    finally:
+        s.close()
+    assert np.array_equal(atoms["id"], np.arange(1, 1871))
+    assert len(bonds) == 4 * 342
+    # every molecule's bonds join atoms of that molecule only
+    assert np.all((bonds[:, 0] - 1471) // 100 == (bonds[:, 1] - 1471) // 100)
+
+
+def test_square_mol_template():
+    with open(os.path.join(DATA, "square.mol")) as fh:
+        mol = gmol.parse(fh.read(), "square.mol", "m", 2, ntypes=1, nbondtypes=1)
+    assert mol.natoms == 100 and len(mol.bonds) == 342 and mol.ntypes == 1
+    # the grid is x in -4..5, y in -4..5: its centre is (0.5, 0.5, 0)
+    assert np.array_equal(mol.center, [0.5, 0.5, 0.0])
+    assert mol.ignored == ["Masses"]
+    assert mol.longest_bond() == pytest.approx(np.sqrt(2.0), abs=1e-15)   # diagonal neighbours of a unit grid
+
+
+def test_molecule_keywords_scale_and_offsets():
+    with open(os.path.join(DATA, "tetra.mol")) as fh:
+        text = fh.read()
+    mol = gmol.parse(text, "tetra.mol", "t", 3, ntypes=4, nbondtypes=3, toff=1, boff=1, scale=2.0)
+    assert mol.types.tolist() == [2, 3, 3, 3, 3]
+    assert sorted(set(mol.bonds[:, 0].tolist())) == [2, 3]
+    assert np.array_equal(mol.x[1], [1.0, 1.0, 1.0])          # 0.5 * scale 2
+
+
+BAD = [
+    ("5 atoms\n\nCoords\n\n1 0 0 0\n", "file ends inside section Coords", DeckError),
+    ("2 atoms\n\nCoords\n\n1 0 0 0\n2 0 0\n", "t.mol:7: Coords: expected 'ID x y z', got '2 0 0'", DeckError),
+    ("1 atoms\n\nCoords\n\n1 0 0 0\n\nTypes\n\n1 7\n", "t.mol:10: Types: atom type 7 is out of range 1..2", DeckError),
+    ("1 atoms\n\nCoords\n\n1 0 0 0\n\nTypes\n\n1 1\n\nMolecules\n\n1 1\n", "t.mol:12", NotImplementedInPshell),
+    ("1 atoms\n2 angles\n", "t.mol:3", NotImplementedInPshell),
+    ("1 atoms\n1 atom types\n", "t.mol:3: '1 atom types' is a data file header line", DeckError),
+    ("2 atoms\n1 bonds\n\nCoords\n\n1 0 0 0\n2 1 0 0\n\nTypes\n\n1 1\n2 1\n\nBonds\n\n1 1 1 1\n",
+     "t.mol:17: Bonds: atoms 1 and 1 must be two different atoms", DeckError),
+    ("1 atoms\n\nCoords\n\n1 0 0 0.5\n\nTypes\n\n1 1\n", "t.mol:6: Coords: atom 1 has z = 0.5", DeckError),
+]
+
+
+@pytest.mark.parametrize("body, phrase, kind", BAD)
+def test_molecule_file_errors_name_the_line(body, phrase, kind):
+    dim = 2 if "z = 0.5" in phrase else 3
+    with pytest.raises(kind) as e:
+        gmol.parse("title\n" + body, "t.mol", "t", dim, ntypes=2, nbondtypes=1)
+    assert phrase in str(e.value)
