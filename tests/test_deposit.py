@@ -28,6 +28,7 @@ from mpi4py import MPI
 from pshell.errors import DeckError, NotImplementedInPshell
 from pshell.geometry import molecule as gmol
 from pshell.parallel.comm import Parallel
+from pshell.random_mars import RanMars
 from pshell.session import Session
 
 COMM = MPI.COMM_WORLD
@@ -81,7 +82,10 @@ def _read_atoms(path):
         lines = fh.read().splitlines()
     k = next(i for i, ln in enumerate(lines) if ln.startswith("ITEM: ATOMS"))
     a = np.array([[float(w) for w in ln.split()] for ln in lines[k + 1:] if ln.strip()])
-    return {"id": a[:, 0].astype(np.int64), "type": a[:, 1].astype(np.int64), "x": a[:, 2:5], "v": a[:, 5:8]}
+    out = {"id": a[:, 0].astype(np.int64), "type": a[:, 1].astype(np.int64), "x": a[:, 2:5]}
+    if a.shape[1] == 8:
+        out["v"] = a[:, 5:8]
+    return out
 
 
 def _read_entries(path):
@@ -118,6 +122,36 @@ def test_deposit_matches_lammps(case, nbed, grid, monkeypatch):
     assert err <= XTOL, f"{case}: max |x - x_LAMMPS| = {err:.3g}"
     assert np.array_equal(ours["v"][new], ref["v"]), f"{case}: velocities differ from LAMMPS's"
     assert np.array_equal(our_bonds, ref_bonds), f"{case}: bonds differ from LAMMPS's"
+
+
+@pytest.mark.parametrize("case", ["create_mol3d", "create_mol2d"])
+def test_create_atoms_mol_matches_lammps(case, monkeypatch):
+    """create_atoms ... mol (single with random and user rotations, region on lattice points, random
+    centres) and create_atoms random: LAMMPS's IDs, types, positions and bonds at 1 and 2 ranks
+    (LAMMPS's own orientations change with the rank count: it seeds RanMars with seed + rank; the
+    reference is its 1-rank run)."""
+    s = run(f"in.{case}", monkeypatch)
+    try:
+        ours, our_bonds = gathered(s.sim)
+    finally:
+        s.close()
+    ref, ref_bonds = reference(case)
+    assert np.array_equal(ours["id"], ref["id"])
+    assert np.array_equal(ours["type"], ref["type"])
+    err = np.abs(ours["x"] - ref["x"]).max()
+    assert err <= XTOL, f"{case}: max |x - x_LAMMPS| = {err:.3g}"
+    assert np.array_equal(our_bonds, ref_bonds), f"{case}: bonds differ from LAMMPS's"
+
+
+def test_ranmars_matches_james_published_sequence():
+    """F. James, Comp. Phys. Comm. 60 (1990) 329: RANMAR seeded with ij = 1802, kl = 9373 gives,
+    after 20000 numbers, 6533892 14220222 7275067 6172232 8354498 10633180 (times 4096^2).  LAMMPS's
+    seed s maps to ij = (s-1) // 30082, kl = (s-1) % 30082, and its constructor draws one number."""
+    r = RanMars(1802 * 30082 + 9373 + 1)
+    for _ in range(20000 - 1):
+        r.uniform()
+    assert [r.uniform() * 4096 * 4096 for _ in range(6)] == [6533892.0, 14220222.0, 7275067.0, 6172232.0,
+                                                             8354498.0, 10633180.0]
 
 
 def test_ice_cubes_deposit_counts_and_ids(monkeypatch):

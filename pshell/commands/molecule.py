@@ -8,13 +8,20 @@ none of those, so they change nothing, as in LAMMPS for such a file).  A molecul
 under one ID) and JSON molecule files are refused by name.
 """
 
+import math
+
+import numpy as np
+
 from ..deck.args import need, positive, to_float, to_int
 from ..errors import DeckError, NotImplementedInPshell
 from ..geometry import molecule as gmol
+from ..random_mars import RanMars
 from ..io.datafile import read_text
 from ..state.atom_style import has_bonds
+from ..state.bonds import BOND_DTYPE
 from . import command
 from .datafile import _error
+from . import setup      # add_atoms; setup imports this module, so looked up at call time
 
 _ONE_INT = ("toff", "boff", "aoff", "doff", "ioff")
 
@@ -95,3 +102,70 @@ def molecule(deck, args):
         sim.warn_once(f"molecule {mid} ignored",
                       f"molecule {mid}: sections {', '.join(mol.ignored)} of {path} are not used (pshell atoms "
                       f"have per-type masses and no charge or diameter, as LAMMPS atom styles without them)")
+
+
+def add_molecules(sim, coords, image, mol, type_offset, extra=None, first=None):
+    """Create ``len(coords) // mol.natoms`` copies of template ``mol`` (collective).
+
+    ``coords`` (k natoms, 3) are the atoms of the copies one after the other, already placed and
+    remapped, with their ``image`` flags; the copies get consecutive IDs from ``first`` (default:
+    after the largest), types ``type_offset + template type``, and the template's bonds, each kept
+    by the rank that owns its lower-ID atom (:func:`pshell.commands.setup.add_atoms` puts each atom
+    on the rank owning its position).  ``extra`` as for add_atoms.  Returns the number of atoms."""
+    n = mol.natoms
+    k = len(coords) // n
+    first = sim.maxtag + 1 if first is None else first
+    fields = {"image": image, "xref": coords + image * sim.box.prd}
+    fields.update(extra or {})
+    setup.add_atoms(sim, coords, type_offset + np.tile(mol.types, k), fields, first=first)
+    mb = mol.bonds
+    if len(mb) and k:
+        base = first - 1 + n * np.repeat(np.arange(k, dtype=np.int64), len(mb))
+        lo = base + np.tile(np.minimum(mb[:, 1], mb[:, 2]), k)
+        hi = base + np.tile(np.maximum(mb[:, 1], mb[:, 2]), k)
+        mine = sim.decomp.owner_rank(coords)[lo - first] == sim.par.rank
+        rows = np.zeros(int(np.count_nonzero(mine)), dtype=BOND_DTYPE)
+        rows["tag1"], rows["tag2"], rows["btype"] = lo[mine], hi[mine], np.tile(mb[:, 0], k)[mine]
+        sim.bonds.append(rows)
+        sim.max_bond_created = max(sim.max_bond_created, mol.longest_bond())
+    return len(coords)
+
+
+def check_types(sim, mol, offset, what):
+    """The template's types shifted by ``offset`` must be atom types of the box (LAMMPS checks the
+    largest only), and its bond types bond types of the box."""
+    if offset + int(mol.types.min()) < 1 or offset + mol.ntypes > sim.ntypes:
+        raise DeckError(f"{what} mol {mol.id}: type offset {offset} puts the molecule's types "
+                        f"{offset + int(mol.types.min())}..{offset + mol.ntypes} outside 1..{sim.ntypes}")
+    if mol.nbondtypes > sim.nbondtypes:
+        raise DeckError(f"{what} mol {mol.id}: bond type {mol.nbondtypes} is out of range 1..{sim.nbondtypes}")
+
+
+def template(sim, mid, what):
+    if mid not in sim.molecules:
+        raise DeckError(f"{what}: unknown molecule template '{mid}' (define it with the molecule command)")
+    return sim.molecules[mid]
+
+
+def place_copies(sim, mol, centers, seed, rotate=None):
+    """Copies of ``mol`` centred on ``centers`` (k, 3), in order, as LAMMPS's create_atoms ... mol:
+    each copy turned by a random rotation from one RanMars(seed) stream (3d: an axis from three
+    uniforms - 0.5, then the angle 2 pi u; 2d: about z), or by ``rotate`` = [degrees, Rx, Ry, Rz];
+    then remapped into the periodic box.  LAMMPS seeds the stream with seed + rank on each rank, so
+    its orientations depend on the rank count; pshell's are those of a 1-rank LAMMPS run at every
+    rank count.  Returns (coords (k natoms, 3), image)."""
+    if not len(centers):
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int32)
+    if rotate is not None:
+        fixed = gmol.rotation(rotate[1:], rotate[0] / 180.0 * math.pi)
+    ran = RanMars(seed)
+    parts = []
+    for c in centers:           # one template copy per centre, at set-up
+        if rotate is not None:
+            mat = fixed
+        else:
+            axis = ([ran.uniform() - 0.5, ran.uniform() - 0.5, ran.uniform() - 0.5] if sim.dimension == 3
+                    else [0.0, 0.0, 1.0])
+            mat = gmol.rotation(axis, ran.uniform() * 2.0 * math.pi)
+        parts.append(gmol.place(mat, mol.dx, c))
+    return gmol.remap(np.concatenate(parts), sim.box)

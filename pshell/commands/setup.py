@@ -14,7 +14,10 @@ from ..state.particles import Particles
 from ..state.box import Box
 from ..units import get_units
 from ..kernels import neighbor as kneigh
+from ..geometry.random_fill import random_points
+from ..random_park import check_seed
 from . import command
+from . import molecule as molcmd
 
 
 
@@ -234,8 +237,6 @@ def create_atoms(deck, args):
     sim = deck.sim
     sim.require_box("create_atoms")
     atype = to_int(args[0], "atom type")
-    if not 1 <= atype <= sim.ntypes:
-        raise DeckError(f"atom type {atype} is out of range 1..{sim.ntypes}")
     style = args[1]
     if style == "box":
         rest = args[2:]
@@ -251,6 +252,8 @@ def create_atoms(deck, args):
     else:
         raise NotImplementedInPshell(f"create_atoms {style}", "supported: box, region, single, random")
     units = "lattice"
+    mol = None               # (template, seed, user rotation or None) of the mol keyword
+    rotate = None
     i = 0
     while i < len(rest):
         if rest[i] == "units":
@@ -259,11 +262,31 @@ def create_atoms(deck, args):
                                 f"{repr(rest[i + 1]) if i + 1 < len(rest) else 'nothing'}")
             units = rest[i + 1]
             i += 2
-        elif rest[i] in ("basis", "remap", "overlap", "maxtry", "mol", "ratio", "subset", "var", "set",
-                         "rotate", "radscale", "meshmode"):
+        elif rest[i] == "mol":
+            if i + 2 >= len(rest):
+                raise DeckError("create_atoms mol: expected a molecule template ID and a random seed")
+            mol = (molcmd.template(sim, rest[i + 1], "create_atoms"), to_int(rest[i + 2], "create_atoms mol seed"))
+            i += 3
+        elif rest[i] == "rotate":
+            if i + 4 >= len(rest):
+                raise DeckError("create_atoms rotate: expected an angle (degrees) and an axis Rx Ry Rz")
+            rotate = [to_float(w, "create_atoms rotate") for w in rest[i + 1:i + 5]]
+            if not any(rotate[1:]):
+                raise DeckError("create_atoms rotate: the axis must not be zero")
+            if sim.dimension == 2 and (rotate[1] or rotate[2]):
+                raise DeckError("create_atoms rotate: in 2d the axis must be 0 0 Rz")
+            i += 5
+        elif rest[i] in ("basis", "remap", "overlap", "maxtry", "ratio", "subset", "var", "set",
+                         "radscale", "meshmode"):
             raise NotImplementedInPshell(f"create_atoms keyword {rest[i]}")
         else:
             raise DeckError(f"create_atoms: unknown keyword '{rest[i]}'")
+    if mol is None and not 1 <= atype <= sim.ntypes:
+        raise DeckError(f"atom type {atype} is out of range 1..{sim.ntypes}")
+    if mol is not None:
+        molcmd.check_types(sim, mol[0], atype, "create_atoms")
+    elif rotate is not None:
+        raise DeckError("create_atoms rotate: needs the mol keyword")
     box = sim.box
     if style in ("box", "region"):
         if sim.lattice.style == "none":
@@ -288,9 +311,10 @@ def create_atoms(deck, args):
             x *= sim.lattice.spacing()
         xin = x.copy()
         for d in range(3):
-            if box.periodic[d]:
+            out = (xin[:, d] < box.lo[d]) | (xin[:, d] >= box.hi[d])
+            if box.periodic[d] and np.any(out):      # a point inside keeps its bits, as in LAMMPS
                 L = box.prd[d]
-                xin[:, d] = box.lo[d] + np.mod(xin[:, d] - box.lo[d], L)
+                xin[out, d] = box.lo[d] + np.mod(xin[out, d] - box.lo[d], L)
         if np.any(xin < box.lo) or np.any(xin > box.hi):
             raise DeckError(f"create_atoms single: point {x[0].tolist()} is outside the box")
         x = xin
@@ -299,26 +323,16 @@ def create_atoms(deck, args):
         seed = to_int(args[3], "random seed")
         positive(count, "number of atoms", allow_zero=True)
         positive(seed, "random seed")
-        reg = get_region(sim, args[4])
+        check_seed(seed, "create_atoms random")
+        reg = None if args[4] == "NULL" else get_region(sim, args[4])
         limits.check_memory(sim.par, float(count) * limits.BYTES_PER_ATOM, f"create_atoms random of {count} atoms")
-        ext = reg.bbox()
-        lo, hi = (box.lo.copy(), box.hi.copy()) if ext is None else (np.maximum(ext[0], box.lo),
-                                                                      np.minimum(ext[1], box.hi))
-        rng = np.random.default_rng(seed)
-        got = []
-        have, tries = 0, 0
-        while have < count:
-            trial = lo + (hi - lo) * rng.random((max(2 * (count - have), 64), 3))
-            if sim.dimension == 2:
-                trial[:, 2] = 0.0
-            trial = trial[reg.contains(trial)]
-            got.append(trial[:count - have])
-            have += len(got[-1])
-            tries += 1
-            if tries > 1000:
-                raise DeckError(f"create_atoms random: region {reg.id} is too small to place {count} atoms")
-        x = np.concatenate(got) if got else np.zeros((0, 3))
-    n = add_atoms(sim, x, atype)
+        x, skipped = random_points(seed, count, box, reg, sim.dimension)
+        if skipped:
+            deck.out.warning(f"Only inserted {count - skipped} particles out of {count}")
+    if mol is None:
+        n = add_atoms(sim, x, atype)
+    else:
+        n = molcmd.add_molecules(sim, *molcmd.place_copies(sim, mol[0], x, mol[1], rotate), mol[0], atype)
     deck.out.print(f"Created {n} atoms")
 
 

@@ -291,3 +291,50 @@ def _section(mol, keyword, rows, name, dimension, ntypes, nbondtypes, toff, boff
         mol.ignored.append("Masses")
     else:
         mol.ignored.append(keyword)
+
+
+# ---- placing a template (fix deposit, create_atoms ... mol) ----------------------------------------
+def rotation(axis, theta):
+    """LAMMPS's MathExtra norm3, axisangle_to_quat and quat_to_mat, with its order of operations:
+    the (3, 3) matrix of a rotation by ``theta`` (radians) about ``axis``."""
+    scale = 1.0 / math.sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2])
+    r = [axis[0] * scale, axis[1] * scale, axis[2] * scale]
+    half = 0.5 * theta
+    s = math.sin(half)
+    w, i, j, k = math.cos(half), r[0] * s, r[1] * s, r[2] * s
+    w2, i2, j2, k2 = w * w, i * i, j * j, k * k
+    ij, ik, jk = 2.0 * i * j, 2.0 * i * k, 2.0 * j * k
+    iw, jw, kw = 2.0 * i * w, 2.0 * j * w, 2.0 * k * w
+    return np.array([[w2 + i2 - j2 - k2, ij - kw, jw + ik],
+                     [ij + kw, w2 - i2 + j2 - k2, jk - iw],
+                     [ik - jw, jk + iw, w2 - i2 - j2 + k2]])
+
+
+def place(mat, dx, coord):
+    """Rows ``mat . dx[i] + coord`` summed term by term as LAMMPS's matvec (no BLAS reordering)."""
+    out = np.empty_like(dx)
+    for d in range(3):
+        out[:, d] = mat[d, 0] * dx[:, 0] + mat[d, 1] * dx[:, 1] + mat[d, 2] * dx[:, 2] + coord[d]
+    return out
+
+
+def remap(x, box):
+    """LAMMPS's Domain::remap for an orthogonal box: periodic coordinates shifted into [lo, hi)
+    one box length at a time, counting image flags.  Returns (x, image) (n, 3)."""
+    x = x.copy()
+    image = np.zeros(x.shape, dtype=np.int32)
+    for d in range(3):
+        if not box.periodic[d]:
+            continue
+        lo, hi, prd = box.lo[d], box.hi[d], box.prd[d]
+        col = x[:, d]
+        while np.any(col < lo):
+            low = col < lo
+            col[low] += prd
+            image[low, d] -= 1
+        while np.any(col >= hi):
+            high = col >= hi
+            col[high] -= prd
+            image[high, d] += 1
+        np.maximum(col, lo, out=col)
+    return x, image

@@ -1,4 +1,5 @@
-"""Kernels of ``fix deposit``: the overlap test and the highest atom, over rank-local owned rows.
+"""Kernels of ``fix deposit`` (the overlap test and the highest atom, over rank-local owned rows) and
+of ``create_atoms random`` (LAMMPS's stream of candidate points).
 
 Distances use LAMMPS's ``Domain::minimum_image`` for an orthogonal box: along a periodic
 dimension a separation longer than half the box is shifted by one box length (once), so the
@@ -8,6 +9,7 @@ the rebuild wraps them).  Lengths in box units; no communication.
 
 import numpy as np
 
+from ..random_park import _uniform
 from .jit import kernel
 
 
@@ -56,3 +58,35 @@ def highest(x, n, dim, floor, coord, local, deltasq, periodic, prd):
 def periodic_flags(box):
     """(3,) int64 periodic flags of ``box`` for the kernels."""
     return np.array([1 if p else 0 for p in box.periodic], dtype=np.int64)
+
+
+@kernel("void(int64[::1], float64[::1], float64[::1], float64[:, ::1])")
+def draw_points(state, lo, hi, out):
+    """Rows ``lo + u (hi - lo)``, three successive RanPark uniforms per row (x, y, z), from the
+    generator state ``state[0]`` (advanced), as LAMMPS's create_atoms random draws its points."""
+    for i in range(out.shape[0]):
+        for d in range(3):
+            out[i, d] = lo[d] + _uniform(state) * (hi[d] - lo[d])
+
+
+@kernel("int64(boolean[::1], int64, int64[::1], int64[::1])")
+def walk_tries(accepted, maxtry, carry, picked):
+    """LAMMPS's create_atoms random loop over candidates: each atom takes candidates until one is
+    ``accepted`` (its index goes to ``picked``) or ``maxtry`` fail (the atom is skipped).  ``carry``
+    = [tries of the current atom, atoms left, atoms skipped] carries over batches.  Returns the
+    number picked from this batch."""
+    npick = 0
+    for i in range(accepted.shape[0]):
+        if carry[1] == 0:
+            break
+        carry[0] += 1
+        if accepted[i]:
+            picked[npick] = i
+            npick += 1
+            carry[0] = 0
+            carry[1] -= 1
+        elif carry[0] == maxtry:
+            carry[0] = 0
+            carry[1] -= 1
+            carry[2] += 1
+    return npick

@@ -31,12 +31,13 @@ import math
 
 import numpy as np
 
+from ..commands.molecule import add_molecules, check_types, template
 from ..commands.setup import add_atoms
 from ..deck.args import positive, to_float, to_int
 from ..errors import DeckError, NotImplementedInPshell
+from ..geometry.molecule import place, remap, rotation
 from ..kernels import deposit as kdep
 from ..random_park import RanPark, check_seed
-from ..state.bonds import BOND_DTYPE
 from .base import Fix, register
 
 WARMUP = 30          # LAMMPS warms the generator up 30 times after seeding
@@ -44,52 +45,6 @@ NWORDS = {"region": 1, "mol": 1, "near": 1, "attempt": 1, "rate": 1, "vx": 2, "v
           "global": 2, "local": 3, "orient": 3, "gaussian": 4, "target": 3, "units": 1}
 REFUSED = {"molfrac": "one molecule template per fix (no molecule sets)", "rigid": "pshell has no rigid bodies",
            "shake": "pshell has no fix shake", "var": "give the region instead", "set": "give the region instead"}
-
-
-def rotation(axis, theta):
-    """LAMMPS's MathExtra norm3, axisangle_to_quat and quat_to_mat, with its order of operations:
-    the (3, 3) matrix of a rotation by ``theta`` (radians) about ``axis``."""
-    scale = 1.0 / math.sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2])
-    r = [axis[0] * scale, axis[1] * scale, axis[2] * scale]
-    half = 0.5 * theta
-    s = math.sin(half)
-    w, i, j, k = math.cos(half), r[0] * s, r[1] * s, r[2] * s
-    w2, i2, j2, k2 = w * w, i * i, j * j, k * k
-    ij, ik, jk = 2.0 * i * j, 2.0 * i * k, 2.0 * j * k
-    iw, jw, kw = 2.0 * i * w, 2.0 * j * w, 2.0 * k * w
-    return np.array([[w2 + i2 - j2 - k2, ij - kw, jw + ik],
-                     [ij + kw, w2 - i2 + j2 - k2, jk - iw],
-                     [ik - jw, jk + iw, w2 - i2 - j2 + k2]])
-
-
-def place(mat, dx, coord):
-    """Rows ``mat . dx[i] + coord`` summed term by term as LAMMPS's matvec (no BLAS reordering)."""
-    out = np.empty_like(dx)
-    for d in range(3):
-        out[:, d] = mat[d, 0] * dx[:, 0] + mat[d, 1] * dx[:, 1] + mat[d, 2] * dx[:, 2] + coord[d]
-    return out
-
-
-def remap(x, box):
-    """LAMMPS's Domain::remap for an orthogonal box: periodic coordinates shifted into [lo, hi)
-    one box length at a time, counting image flags.  Returns (x, image) (n, 3)."""
-    x = x.copy()
-    image = np.zeros(x.shape, dtype=np.int32)
-    for d in range(3):
-        if not box.periodic[d]:
-            continue
-        lo, hi, prd = box.lo[d], box.hi[d], box.prd[d]
-        col = x[:, d]
-        while np.any(col < lo):
-            low = col < lo
-            col[low] += prd
-            image[low, d] -= 1
-        while np.any(col >= hi):
-            high = col >= hi
-            col[high] -= prd
-            image[high, d] += 1
-        np.maximum(col, lo, out=col)
-    return x, image
 
 
 @register("fix", "deposit")
@@ -110,13 +65,7 @@ class FixDeposit(Fix):
         if self.mol is None and not 1 <= self.ntype <= sim.ntypes:
             raise DeckError(f"fix deposit: atom type {self.ntype} is out of range 1..{sim.ntypes}")
         if self.mol is not None:
-            top = self.ntype + self.mol.ntypes
-            if not 1 <= self.ntype + int(self.mol.types.min()) or top > sim.ntypes:
-                raise DeckError(f"fix deposit mol {self.mol.id}: type offset {self.ntype} puts the molecule's types "
-                                f"outside 1..{sim.ntypes}")
-            if len(self.mol.bonds) and self.mol.nbondtypes > sim.nbondtypes:
-                raise DeckError(f"fix deposit mol {self.mol.id}: bond type {self.mol.nbondtypes} is out of range "
-                                f"1..{sim.nbondtypes}")
+            check_types(sim, self.mol, self.ntype, "fix deposit")
         if self.region is None:
             raise DeckError("fix deposit: a region is required (region ID)")
         if not self.region.interior:
@@ -169,9 +118,7 @@ class FixDeposit(Fix):
                     raise DeckError(f"fix deposit: unknown region '{vals[0]}'")
                 self.region = sim.regions[vals[0]]
             elif kw == "mol":
-                if vals[0] not in sim.molecules:
-                    raise DeckError(f"fix deposit: unknown molecule template '{vals[0]}' (define it with molecule)")
-                self.mol = sim.molecules[vals[0]]
+                self.mol = template(sim, vals[0], "fix deposit")
             elif kw == "id":
                 if vals[0] not in ("max", "next"):
                     raise DeckError(f"fix deposit id: expected max or next, got '{vals[0]}'")
@@ -293,22 +240,13 @@ class FixDeposit(Fix):
         return 0
 
     def _add(self, sim, coords, image, v):
-        """Create the atoms (tags maxtag_all + 1 ...) and the template's bonds on their owners."""
-        first = self.maxtag_all + 1
-        types = self.ntype if self.mol is None else self.ntype + self.mol.types
-        extra = {"v": np.broadcast_to(v, coords.shape), "image": image, "mask": 1 | self.groupbit,
-                 "xref": coords + image * sim.box.prd}
-        add_atoms(sim, coords, types, extra, first=first)
-        if self.mol is None or not len(self.mol.bonds):
-            return
-        mb = self.mol.bonds
-        t1 = first - 1 + np.minimum(mb[:, 1], mb[:, 2])
-        t2 = first - 1 + np.maximum(mb[:, 1], mb[:, 2])
-        owner = sim.decomp.owner_rank(coords)[t1 - first]
-        mine = owner == sim.par.rank
-        rows = np.zeros(int(np.count_nonzero(mine)), dtype=BOND_DTYPE)
-        rows["tag1"], rows["tag2"], rows["btype"] = t1[mine], t2[mine], mb[mine, 0]
-        sim.bonds.append(rows)
+        """Create the atoms (IDs maxtag_all + 1 ...) and, for a molecule, its bonds."""
+        extra = {"v": np.broadcast_to(v, coords.shape), "mask": 1 | self.groupbit}
+        if self.mol is None:
+            extra.update(image=image, xref=coords + image * sim.box.prd)
+            add_atoms(sim, coords, self.ntype, extra, first=self.maxtag_all + 1)
+        else:
+            add_molecules(sim, coords, image, self.mol, self.ntype, extra, first=self.maxtag_all + 1)
 
     # ---- output and restarts ---------------------------------------------------------------------------
     def value(self, sim, index):
