@@ -20,10 +20,12 @@ C library, which may differ from LAMMPS's build by an ulp, times a molecule size
 """
 
 import os
+import shutil
 
 import numpy as np
 import pytest
 from mpi4py import MPI
+
 
 from pshell.errors import DeckError, NotImplementedInPshell
 from pshell.geometry import molecule as gmol
@@ -209,3 +211,36 @@ def test_molecule_file_errors_name_the_line(body, phrase, kind):
     with pytest.raises(kind) as e:
         gmol.parse("title\n" + body, "t.mol", "t", dim, ntypes=2, nbondtypes=1)
     assert phrase in str(e.value)
+
+
+def test_restart_continues_deposits_bitwise(rundir):
+    """run 80 == run 35, write_restart, (new session) read_restart, the deposit fix again, run 45:
+    the generator, counters and next insertion step are kept (insertions at 41 and 51..71 happen
+    after the restart), so atoms, velocities and bonds are identical; a fix deposit redefined with
+    other arguments under the same ID starts afresh (LAMMPS)."""
+    if COMM.Get_rank() == 0:
+        shutil.copy(os.path.join(DATA, "square.mol"), "square.mol")
+    COMM.Barrier()
+    deck = pshell_deck("in.deposit2d")
+    whole = _session(deck)
+    ref = gathered(whole.sim)
+    whole.close()
+    first = _session(deck.replace("run                80", "run                35\nwrite_restart      r.h5"))
+    first.close()
+    tail = deck[deck.index("molecule"):].replace("run                80", "run                45")
+    second = _session("read_restart r.h5\n" + tail)
+    again = gathered(second.sim)
+    assert second.sim.fix_by_id("7").value(second.sim, None) == 4.0
+    second.close()
+    for k in ("id", "type", "x", "v"):
+        assert np.array_equal(ref[0][k], again[0][k]), f"{k} differs after the restart"
+    assert np.array_equal(ref[1], again[1])
+    other = _session("read_restart r.h5\n" + tail.replace("37241459", "11111"))
+    assert not np.array_equal(gathered(other.sim)[0]["x"], ref[0]["x"]), "a new seed must give new deposits"
+    other.close()
+
+
+def _session(text):
+    s = Session(Parallel(COMM), logfile="none", echo="none", screen=False)
+    s.run_text(text, "deck.in")
+    return s
