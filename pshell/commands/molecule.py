@@ -16,7 +16,6 @@ from ..deck.args import need, positive, to_float, to_int
 from ..errors import DeckError, NotImplementedInPshell
 from ..geometry import molecule as gmol
 from ..random_mars import RanMars
-from ..io.datafile import read_text
 from ..state.atom_style import has_bonds
 from ..state.bonds import BOND_DTYPE
 from . import command
@@ -80,7 +79,7 @@ def molecule(deck, args):
     mol, err = None, None
     if sim.par.is_root:
         try:
-            mol = gmol.parse(read_text(path), path, mid, sim.dimension,
+            mol = gmol.parse(gmol.read_text(path), path, mid, sim.dimension,
                              sim.ntypes if box else None, sim.nbondtypes if box else None,
                              opts["toff"], opts["boff"], opts["scale"])
         except DeckError as e:

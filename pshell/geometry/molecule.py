@@ -101,6 +101,17 @@ class Molecule:
                 f"  {len(self.bonds)} bonds with max type {self.nbondtypes}")
 
 
+def read_text(path):
+    """Text of molecule file ``path``; a missing or unreadable file is a one-line DeckError."""
+    try:
+        with open(path) as fh:
+            return fh.read()
+    except OSError as e:
+        raise DeckError(f"cannot open molecule file '{path}': {e.strerror or e}") from None
+    except UnicodeDecodeError as e:
+        raise DeckError(f"molecule file '{path}' is not a text file ({e})") from None
+
+
 def _strip(line):
     k = line.find("#")
     return (line if k < 0 else line[:k]).strip()
