@@ -19,6 +19,7 @@ C library, which may differ from LAMMPS's build by an ulp, times a molecule size
 80 nve steps x += dt v that round identically), velocities exact (uniform draws times a width).
 """
 
+import gzip
 import os
 import shutil
 
@@ -244,3 +245,27 @@ def _session(text):
     s = Session(Parallel(COMM), logfile="none", echo="none", screen=False)
     s.run_text(text, "deck.in")
     return s
+
+
+def test_first_ice_cubes_deposit_matches_the_official_example(monkeypatch):
+    """The full ice-cubes example (fluid, thermal, walls, gravity; LAMMPS's run in
+    tests/data/lammps_shared/rheo/ice-cubes, 1 rank) inserts its first square at step 1: pshell's
+    deposit of the same seed, region and template onto the same bed puts atoms 1471..1570 at the
+    same x, y, z (the insertion does not depend on the fluid there: the square lands far above it)."""
+    path = os.path.join(os.path.dirname(DATA), "lammps_shared", "rheo", "ice-cubes", "ref.np1.dump.gz")
+    with gzip.open(path, "rt") as fh:
+        frames = fh.read().split("ITEM: TIMESTEP\n")
+    lines = next(f for f in frames if f.startswith("1\n")).splitlines()
+    k = next(i for i, ln in enumerate(lines) if ln.startswith("ITEM: ATOMS"))
+    ref = np.array([[float(w) for w in ln.split()[:5]] for ln in lines[k + 1:] if ln.strip()])
+    ref = ref[ref[:, 0] > 1470]
+    s = Session(Parallel(COMM), logfile="none", echo="none", screen=False)
+    monkeypatch.chdir(DATA)
+    try:
+        s.run_text(pshell_deck("in.deposit2d").replace("run                80", "run                1"), "d.in")
+        ours, _ = gathered(s.sim)
+    finally:
+        s.close()
+    new = ours["id"] > 1470
+    assert np.array_equal(ours["id"][new], ref[:, 0].astype(np.int64))
+    assert np.abs(ours["x"][new] - ref[:, 2:5]).max() <= XTOL
