@@ -269,3 +269,18 @@ def test_first_ice_cubes_deposit_matches_the_official_example(monkeypatch):
     new = ours["id"] > 1470
     assert np.array_equal(ours["id"][new], ref[:, 0].astype(np.int64))
     assert np.abs(ours["x"][new] - ref[:, 2:5]).max() <= XTOL
+
+
+def test_a_deposit_keeps_the_step_forces_valid(monkeypatch):
+    """An insertion inside a step is followed by that step's rebuild and force pass, so the forces the
+    run ends with are those of the final state: the next run must not recompute them at its set-up
+    (split runs continue bitwise; for damped bonds a recomputation would change them).  The run ends
+    on the insertion step 41."""
+    monkeypatch.chdir(DATA)
+    s = Session(Parallel(COMM), logfile="none", echo="none", screen=False)
+    try:
+        s.run_text(pshell_deck("in.deposit2d").replace("run                80", "run                41"), "d.in")
+        assert s.sim.fix_by_id("7").value(s.sim, None) == 4.0
+        assert s.sim.forces_valid
+    finally:
+        s.close()

@@ -103,20 +103,21 @@ def molecule(deck, args):
                       f"have per-type masses and no charge or diameter, as LAMMPS atom styles without them)")
 
 
-def add_molecules(sim, coords, image, mol, type_offset, extra=None, first=None):
+def add_molecules(sim, coords, image, mol, type_offset, extra=None, first=None, in_step=False):
     """Create ``len(coords) // mol.natoms`` copies of template ``mol`` (collective).
 
     ``coords`` (k natoms, 3) are the atoms of the copies one after the other, already placed and
     remapped, with their ``image`` flags; the copies get consecutive IDs from ``first`` (default:
     after the largest), types ``type_offset + template type``, and the template's bonds, each kept
     by the rank that owns its lower-ID atom (:func:`pshell.commands.setup.add_atoms` puts each atom
-    on the rank owning its position).  ``extra`` as for add_atoms.  Returns the number of atoms."""
+    on the rank owning its position).  ``extra`` and ``in_step`` as for add_atoms.  Returns the number
+    of atoms."""
     n = mol.natoms
     k = len(coords) // n
     first = sim.maxtag + 1 if first is None else first
     fields = {"image": image, "xref": coords + image * sim.box.prd}
     fields.update(extra or {})
-    setup.add_atoms(sim, coords, type_offset + np.tile(mol.types, k), fields, first=first)
+    setup.add_atoms(sim, coords, type_offset + np.tile(mol.types, k), fields, first=first, in_step=in_step)
     mb = mol.bonds
     if len(mb) and k:
         base = first - 1 + n * np.repeat(np.arange(k, dtype=np.int64), len(mb))

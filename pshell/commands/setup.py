@@ -169,11 +169,13 @@ def create_box(deck, args):
     deck.out.print(f"  {g[0]} by {g[1]} by {g[2]} MPI processor grid")
 
 
-def add_atoms(sim, x, atype, extra=None, first=None):
+def add_atoms(sim, x, atype, extra=None, first=None, in_step=False):
     """Append atoms at positions ``x`` (n,3; the same array on all ranks, in tag order) with type(s)
     ``atype``; each rank keeps the ones in its brick.  New tags are ``first, first + 1, ...``
     (default: after the current maximum).  Collective.  ``extra`` maps field names to per-atom
-    arrays (n,) to set (names the atom style lacks are skipped).  Returns the count."""
+    arrays (n,) to set (names the atom style lacks are skipped).  ``in_step``: called by a fix inside
+    a timestep, whose rebuild and force pass follow, so the forces the step ends with stay valid for
+    the next run.  Returns the count."""
     n = len(x)
     first = sim.maxtag + 1 if first is None else first
     p = sim.particles
@@ -198,7 +200,7 @@ def add_atoms(sim, x, atype, extra=None, first=None):
     sim.particles.append_local(rows[owner == sim.par.rank])
     sim.update_natoms()
     sim.maxtag = max(sim.maxtag, first + n - 1)
-    sim.invalidate()
+    sim.invalidate(forces=not in_step)
     return n
 
 

@@ -80,8 +80,8 @@ class FixDeposit(Fix):
         sx, sy, sz = sim.lattice.spacing() if o["units"] == "lattice" else (1.0, 1.0, 1.0)
         up = sy if sim.dimension == 2 else sz
         self.lo_h, self.hi_h, self.rate = o["lo"] * up, o["hi"] * up, o["rate"] * up
-        self.deltasq = o["delta"] * o["delta"] * sx * sx
-        self.nearsq = o["near"] * o["near"] * sx * sx
+        self.deltasq = (o["delta"] * o["delta"]) * (sx * sx)     # grouped as LAMMPS: deltasq *= xscale*xscale
+        self.nearsq = (o["near"] * o["near"]) * (sx * sx)
         self.vlo = np.array([o["vx"][0] * sx, o["vy"][0] * sy, o["vz"][0] * sz])
         self.vhi = np.array([o["vx"][1] * sx, o["vy"][1] * sy, o["vz"][1] * sz])
         self.mid = np.array(o["gaussian"][:3]) * (sx, sy, sz)
@@ -244,9 +244,9 @@ class FixDeposit(Fix):
         extra = {"v": np.broadcast_to(v, coords.shape), "mask": 1 | self.groupbit}
         if self.mol is None:
             extra.update(image=image, xref=coords + image * sim.box.prd)
-            add_atoms(sim, coords, self.ntype, extra, first=self.maxtag_all + 1)
+            add_atoms(sim, coords, self.ntype, extra, first=self.maxtag_all + 1, in_step=True)
         else:
-            add_molecules(sim, coords, image, self.mol, self.ntype, extra, first=self.maxtag_all + 1)
+            add_molecules(sim, coords, image, self.mol, self.ntype, extra, first=self.maxtag_all + 1, in_step=True)
 
     # ---- output and restarts ---------------------------------------------------------------------------
     def value(self, sim, index):
