@@ -284,3 +284,40 @@ def test_a_deposit_keeps_the_step_forces_valid(monkeypatch):
         assert s.sim.forces_valid
     finally:
         s.close()
+
+
+CREATE_AFTER_RUN = """
+units lj
+atom_style bond
+boundary p p p
+lattice sc 1.0
+region box block 0 6 0 4 0 4
+create_box 1 box bond/types 1
+create_atoms 1 box
+mass 1 1.0
+pair_style zero 1.5
+pair_coeff * *
+bond_style rheo/shell t/form 0.5
+bond_coeff 1 1.0 0.5 0.1
+create_bonds many all all 1 0.9 1.1
+fix 1 all nve
+timestep 0.001
+run 2
+create_atoms 1 single 2.5 2.5 2.5
+run 2
+"""
+
+
+def test_atoms_added_after_a_run_leave_bonds_resolved():
+    """Adding atoms (create_atoms, fix deposit) drops the ghosts: bond partners that were ghosts and
+    their tag-map entries must be forgotten, or the next rebuild measures bonds with reused rows (at
+    2 ranks this stopped the run with 'bond 3-4 is 2.17945 long') or chains stale rows into the map.
+    Every bond must resolve to a copy of its own partner, all 288 lattice bonds kept."""
+    s = _session(CREATE_AFTER_RUN)
+    try:
+        p, b = s.sim.particles, s.sim.bonds
+        assert int(s.sim.par.sum(b.n)) == 288
+        assert np.array_equal(p.tag[b.i2[:b.n]], b.tag2[:b.n])
+        assert np.array_equal(p.tag[b.i1[:b.n]], b.tag1[:b.n])
+    finally:
+        s.close()

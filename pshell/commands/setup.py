@@ -178,11 +178,13 @@ def add_atoms(sim, x, atype, extra=None, first=None, in_step=False):
     the next run.  Returns the count."""
     n = len(x)
     first = sim.maxtag + 1 if first is None else first
-    p = sim.particles
+    p, b = sim.particles, sim.bonds
     if p.nghost:
         # appending drops the ghosts: forget their tag-map entries too, or the next rebuild (which
-        # clears the entries of the rows it finds) would chain stale ghost rows into the new map
+        # clears the entries of the rows it finds) would chain stale ghost rows into the new map;
+        # and bond partners that were ghosts are unresolved until then (their rows are reused)
         kneigh.clear_tag_map(p.tag, p.nall, sim.tagmap)
+        b.i2[:b.n][b.i2[:b.n] >= p.nlocal] = -1
     rows = p.new_rows(n)
     rows["tag"] = np.arange(first, first + n, dtype=np.int64)
     rows["type"] = atype
