@@ -48,11 +48,15 @@ def pshell_deck(name):
     return "".join(ln + "\n" for ln in text.splitlines() if not ln.startswith(("bond_style", "bond_coeff")))
 
 
-def run(name, monkeypatch, grid=None):
-    """Run deck ``name`` in tests/data/deposit; ``grid`` ("2 1 1") adds a processors command."""
+def run(name, monkeypatch, grid=None, bonds=""):
+    """Run deck ``name`` in tests/data/deposit; ``grid`` ("2 1 1") adds a processors command,
+    ``bonds`` bond style lines after the molecule command."""
     monkeypatch.chdir(DATA)
     s = Session(Parallel(COMM), logfile="none", echo="none", screen=False)
     text = pshell_deck(name)
+    if bonds:
+        k = text.index("\n", text.index("\nmolecule ") + 1) + 1
+        text = text[:k] + bonds + text[k:]
     if grid:
         text = f"processors {grid}\n" + text
     s.run_text(text, name)
@@ -98,14 +102,20 @@ def _read_entries(path):
     return np.array([[int(w) for w in ln.split()] for ln in lines[k + 1:] if ln.strip()], dtype=np.int64)
 
 
+# a bond style whose bonds stay pending (t/form far beyond the run), so they exert no force, but the
+# engine measures, migrates and resolves them at every rebuild as in a bonded scene
+PENDING_BONDS = "bond_style rheo/shell t/form 1.0e6\nbond_coeff * 1.0 0.5 0.1\n"
+
+
+@pytest.mark.parametrize("bonds", ["", PENDING_BONDS], ids=["no_bond_style", "pending_shell_bonds"])
 @pytest.mark.parametrize("grid", [None, "2 1 1"])
 @pytest.mark.parametrize("case, nbed", [("deposit2d", 1470), ("deposit3d", 288)])
-def test_deposit_matches_lammps(case, nbed, grid, monkeypatch):
+def test_deposit_matches_lammps(case, nbed, grid, bonds, monkeypatch):
     """At 2 ranks ``grid`` 2 1 1 splits x, so that insertions land on both ranks and (3d) across the
     rank boundary (asserted)."""
     if grid and COMM.Get_size() != 2:
         pytest.skip("the x split is a 2-rank case")
-    s = run(f"in.{case}", monkeypatch, grid)
+    s = run(f"in.{case}", monkeypatch, grid, bonds)
     try:
         ours, our_bonds = gathered(s.sim)
     finally:
