@@ -16,7 +16,7 @@ from ..deck.args import need, positive, to_float, to_int
 from ..errors import DeckError, NotImplementedInPshell
 from ..geometry import molecule as gmol
 from ..random_mars import RanMars
-from ..state.atom_style import has_bonds
+from ..state.fields import has_bonds
 from ..state.bonds import BOND_DTYPE
 from . import command
 from .datafile import _error
