@@ -5,6 +5,7 @@ import numpy as np
 from ..deck.args import need, to_float, to_int, yes_no
 from ..deck.context import SimContext
 from ..deck.expression import ExpressionError
+from ..deck.variables import evaluate_variable, variable_style
 from ..errors import DeckError, NotImplementedInPshell
 from ..random_park import (GAUSSIAN, LARGEST_SEED, UNIFORM, check_seed, triples_by_coordinate, triples_by_tag,
                            triples_in_sequence)
@@ -370,6 +371,41 @@ def _create(deck, group, sel, pos, o):
         p.v[:n][sel] += vhold[sel]
 
 
+def _set(sim, sel, pos, scale, add):
+    """``velocity GROUP set vx vy vz``, as LAMMPS's Velocity::set: each component a number (times the
+    lattice spacing under ``units lattice``), NULL (left alone) or ``v_name`` of an equal-style
+    (one value) or atom-style (per atom) variable, whose values are never scaled; all variables are
+    evaluated before any velocity changes; ``sum yes`` adds instead of setting.  In 2d, vz must be 0,
+    NULL or absent of variables (LAMMPS's errors).  Collective when a variable needs it."""
+    values = []
+    for d, word in enumerate(pos):
+        if word == "NULL":
+            values.append(None)
+        elif word.startswith("v_"):
+            variable_style(sim, word[2:], ("equal", "atom"), "velocity set")
+            values.append(word[2:])
+        else:
+            values.append(to_float(word, f"velocity set v{'xyz'[d]}") * scale[d])
+    if sim.dimension == 2:
+        if isinstance(values[2], str):
+            raise DeckError("velocity set: cannot set a variable z velocity in a 2d simulation")
+        if values[2] is not None and values[2] != 0.0:
+            raise DeckError(f"velocity set: cannot set a non-zero z velocity ({pos[2]}) in a 2d simulation")
+    ctx = SimContext(sim)
+    for d, val in enumerate(values):
+        if isinstance(val, str):
+            val = evaluate_variable(sim, val, ctx, "velocity set")
+            values[d] = val[sel] if isinstance(val, np.ndarray) else float(val)
+    v = sim.particles.v[:sim.particles.nlocal]
+    for d, val in enumerate(values):
+        if val is None:
+            continue
+        if add:
+            v[sel, d] += val
+        else:
+            v[sel, d] = val
+
+
 @command("velocity")
 def velocity(deck, args):
     need(args, 2, "velocity group style args")
@@ -388,14 +424,7 @@ def velocity(deck, args):
     scale = sim.lattice.spacing() if o["units"] == "lattice" else np.ones(3)
     v = p.v[:n]
     if style == "set":
-        for d in range(3):
-            if pos[d] == "NULL":
-                continue
-            val = to_float(pos[d], "velocity component") * scale[d]
-            if o["sum"]:
-                v[sel, d] += val
-            else:
-                v[sel, d] = val
+        _set(sim, sel, pos, scale, o["sum"])
     elif style == "ramp":
         dims = {"vx": 0, "vy": 1, "vz": 2}
         if pos[0] not in dims or pos[3] not in ("x", "y", "z"):

@@ -204,3 +204,26 @@ class LoopValues:
 def format_number(value):
     """Numbers substituted into commands, formatted as LAMMPS does (%.15g)."""
     return f"{value:.15g}"
+
+
+def variable_style(sim, name, allowed, what):
+    """The style of deck variable ``name`` (without ``v_``), which must be one of ``allowed``
+    (e.g. ``("equal",)``); a one-line DeckError naming ``what`` (the command) otherwise.  Same on
+    all ranks."""
+    try:
+        style = sim.variables.get(name).style
+    except KeyError:
+        raise DeckError(f"{what}: variable '{name}' does not exist") from None
+    if style not in allowed:
+        raise DeckError(f"{what}: variable '{name}' must be {' or '.join(allowed)}-style, it is {style}-style")
+    return style
+
+
+def evaluate_variable(sim, name, ctx, what):
+    """Value of variable ``name`` in context ``ctx``: a float (equal-style, global, same on all
+    ranks) or a float array over the owned atoms (atom-style, rank-local); a formula error becomes a
+    one-line DeckError naming ``what``."""
+    try:
+        return sim.variables.evaluate(name, ctx)
+    except ExpressionError as e:
+        raise DeckError(f"{what}: {e}") from None

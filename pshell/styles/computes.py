@@ -10,6 +10,7 @@ import re
 
 import numpy as np
 
+from ..deck.args import to_int
 from ..deck.context import PERATOM, SimContext, check_column, compute_value
 from ..deck.expression import ExpressionError
 from ..errors import DeckError, NotImplementedInPshell
@@ -52,19 +53,32 @@ def bonds_per_atom(sim, weights):
 
 @register("compute", "nbond/atom")
 class ComputeNBondAtom(Compute):
-    """Bonds of type > 0 (pending and enabled) per atom."""
+    """``compute ID group nbond/atom [bond/type N]``: per owned atom, the bonds of type > 0 (pending
+    and enabled) it belongs to, at either end, as LAMMPS's compute_nbond_atom.cpp; with ``bond/type N``
+    only bonds of type N (N >= 1; a type no bond has gives 0, as LAMMPS).  0 for atoms outside the
+    group.  Rank-local, collective (ghost ends are folded back to their owners)."""
 
     has_peratom = True
 
     def __init__(self, sim, cid, group, args):
         super().__init__(sim, cid, group, args)
-        if args:
-            raise DeckError("compute nbond/atom takes no arguments")
+        self.btype = None
+        i = 0
+        while i < len(args):
+            if args[i] != "bond/type":
+                raise DeckError(f"compute nbond/atom: unknown keyword '{args[i]}' (expected bond/type)")
+            if i + 1 >= len(args):
+                raise DeckError("compute nbond/atom: bond/type needs a bond type")
+            self.btype = to_int(args[i + 1], "compute nbond/atom bond/type")
+            if self.btype <= 0:
+                raise DeckError(f"compute nbond/atom: expected a bond type >= 1 after bond/type, got {args[i + 1]}")
+            i += 2
 
     def peratom(self, sim):
         _require_lists(sim, f"compute {self.id} nbond/atom")
         b = sim.bonds
-        out = bonds_per_atom(sim, (b.btype[:b.n] > 0).astype(np.float64))
+        types = b.btype[:b.n]
+        out = bonds_per_atom(sim, ((types > 0) if self.btype is None else (types == self.btype)).astype(np.float64))
         return np.where(sim.particles.mask[:sim.particles.nlocal] & self.groupbit, out, 0.0)
 
 
