@@ -24,6 +24,9 @@ _AXES = {"x": 0, "y": 1, "z": 2}
 _UNSUPPORTED_KEYWORDS = ("move", "rotate")
 #: faces ``open`` may name per style (LAMMPS: block 1-6 = xlo xhi ylo yhi zlo zhi, cylinder 1-3)
 _OPEN_FACES = {"block": 6, "cylinder": 3}
+#: LAMMPS's stand-in for an INF block bound (region_block.cpp BIG); surface distances use it so they
+#: match LAMMPS's exactly
+BIG = 1.0e20
 
 
 
@@ -64,6 +67,28 @@ class Region:
     def has_open_face(self) -> bool:
         """True if this region, or a region it is built from, has an ``open`` face."""
         return bool(self.open_faces)
+
+    #: True for the styles whose surface (:meth:`surface`) pshell computes: block only
+    has_surface = False
+
+    def surface(self, x: np.ndarray, cutoff: float) -> list:
+        """The contacts of the points x (n, 3, box units) with the region's surface closer than
+        ``cutoff``, as LAMMPS's ``Region::surface``: the interior surface for ``side in``, the
+        exterior one for ``side out``, both for a region with an open face (a point has contacts of
+        one kind only).  Returns a list of (idx, r, dl) in LAMMPS's per-point contact order: idx the
+        point indices with that contact, r their distance to the surface, dl (m, 3) the vector from
+        the contact point to the point.  No communication."""
+        if self.open_faces:
+            return self._surface_exterior(x, cutoff) + self._surface_interior(x, cutoff)
+        if self.interior:
+            return self._surface_interior(x, cutoff)
+        return self._surface_exterior(x, cutoff)
+
+    def _surface_interior(self, x, cutoff):
+        raise NotImplementedError(f"region style {self.style} has no surface in pshell")
+
+    def _surface_exterior(self, x, cutoff):
+        raise NotImplementedError(f"region style {self.style} has no surface in pshell")
 
     def bbox(self) -> tuple[np.ndarray, np.ndarray] | None:
         """(lo, hi) extent of the region's interior in box units, or None when that is
@@ -210,6 +235,90 @@ class _Block(Region):
     def _extent(self):
         return self.lo.copy(), self.hi.copy()
 
+    # ---- surface (LAMMPS region_block.cpp surface_interior / surface_exterior) -------------------
+    has_surface = True
+    # face k = 2*dim + (0 lo, 1 hi); outward normals and corners in LAMMPS's order (its constructor)
+    _NORMALS = np.array([[-1.0, 0, 0], [1.0, 0, 0], [0, -1.0, 0], [0, 1.0, 0], [0, 0, -1.0], [0, 0, 1.0]])
+    _EDGES = ((0, 1), (1, 2), (2, 3), (3, 0))
+
+    def _bounds_big(self):
+        """lo, hi with INF bounds as LAMMPS's +-1e20."""
+        return np.clip(self.lo, -BIG, BIG), np.clip(self.hi, -BIG, BIG)
+
+    def _corners(self):
+        """(6, 4, 3) corners of each face, as RegBlock's constructor orders them."""
+        (xl, yl, zl), (xh, yh, zh) = self._bounds_big()
+        f0 = [[xl, yl, zl], [xl, yl, zh], [xl, yh, zh], [xl, yh, zl]]
+        f1 = [[xh, yl, zl], [xh, yl, zh], [xh, yh, zh], [xh, yh, zl]]
+        return np.array([f0, f1, [f0[0], f1[0], f1[1], f0[1]], [f0[3], f0[2], f1[2], f1[3]],
+                         [f0[0], f0[3], f1[3], f1[0]], [f0[1], f1[1], f1[2], f0[2]]])
+
+    def _surface_interior(self, x, cutoff):
+        lo, hi = self._bounds_big()
+        inside = np.all((x >= lo) & (x <= hi), axis=1)
+        out = []
+        for face in range(6):
+            d, upper = divmod(face, 2)
+            delta = hi[d] - x[:, d] if upper else x[:, d] - lo[d]
+            if face + 1 in self.open_faces:
+                continue
+            idx = np.flatnonzero(inside & (delta < cutoff))
+            dl = np.zeros((len(idx), 3))
+            dl[:, d] = -delta[idx] if upper else delta[idx]
+            out.append((idx, delta[idx], dl))
+        return out
+
+    def _surface_exterior(self, x, cutoff):
+        lo, hi = self._bounds_big()
+        far = np.any((x <= lo - cutoff) | (x >= hi + cutoff), axis=1)
+        strictly_inside = np.all((x > lo) & (x < hi), axis=1)
+        idx = np.flatnonzero(~far & ~strictly_inside)
+        xs = x[idx]
+        if self.open_faces:
+            near, found = self._closest_on_closed_faces(xs)
+            idx, xs, near = idx[found], xs[found], near[found]
+        else:
+            near = np.minimum(np.maximum(xs, lo), hi)
+        dl = xs - near
+        r = np.sqrt(dl[:, 0] * dl[:, 0] + dl[:, 1] * dl[:, 1] + dl[:, 2] * dl[:, 2])
+        keep = r < cutoff
+        return [(idx[keep], r[keep], dl[keep])]
+
+    def _closest_on_closed_faces(self, xs):
+        """The nearest point of the faces that are not open (RegBlock::find_closest_point over the
+        faces, first strictly nearer wins), and whether one was found nearer than BIG (squared)."""
+        corners = self._corners()
+        best = np.full(len(xs), BIG)
+        near = np.zeros_like(xs)
+        for face in range(6):
+            if face + 1 in self.open_faces:
+                continue
+            d2, point = self._closest_point(face, xs, corners[face])
+            better = d2 < best
+            near[better] = point[better]
+            best[better] = d2[better]
+        return near, best < BIG
+
+    def _closest_point(self, face, xs, corners):
+        n = self._NORMALS[face]
+        xr = xs - corners[0]
+        dot = n[0] * xr[:, 0] + n[1] * xr[:, 1] + n[2] * xr[:, 2]
+        xproj = xr - dot[:, None] * n
+        lo, hi = self._bounds_big()
+        a, b = [(1, 2), (0, 2), (0, 1)][face // 2]
+        inface = ((xproj[:, a] > 0) & (xproj[:, a] < hi[a] - lo[a])
+                  & (xproj[:, b] > 0) & (xproj[:, b] < hi[b] - lo[b]))
+        d2 = np.where(inface, dot * dot, BIG)
+        point = xproj + corners[0]
+        for e0, e1 in self._EDGES:
+            p = _point_on_segment(corners[e0], corners[e1], xs)
+            dp = p - xs
+            q2 = dp[:, 0] * dp[:, 0] + dp[:, 1] * dp[:, 1] + dp[:, 2] * dp[:, 2]
+            better = ~inface & (q2 < d2)
+            point[better] = p[better]
+            d2[better] = q2[better]
+        return d2, point
+
 
 class _Sphere(Region):
     style = "sphere"
@@ -270,6 +379,16 @@ class _Cylinder(Region):
             lo[d] = self.center[n] - self.radius
             hi[d] = self.center[n] + self.radius
         return lo, hi
+
+
+def _point_on_segment(a, b, c):
+    """The point of segment a-b nearest to each row of c (LAMMPS's Region::point_on_line_segment)."""
+    ba = b - a
+    ca = c - a
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (ca[:, 0] * ba[0] + ca[:, 1] * ba[1] + ca[:, 2] * ba[2]) / (ba[0] * ba[0] + ba[1] * ba[1] + ba[2] * ba[2])
+    inner = a + t[:, None] * ba
+    return np.where((t <= 0.0)[:, None], a, np.where((t >= 1.0)[:, None], b, inner))
 
 
 _STYLE_CLASSES = {cls.style: cls for cls in (_Block, _Sphere, _Cylinder)}

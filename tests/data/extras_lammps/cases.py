@@ -1,0 +1,179 @@
+"""Decks compared with LAMMPS 22 Jul 2025 update 4 for velocity set, compute nbond/atom, fix
+wall/region, group dynamic and equal-style variables in fixes (shared by make_refs.py, which runs
+LAMMPS, and tests/test_deck_extras_lammps.py, which runs pshell).  Plain Python, no imports.
+
+A deck's line ``#CHECK tag [COLUMNS]`` marks a check point: LAMMPS writes the per-atom columns
+``id x y z vx vy vz fx fy fz`` (without the forces in BEFORE_RUN cases) and the COLUMNS (c_ID references) of every atom there; a line
+``#VALUE tag NAME`` records the equal-style variable NAME.  pshell runs the deck in pieces between
+the markers and compares at each one.
+"""
+
+BASE_COLUMNS = ("x", "y", "z", "vx", "vy", "vz", "fx", "fy", "fz")
+#: cases checked before any run, where LAMMPS's forces are not defined yet: no force columns
+BEFORE_RUN = ("velocity",)
+
+
+def columns(name):
+    """The per-atom columns compared at every check point of case ``name`` (after the ID)."""
+    return BASE_COLUMNS[:6] if name in BEFORE_RUN else BASE_COLUMNS
+
+VELOCITY = """units lj
+dimension 2
+boundary p p p
+lattice sq 0.8
+region box block 0 6 0 5 -0.5 0.5
+create_box 1 box
+create_atoms 1 box
+mass 1 1.0
+displace_atoms all random 0.1 0.1 0 135414 units box
+group half id 1:15
+variable ux atom -0.05*sin(2*PI*y/ly)*cos(2*PI*x/lx)
+variable uy atom 0.05*sin(2*PI*x/lx)*cos(2*PI*y/ly)
+variable e equal 0.3*lx
+velocity all set v_ux v_uy 0.0 units box
+#CHECK atom_vars
+velocity half set v_uy NULL NULL units lattice sum yes
+#CHECK atom_sum_lattice
+velocity all set v_e 0.25 NULL units lattice
+#CHECK equal_lattice
+velocity half set NULL v_e NULL sum yes units box
+#CHECK equal_sum_box
+velocity all set 0.1 NULL 0.0 sum yes
+#CHECK constant_sum
+"""
+
+# bonds of two types between a square lattice's neighbours; LAMMPS uses bond_style zero, pshell
+# rheo/shell (the counts are topology only); newton_bond on (LAMMPS's default) and off agree
+NBOND = """units lj
+atom_style bond
+dimension 2
+boundary p p p
+lattice sq 1.0
+region box block 0 5 0 4 -0.5 0.5
+create_box 2 box bond/types 2 extra/bond/per/atom 10 extra/special/per/atom 20
+create_atoms 1 box
+mass * 1.0
+region left block 0 2.5 INF INF INF INF units box
+group left region left
+set group left type 2
+group t1 type 1
+group t2 type 2
+pair_style zero 2.0
+pair_coeff * *
+BOND_STYLE
+create_bonds many t1 all 1 0.9 1.1
+create_bonds many t2 t2 2 1.3 1.5
+compute a all nbond/atom
+compute b all nbond/atom bond/type 1
+compute c t2 nbond/atom bond/type 2
+compute d all nbond/atom bond/type 7
+run 0
+#CHECK counts c_a c_b c_c c_d
+"""
+NBOND_BONDS = {"lammps": "bond_style zero\nbond_coeff *", "pshell": "bond_style rheo/shell t/form 1.0\nbond_coeff * 1.0 0.15 0.0"}
+
+# like ice-cubes: a 2d block with its top face (4, yhi) open; atoms near one or two walls, near the
+# open face (no contact), and outside the block beside a wall and above the open face (contact with
+# the nearest point of a closed face: RegBlock::find_closest_point)
+WALL_OPEN = """units lj
+dimension 2
+atom_style atomic
+boundary m m p
+region box block -5 5 -1 10 -0.01 0.01 units box
+create_box 1 box
+create_atoms 1 single -3.5 5.0 0.0 units box
+create_atoms 1 single 3.7 0.2 0.0 units box
+create_atoms 1 single 0.0 7.6 0.0 units box
+create_atoms 1 single -4.3 5.0 0.0 units box
+create_atoms 1 single -4.2 8.5 0.0 units box
+create_atoms 1 single 3.5 0.6 0.0 units box
+create_atoms 1 single 1.0 4.0 0.0 units box
+mass 1 1.0
+pair_style zero 1.0
+pair_coeff * *
+region wall block -4 4 0 8 -5 5 side in open 4 units box
+velocity all set -0.3 -0.2 0.0 units box
+fix 1 all nve
+fix w all wall/region wall harmonic 1.5 1.0 1.0
+fix 2 all enforce2d
+variable ew equal f_w
+variable fwx equal f_w[1]
+variable fwy equal f_w[2]
+timestep 0.05
+run 0
+#CHECK setup
+#VALUE setup ew
+run 1
+#CHECK step1
+#VALUE step1 ew
+#VALUE step1 fwx
+run 4
+#CHECK step5
+#VALUE step5 ew
+#VALUE step5 fwy
+"""
+
+# 3d: the inside of a block with INF z bounds (LAMMPS's 1e20), an atom near a corner (two contacts)
+# and one near three faces; then the outside of a block (side out), atoms near a face, an edge and
+# a corner (the clamped nearest point)
+WALL_3D = """units lj
+atom_style atomic
+boundary f f f
+region box block -6 6 -6 6 -6 6 units box
+create_box 1 box
+create_atoms 1 single 1.6 1.7 0.0 units box
+create_atoms 1 single -1.5 0.0 0.0 units box
+create_atoms 1 single 0.0 0.0 0.0 units box
+create_atoms 1 single 4.5 4.6 4.7 units box
+create_atoms 1 single 3.2 -5.0 0.1 units box
+create_atoms 1 single -4.5 0.3 4.4 units box
+mass 1 1.0
+pair_style zero 1.0
+pair_coeff * *
+region inner block -2 2 -2 2 INF INF units box
+region outer block -4 4 -4 4 -4 4 side out units box
+group in id 1:3
+group out id 4:6
+velocity all set 0.2 0.1 -0.1 units box
+fix 1 all nve
+fix wi in wall/region inner harmonic 1.0 1.0 0.8
+fix wo out wall/region outer harmonic 2.0 1.0 1.2
+variable ei equal f_wi
+variable eo equal f_wo
+timestep 0.05
+run 0
+#CHECK setup
+#VALUE setup ei
+#VALUE setup eo
+run 3
+#CHECK step3
+#VALUE step3 ei
+#VALUE step3 eo
+"""
+
+CASES = {"velocity": VELOCITY, "nbond": NBOND, "wall_open": WALL_OPEN, "wall_3d": WALL_3D}
+
+
+def deck(name, code):
+    """The deck of case ``name`` for ``code`` ('lammps' or 'pshell')."""
+    text = CASES[name]
+    if name == "nbond":
+        text = text.replace("BOND_STYLE", NBOND_BONDS[code])
+    return text
+
+
+def pieces(text):
+    """[(commands before the marker, ('CHECK', tag, columns) or ('VALUE', tag, name))] in order."""
+    out, cur = [], []
+    for line in text.splitlines():
+        if line.startswith("#CHECK ") or line.startswith("#VALUE "):
+            words = line[1:].split()
+            out.append(("\n".join(cur) + "\n", (words[0], words[1], tuple(words[2:]))))
+            cur = []
+        else:
+            cur.append(line)
+    return out
+
+
+def key(name, tag, what="atoms"):
+    return f"{name}__{tag}__{what}"
