@@ -567,11 +567,16 @@ class Simulation:
         self.ensure_lists()
         if self.bond_style is not None and self.nbuilds == builds:
             self.bond_style.check_network(self)   # the timestep may have changed since the last build
+        groups = [f for f in self.fixes if getattr(f, "setup_group", None) is not None]
+        if self.forces_valid and groups and self.par.any(any([f.setup_group(self) for f in groups])):
+            self.forces_valid = False   # a dynamic group changed: its post_force fixes must act anew
         if not self.forces_valid:
             # a command such as velocity changed owned rows without a rebuild: refresh the ghosts
             self.exchange.forward(self.passes.ghost_fields if len(self.passes.ghost_fields) > 2 else ("x", "v"))
             self.passes.hooks["pre_force"].run_untimed()
             self.compute_forces(tick=False)
+            for f in groups:
+                f.setup_group(self)     # LAMMPS's FixGroup::setup: after the forces, before post_force
             self.passes.hooks["post_force"].run_untimed()
             error, self.local_error = self.local_error, None
             self.par.check(error)       # a style's error in the set-up forces stops every rank here

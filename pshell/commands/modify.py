@@ -11,6 +11,7 @@ from ..random_park import (GAUSSIAN, LARGEST_SEED, UNIFORM, check_seed, triples_
                            triples_in_sequence)
 from ..state.fields import LAMMPS_NAME, has_rheo, has_thermal
 from ..styles.compute_temp import ComputeTemp, group_temperature
+from ..styles.fix_group import FixGroup, dynamic_fix_id
 from . import command
 from .setup import get_region
 
@@ -53,6 +54,9 @@ def group(deck, args):
         for f in sim.fixes:
             if f.group == gid:
                 raise DeckError(f"cannot delete group {gid}: fix {f.id} uses it")
+        dynamic = sim.fix_by_id(dynamic_fix_id(gid))
+        if dynamic is not None:
+            sim.fixes.remove(dynamic)
         p = sim.particles
         p.mask[:p.nall] &= ~bit
         del groups.bits[gid]
@@ -78,6 +82,9 @@ def group(deck, args):
     elif style in ("union", "subtract", "intersect"):
         need(rest, 1 if style == "union" else 2, f"group ID {style} G1 G2 ...")
         bits = [groups.bit(g) for g in rest]
+        for g in rest:
+            if sim.fix_by_id(dynamic_fix_id(g)) is not None:
+                raise DeckError(f"group {gid} {style}: cannot use the dynamic group {g} (LAMMPS's rule)")
         m = p.mask[:n]
         if style == "union":
             sel = np.zeros(n, dtype=bool)
@@ -97,7 +104,20 @@ def group(deck, args):
             p.mask[:n] &= ~bit
             sim.invalidate(rebuild=True, forces=False)
         return
-    elif style in ("variable", "include", "dynamic", "static"):
+    elif style == "dynamic":
+        _dynamic(deck, gid, rest)
+        return
+    elif style == "static":
+        if rest:
+            raise DeckError(f"group {gid} static takes no arguments")
+        groups.bit(gid)
+        old = sim.fix_by_id(dynamic_fix_id(gid))
+        if old is not None:
+            sim.fixes.remove(old)
+        count = int(sim.par.sum(int(np.count_nonzero(p.mask[:n] & groups.bit(gid)))))
+        deck.out.print(f"{count} atoms in group {gid}")
+        return
+    elif style in ("variable", "include"):
         raise NotImplementedInPshell(f"group {style}")
     else:
         raise DeckError(f"group: unknown style '{style}' (expected region, type, id, empty, union, subtract, "
@@ -109,6 +129,25 @@ def group(deck, args):
         sim.invalidate(rebuild=True, forces=False)    # ghosts carry group bits
     count = int(sim.par.sum(int(np.count_nonzero(p.mask[:n] & bit))))
     deck.out.print(f"{count} atoms in group {gid}")
+
+
+def _dynamic(deck, gid, rest):
+    """``group ID dynamic PARENT [region R] [var V] [every N]``: the fix GROUP_ID (see
+    :mod:`pshell.styles.fix_group`) at the end of the fix list, replacing an earlier one, as LAMMPS."""
+    sim = deck.sim
+    need(rest, 2, f"group {gid} dynamic PARENT keyword value ...")
+    parent = rest[0]
+    if parent == gid:
+        raise DeckError(f"group {gid} dynamic: a dynamic group cannot be its own parent")
+    sim.groups.bit(parent)
+    new = FixGroup(sim, gid, parent, rest[1:])
+    sim.groups.create(gid)
+    old = sim.fix_by_id(new.id)
+    if old is not None:
+        sim.fixes.remove(old)
+    sim.fixes.append(new)
+    sim.invalidate(rebuild=False, forces=True)     # the run's set-up assigns the group
+    deck.out.print(f"dynamic group {gid} defined")
 
 
 # ---- set -------------------------------------------------------------------------------------------------------

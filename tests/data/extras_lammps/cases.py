@@ -151,7 +151,78 @@ run 3
 #VALUE step3 eo
 """
 
-CASES = {"velocity": VELOCITY, "nbond": NBOND, "wall_open": WALL_OPEN, "wall_3d": WALL_3D}
+# two dynamic groups (a variable with comparisons, && and ||; a region and a variable) that change as
+# the atoms move, each pushed by an addforce, so the positions record when each group was updated;
+# then a second run (its set-up re-assigns the groups between updates), a static copy and a dynamic
+# group redefined
+GROUP_DYNAMIC = """units lj
+dimension 2
+atom_style atomic
+boundary p p p
+lattice sq 1.0
+region box block 0 6 0 5 -0.5 0.5
+create_box 2 box
+create_atoms 1 box
+mass * 1.0
+displace_atoms all random 0.3 0.3 0 4711 units box
+set atom 7*9 type 2
+velocity all set 0.3 0.2 0.0 units box
+pair_style zero 1.0
+pair_coeff * *
+region r block 0 2.5 INF INF INF INF units box
+variable sel atom "x>3.0 && y<2 || type==2"
+group g dynamic all var sel every 3
+group h dynamic all region r var sel every 2
+variable ng equal count(g)
+variable nh equal count(h)
+#VALUE defined ng
+fix 1 all nve
+fix 2 g addforce 0.1 0.0 0.0
+fix 3 h addforce 0.0 -0.05 0.0
+fix 4 all enforce2d
+timestep 0.5
+run 7
+#CHECK run7
+#VALUE run7 ng
+#VALUE run7 nh
+run 2
+#CHECK run9
+#VALUE run9 ng
+group h dynamic all var sel every 5
+group g static
+run 4
+#CHECK run13
+#VALUE run13 ng
+#VALUE run13 nh
+"""
+
+# an atom crossing the periodic boundary: LAMMPS assigns the group from the wrapped position on a
+# rebuild step (in the group at step 3, x = 6.05; out at step 4, x = 6.15 wrapped to 0.15 by the
+# rebuild); the addforce in y while it is in the group records when that was
+GROUP_WRAP = """units lj
+dimension 2
+atom_style atomic
+boundary p p p
+region box block 0 6 0 5 -0.5 0.5 units box
+create_box 1 box
+create_atoms 1 single 5.75 1.0 0.0 units box
+create_atoms 1 single 3.0 3.0 0.0 units box
+mass * 1.0
+velocity all set 0.2 0.0 0.0 units box
+pair_style zero 1.0
+pair_coeff * *
+variable s atom "x>6.0"
+group h dynamic all var s every 1
+fix 1 all nve
+fix 2 h addforce 0.0 0.1 0.0
+fix 3 all enforce2d
+timestep 0.5
+run 7
+#CHECK run7
+"""
+
+CASES = {"velocity": VELOCITY, "nbond": NBOND, "wall_open": WALL_OPEN, "wall_3d": WALL_3D,
+         "group_dynamic": GROUP_DYNAMIC, "group_wrap": GROUP_WRAP}
 
 
 def deck(name, code):
