@@ -424,7 +424,7 @@ def _set(sim, sel, pos, scale, add):
             variable_style(sim, word[2:], ("equal", "atom"), "velocity set")
             values.append(word[2:])
         else:
-            values.append(to_float(word, f"velocity set v{'xyz'[d]}") * scale[d])
+            values.append(to_float(word, f"velocity component v{'xyz'[d]}") * scale[d])
     if sim.dimension == 2:
         if isinstance(values[2], str):
             raise DeckError("velocity set: cannot set a variable z velocity in a 2d simulation")

@@ -11,8 +11,10 @@ Each step (post_force, and at the run's set-up) every owned atom of the group ge
 ``f += m * MAG * g`` (force units; MAG is an acceleration, force/mass, as in LAMMPS for lj and si
 where ftm2v = 1).  ``f_ID`` is the group's potential energy in the field,
 ``-sum m MAG g . x`` over the wrapped positions (energy units, global: summed over ranks), as
-LAMMPS's compute_scalar; it is not added to thermo ``pe``.  Variables (``v_name``) are not
-implemented.
+LAMMPS's compute_scalar; it is not added to thermo ``pe``.  MAG and each value of the style may be
+``v_name`` of an equal-style variable: then all are evaluated and g rebuilt at every post_force, as
+LAMMPS's post_force; a variable direction that evaluates to zero stops the run (LAMMPS would go on
+with NaN forces).
 """
 
 import math
@@ -20,6 +22,8 @@ import math
 import numpy as np
 
 from ..deck.args import to_float
+from ..deck.context import SimContext
+from ..deck.variables import evaluate_variable, variable_style
 from ..errors import DeckError, NotImplementedInPshell
 from .base import Fix, register
 
@@ -27,9 +31,9 @@ NVALUES = {"chute": 1, "spherical": 2, "vector": 3}
 
 
 def _number(word, what):
-    """A finite number for ``what``; variables (``v_name``) are not implemented here."""
+    """A finite number for ``what``, or the name of the variable of ``v_name``."""
     if word.startswith("v_"):
-        raise NotImplementedInPshell(f"fix gravity with a variable {what}", "give a number")
+        return word[2:]
     return to_float(word, f"fix gravity {what}")
 
 
@@ -51,6 +55,18 @@ def unit_vector(style, values, dimension):
     return np.array([x / length, y / length, 0.0])
 
 
+def unit_vector_checked(sim, style, values, step=None):
+    """:func:`unit_vector` for the simulation's dimension; a zero ``vector`` direction is a DeckError
+    (at deck time, or at ``step`` for a variable direction)."""
+    if style == "vector":
+        planar = values[:2] if sim.dimension == 2 else values
+        if not any(planar):
+            when = "" if step is None else f" (its variables at step {step})"
+            raise DeckError("fix gravity vector: the direction must not be zero"
+                            + (" in x, y (2d)" if sim.dimension == 2 else "") + when)
+    return unit_vector(style, values, sim.dimension)
+
+
 @register("fix", "gravity")
 class FixGravity(Fix):
     """``fix ID group gravity MAG style args``; see the module docstring."""
@@ -70,15 +86,22 @@ class FixGravity(Fix):
         if len(args) != 2 + NVALUES[style]:
             raise DeckError(f"fix gravity {style}: expected {NVALUES[style]} values, got {len(args) - 2}")
         values = [_number(a, f"{style} value") for a in args[2:]]
-        if style == "vector":
-            planar = values[:2] if sim.dimension == 2 else values
-            if not any(planar):
-                raise DeckError("fix gravity vector: the direction must not be zero"
-                                + (" in x, y (2d)" if sim.dimension == 2 else ""))
-        self.acceleration = magnitude * unit_vector(style, values, sim.dimension)
+        self.gstyle, self.magnitude, self.values = style, magnitude, values
+        self.names = [v for v in [magnitude] + values if isinstance(v, str)]
         self.energy = 0.0
+        if not self.names:
+            self.acceleration = magnitude * unit_vector_checked(sim, style, values)
+
+    def init(self, sim):
+        for name in self.names:
+            variable_style(sim, name, ("equal",), f"fix {self.id} gravity")
 
     def post_force(self, sim):
+        if self.names:
+            ctx = SimContext(sim)
+            now = {n: float(evaluate_variable(sim, n, ctx, f"fix {self.id} gravity")) for n in self.names}
+            current = [now[v] if isinstance(v, str) else v for v in [self.magnitude] + self.values]
+            self.acceleration = current[0] * unit_vector_checked(sim, self.gstyle, current[1:], step=sim.step)
         p = sim.particles
         n = p.nlocal
         sel = (p.mask[:n] & self.groupbit) != 0

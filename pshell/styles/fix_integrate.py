@@ -5,7 +5,7 @@ import math
 import numpy as np
 
 from ..deck.context import SimContext
-from ..deck.expression import ExpressionError
+from ..deck.variables import evaluate_variable, variable_style
 from ..errors import DeckError
 from ..kernels import integrate as kint
 from .base import Fix, register
@@ -37,17 +37,21 @@ class FixNVE(VerletFix):
 
 @register("fix", "setforce")
 class FixSetForce(Fix):
-    """``fix ID group setforce fx fy fz``: each value a number, NULL (leave alone), or ``v_name`` (an
-    equal- or atom-style variable).  ``f_ID[1..3]`` is the total force on the group before it was reset."""
+    """``fix ID group setforce fx fy fz [region R]`` (LAMMPS ``fix_setforce.cpp``): at post_force (and
+    the run's set-up) each component of the force on the owned group atoms (inside region R if given)
+    is set to a number, left alone (NULL), or set to ``v_name`` of an equal-style (one value) or
+    atom-style (per atom) variable, evaluated then.  The velocity is left alone.  ``f_ID[1..3]`` is the
+    total force on those atoms before it was reset (global, summed over ranks when asked for)."""
 
     changes_forces = True
 
     def __init__(self, sim, fid, group, args):
         super().__init__(sim, fid, group, args)
-        if len(args) != 3:
-            raise DeckError(f"fix setforce: expected fx fy fz (numbers, NULL or v_name), got {len(args)} values")
+        if len(args) not in (3, 5):
+            raise DeckError(f"fix setforce: expected fx fy fz (numbers, NULL or v_name) [region R], "
+                            f"got {len(args)} values")
         self.values = []
-        for a in args:
+        for a in args[:3]:
             if a == "NULL":
                 self.values.append(None)
             elif a.startswith("v_"):
@@ -60,40 +64,49 @@ class FixSetForce(Fix):
                 if not math.isfinite(value):
                     raise DeckError(f"fix setforce: expected a finite number, NULL or v_name, got '{a}'")
                 self.values.append(value)
-        self.original = np.zeros(3)
+        self.region_id = None
+        if len(args) == 5:
+            if args[3] != "region":
+                raise DeckError(f"fix setforce: unknown keyword '{args[3]}' (expected region)")
+            if args[4] not in sim.regions:
+                raise DeckError(f"fix setforce: region '{args[4]}' does not exist")
+            self.region_id = args[4]
+        self.original = np.zeros(3)      # rank-local
 
     def init(self, sim):
         for v in self.values:
             if isinstance(v, str):
-                try:
-                    sim.variables.get(v)
-                except KeyError:
-                    raise DeckError(f"fix setforce: variable '{v}' does not exist") from None
+                variable_style(sim, v, ("equal", "atom"), f"fix {self.id} setforce")
+        if self.region_id is not None and self.region_id not in sim.regions:
+            raise DeckError(f"fix {self.id} setforce: region '{self.region_id}' does not exist")
 
     def post_force(self, sim):
         p = sim.particles
         n = p.nlocal
         sel = (p.mask[:n] & self.groupbit) != 0
+        if self.region_id is not None:
+            sel &= sim.regions[self.region_id].contains(p.x[:n])
         f = p.f[:n]
-        self.original = sim.par.sum(f[sel].sum(axis=0))
+        self.original = f[sel].sum(axis=0)
         ctx = None
         for d, v in enumerate(self.values):
             if v is None:
                 continue
             if isinstance(v, str):
                 ctx = ctx or SimContext(sim)
-                try:
-                    val = sim.variables.evaluate(v, ctx)
-                except ExpressionError as e:
-                    raise DeckError(f"fix {self.id} setforce: {e}") from None
+                val = evaluate_variable(sim, v, ctx, f"fix {self.id} setforce")
                 f[sel, d] = val[sel] if isinstance(val, np.ndarray) else val
             else:
                 f[sel, d] = v
 
+    def extensive_value(self, sim, index):
+        """The group force is extensive (thermo divides it by N under ``thermo_modify norm yes``, as LAMMPS)."""
+        return True
+
     def value(self, sim, index):
         if index is None or not 1 <= index <= 3:
             raise DeckError(f"f_{self.id} needs an index 1..3 (the group force before reset)")
-        return float(self.original[index - 1])
+        return float(sim.par.sum(self.original)[index - 1])
 
 
 @register("fix", "enforce2d")

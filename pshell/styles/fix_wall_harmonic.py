@@ -11,17 +11,22 @@ box moves later, as LAMMPS.  For each owned group atom at distance ``delta`` fro
     f_dim += 2 EPS dr   (lo wall, pushes to +)      f_dim -= 2 EPS dr   (hi wall)
     energy += EPS dr^2
 
+COORD, EPS and SIGMA may each be ``v_name`` of an equal-style variable, evaluated at every post_force
+(a variable COORD is multiplied by the lattice spacing under ``units lattice``, as LAMMPS; a variable
+EPS or SIGMA below 0 stops the run, LAMMPS's "bad value").
 SIGMA is read and unused, as in LAMMPS's harmonic wall.  An atom with ``delta <= 0`` stops the run
 ("on or inside the wall surface").  Applied at post_force and at the run's set-up.  ``f_ID`` is the
 total wall energy, ``f_ID[k]`` the force on wall k (the sum of ``side * 2 EPS dr``, LAMMPS's sign),
 both global.  A wall on a periodic dimension needs ``pbc yes``.  No virial is tallied (LAMMPS
 adds the wall virial only with ``fix_modify virial yes``, which pshell does not implement).  Not
-implemented: variable coordinates (``v_name``) and the ``fld`` keyword.
+implemented: the ``fld`` keyword.
 """
 
 import numpy as np
 
 from ..deck.args import to_float, yes_no
+from ..deck.context import SimContext
+from ..deck.variables import evaluate_variable, variable_style
 from ..errors import DeckError, NotImplementedInPshell
 from .base import Fix, register
 
@@ -67,6 +72,7 @@ class FixWallHarmonic(Fix):
             raise DeckError(f"fix wall/harmonic: a face is given twice ({' '.join(faces)})")
         spacing = sim.lattice.spacing()
         self.walls = []
+        self.variables = []      # per wall: (sigma variable or None, scale of a variable coordinate)
         for face, (coord, eps, sigma, cutoff) in raw:
             dim, side = FACES.index(face) // 2, (-1 if face.endswith("lo") else 1)
             if sim.dimension == 2 and dim == 2:
@@ -76,18 +82,45 @@ class FixWallHarmonic(Fix):
             if coord == "EDGE":
                 value = float(sim.box.lo[dim] if side < 0 else sim.box.hi[dim])
             elif coord.startswith("v_"):
-                raise NotImplementedInPshell("fix wall/harmonic with a variable wall position", "give a number or EDGE")
+                value = coord[2:]
             else:
                 value = to_float(coord, f"{face} position")
                 if lattice_units:
                     value *= spacing[dim]
-            epsilon = to_float(eps, f"{face} epsilon")
-            to_float(sigma, f"{face} sigma")
+            epsilon = eps[2:] if eps.startswith("v_") else to_float(eps, f"{face} epsilon")
+            if not sigma.startswith("v_"):
+                to_float(sigma, f"{face} sigma")
             cut = to_float(cutoff, f"{face} cutoff")
             if cut <= 0.0:
                 raise DeckError(f"fix wall/harmonic: {face} cutoff must be > 0, got {cutoff}")
             self.walls.append((dim, side, value, epsilon, cut))
+            self.variables.append((sigma[2:] if sigma.startswith("v_") else None,
+                                   spacing[dim] if lattice_units else 1.0))
         self.tally = np.zeros(1 + len(self.walls))     # rank-local: energy, then the force on each wall
+        self.has_variables = any(isinstance(v, str) for w in self.walls for v in w[2:4]) or any(
+            s is not None for s, _ in self.variables)
+
+    def init(self, sim):
+        for k, (dim, side, coord, epsilon, cutoff) in enumerate(self.walls):
+            for v in (coord, epsilon, self.variables[k][0]):
+                if isinstance(v, str):
+                    variable_style(sim, v, ("equal",), f"fix {self.id} wall/harmonic")
+
+    def _current(self, sim, k, ctx):
+        """Wall k's (coord, epsilon) now: variables evaluated (coord scaled as LAMMPS)."""
+        dim, side, coord, epsilon, cutoff = self.walls[k]
+        sigma, scale = self.variables[k]
+        what = f"fix {self.id} wall/harmonic"
+        if isinstance(coord, str):
+            coord = float(evaluate_variable(sim, coord, ctx, what)) * scale
+        for name, v in (("epsilon", epsilon), ("sigma", sigma)):
+            if isinstance(v, str):
+                value = float(evaluate_variable(sim, v, ctx, what))
+                if value < 0.0:
+                    raise DeckError(f"{what}: variable '{v}' gave a {name} below 0 ({value:g}) at step {sim.step}")
+                if name == "epsilon":
+                    epsilon = value
+        return coord, epsilon
 
     def post_force(self, sim):
         p = sim.particles
@@ -95,7 +128,10 @@ class FixWallHarmonic(Fix):
         sel = np.flatnonzero((p.mask[:n] & self.groupbit) != 0)
         self.tally[:] = 0.0
         message = None
+        ctx = SimContext(sim) if self.has_variables else None
         for k, (dim, side, coord, epsilon, cutoff) in enumerate(self.walls):
+            if ctx is not None:
+                coord, epsilon = self._current(sim, k, ctx)
             x = p.x[sel, dim]
             delta = x - coord if side < 0 else coord - x
             near = delta < cutoff

@@ -221,7 +221,69 @@ run 7
 #CHECK run7
 """
 
-CASES = {"velocity": VELOCITY, "nbond": NBOND, "wall_open": WALL_OPEN, "wall_3d": WALL_3D,
+# equal-style variables in fix gravity (magnitude and direction) and fix wall/harmonic (position,
+# scaled by the lattice spacing under the default units lattice, and epsilon), changing every step
+FIX_VARIABLES = """units lj
+dimension 2
+atom_style atomic
+boundary p f p
+lattice sq 0.8
+region box block 0 4 -1 4 -0.5 0.5
+region inner block 0 4 0.5 3.5 -0.5 0.5
+create_box 1 box
+create_atoms 1 region inner
+mass * 1.5
+pair_style zero 1.0
+pair_coeff * *
+variable mag equal 0.01*(1+step)
+variable gx equal 0.5*sin(step)
+variable gy equal -1
+variable wy equal 0.2+0.01*step
+variable eps equal 1.0+0.1*step
+fix 1 all nve
+fix g all gravity v_mag vector v_gx v_gy 0
+fix w all wall/harmonic ylo v_wy v_eps 1.0 1.0 yhi EDGE 1.0 1.0 1.2
+fix 3 all enforce2d
+variable eg equal f_g
+variable ew equal f_w
+variable ew1 equal f_w[1]
+timestep 0.1
+run 0
+#CHECK setup
+#VALUE setup eg
+#VALUE setup ew
+run 3
+#CHECK step3
+#VALUE step3 eg
+#VALUE step3 ew
+#VALUE step3 ew1
+"""
+
+# fix setforce with an atom-style variable, NULL, a number and the region keyword, after an addforce;
+# f_ID[1..3] (the force before the reset)
+SETFORCE = """units lj
+atom_style atomic
+region box block 0 10 0 10 0 10
+create_box 1 box
+create_atoms 1 single 1 1 1
+create_atoms 1 single 5 5 5
+create_atoms 1 single 8 8 8
+mass 1 1.0
+pair_style zero 1.0
+pair_coeff * *
+region half block 0 6 INF INF INF INF
+variable fx atom 0.1*x
+fix a all addforce 1.0 2.0 3.0
+fix s all setforce v_fx NULL 0.5 region half
+variable s1 equal f_s[1]
+variable s3 equal f_s[3]
+run 0
+#CHECK setup
+#VALUE setup s1
+#VALUE setup s3
+"""
+
+CASES = {"setforce": SETFORCE, "fix_variables": FIX_VARIABLES, "velocity": VELOCITY, "nbond": NBOND, "wall_open": WALL_OPEN, "wall_3d": WALL_3D,
          "group_dynamic": GROUP_DYNAMIC, "group_wrap": GROUP_WRAP}
 
 
