@@ -117,7 +117,7 @@ class FixWallHarmonic(Fix):
             if isinstance(v, str):
                 value = float(evaluate_variable(sim, v, ctx, what))
                 if value < 0.0:
-                    raise DeckError(f"{what}: variable '{v}' gave a {name} below 0 ({value:g}) at step {sim.step}")
+                    raise DeckError(f"{what}: variable '{v}' gave {name} {value:g}, below 0, at step {sim.step}")
                 if name == "epsilon":
                     epsilon = value
         return coord, epsilon
