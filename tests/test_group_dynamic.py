@@ -112,3 +112,49 @@ def test_group_fix_sits_at_the_group_command_and_follows_lammps_rules():
     s.run_text("unfix b\ngroup g dynamic all var s\ngroup g delete\n", "deck.in")
     assert ids(sim) == ["a"] and "g" not in sim.groups.bits
     s.close()
+
+
+MOVING = """units lj
+dimension 2
+atom_style atomic
+boundary p p p
+lattice sq 1.0
+region box block 0 6 0 5 -0.5 0.5
+create_box 1 box
+create_atoms 1 box
+mass 1 1.0
+displace_atoms all random 0.3 0.3 0 4711 units box
+velocity all set 0.3 0.2 0.0 units box
+"""
+STYLES = """pair_style zero 1.0
+pair_coeff * *
+variable sel atom "x>3.0 && y<2"
+group g dynamic all var sel every 3
+fix 1 all nve
+fix 2 g addforce 0.1 0.0 0.0
+fix 3 all enforce2d
+timestep 0.5
+"""
+
+
+def state(sim):
+    p = sim.particles
+    n = p.nlocal
+    parts = sim.par.allgather((p.tag[:n].copy(), p.x[:n].copy(), p.v[:n].copy(), members(sim, "g")))
+    tags = np.concatenate([t[0] for t in parts])
+    order = np.argsort(tags)
+    return [np.concatenate([t[k] for t in parts])[order] for k in (1, 2, 3)]
+
+
+def test_restart_continues_a_dynamic_group_bitwise(rundir):
+    """run 7 + run 5 == run 7, write_restart, (new session) read_restart, the same commands, run 5:
+    the second run's set-up re-assigns the group in both (as LAMMPS), the steps after it agree bitwise."""
+    split = session(MOVING + STYLES + "run 7\nrun 5\n")
+    first = session(MOVING + STYLES + "run 7\nwrite_restart g.h5\n")
+    first.close()
+    again = session("read_restart g.h5\n" + STYLES + "run 5\n")
+    for a, b in zip(state(split.sim), state(again.sim)):
+        assert np.array_equal(a, b)
+    assert split.sim.par.sum(int(np.count_nonzero(members(split.sim, "g")))) > 0
+    split.close()
+    again.close()

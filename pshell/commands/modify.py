@@ -145,8 +145,7 @@ def _dynamic(deck, gid, rest):
     old = sim.fix_by_id(new.id)
     if old is not None:
         sim.fixes.remove(old)
-    sim.fixes.append(new)
-    sim.invalidate(rebuild=False, forces=True)     # the run's set-up assigns the group
+    sim.fixes.append(new)      # the run's set-up assigns the group (and recomputes forces if it changed)
     deck.out.print(f"dynamic group {gid} defined")
 
 
