@@ -41,7 +41,7 @@ class Region:
         open_faces: the faces named by ``open`` (1-based, LAMMPS's numbering).  As in LAMMPS
             (``Region::match`` returns 1 when ``openflag`` is set) a region with an open face
             matches every point, whatever its shape and side; the faces themselves matter only to
-            a region's surface as a wall (``fix wall/region``, not in pshell).
+            a region's surface as a wall (``fix wall/region``, :meth:`surface`).
     """
 
     open_faces = frozenset()
@@ -68,7 +68,7 @@ class Region:
         """True if this region, or a region it is built from, has an ``open`` face."""
         return bool(self.open_faces)
 
-    #: True for the styles whose surface (:meth:`surface`) pshell computes: block only
+    #: True for the styles whose surface (:meth:`surface`) pshell computes: block and sphere
     has_surface = False
 
     def surface(self, x: np.ndarray, cutoff: float) -> list:
@@ -341,6 +341,30 @@ class _Sphere(Region):
 
     def _extent(self):
         return self.center - self.radius, self.center + self.radius
+
+    # ---- surface (LAMMPS region_sphere.cpp surface_interior / surface_exterior) ------------------
+    has_surface = True
+
+    def _distances(self, x):
+        d = x - self.center
+        return d, np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2])
+
+    def _contact(self, idx, d, r, delta):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            factor = 1.0 - self.radius / r[idx]
+        return [(idx, delta[idx], d[idx] * factor[:, None])]
+
+    def _surface_interior(self, x, cutoff):
+        d, r = self._distances(x)
+        delta = self.radius - r
+        idx = np.flatnonzero((r <= self.radius) & (r != 0.0) & (delta < cutoff))
+        return self._contact(idx, d, r, delta)
+
+    def _surface_exterior(self, x, cutoff):
+        d, r = self._distances(x)
+        delta = r - self.radius
+        idx = np.flatnonzero((r >= self.radius) & (delta < cutoff))
+        return self._contact(idx, d, r, delta)
 
 
 class _Cylinder(Region):

@@ -4,7 +4,9 @@ The region's surface is a wall.  For each owned group atom, each contact of the 
 surface closer than CUTOFF (:meth:`pshell.geometry.region.Region.surface`, LAMMPS's
 ``Region::surface``: the inner faces of a ``side in`` block, its outer surface for ``side out``, and
 for a block with ``open`` faces the inner faces that are not open or, for an atom outside, the
-nearest point of a closed face) at distance r with the vector ``del`` from the contact point to the
+nearest point of a closed face; for a sphere the nearest point of the sphere, inside for ``side in``
+with no contact at the centre, outside for ``side out``) at distance r with the vector ``del`` from
+the contact point to the
 atom adds, with ``dr = CUTOFF - r``,
 
     f += 2 EPS dr * del / r      energy += EPS dr^2
@@ -18,8 +20,8 @@ wall energy, ``f_ID[1..3]`` the force on the wall (minus the sum of the added fo
 and extensive.  No virial is tallied and the energy is not in thermo ``pe`` (LAMMPS adds them only
 with ``fix_modify virial/energy yes``, which pshell does not implement).
 
-pshell computes the surface of block regions only; other region styles (sphere, cylinder, union,
-intersect) and the wall styles lj93, lj126, lj1043, morse, colloid and tjatjopoulos are refused by
+pshell computes the surface of block and sphere regions only; other region styles (cylinder,
+union, intersect) and the wall styles lj93, lj126, lj1043, morse, colloid and tjatjopoulos are refused by
 name.
 """
 
@@ -65,7 +67,7 @@ class FixWallRegion(Fix):
             raise DeckError(f"fix {self.id} wall/region: region '{self.region_id}' does not exist")
         if not region.has_surface:
             raise NotImplementedInPshell(f"fix wall/region with a {region.style} region",
-                                         "pshell computes the surface of block regions only")
+                                         "pshell computes the surface of block and sphere regions only")
         return region
 
     def init(self, sim):

@@ -283,7 +283,43 @@ run 0
 #VALUE setup s3
 """
 
-CASES = {"setforce": SETFORCE, "fix_variables": FIX_VARIABLES, "velocity": VELOCITY, "nbond": NBOND, "wall_open": WALL_OPEN, "wall_3d": WALL_3D,
+# a sphere's inside (an atom near the surface, one at the centre: no contact) and outside
+WALL_SPHERE = """units lj
+atom_style atomic
+boundary f f f
+region box block -8 8 -8 8 -8 8 units box
+create_box 1 box
+create_atoms 1 single 0.0 0.0 0.0 units box
+create_atoms 1 single 2.1 1.3 -0.4 units box
+create_atoms 1 single -0.3 -2.6 1.0 units box
+create_atoms 1 single 4.3 0.2 0.1 units box
+create_atoms 1 single -3.1 -3.0 0.5 units box
+mass 1 1.0
+pair_style zero 1.0
+pair_coeff * *
+lattice sc 0.9
+region ball sphere 0 0 0 3 units box
+region shell sphere 0.1 0 0 3.6 side out
+group in id 1:3
+group out id 4:5
+velocity all set 0.2 -0.1 0.3 units box
+fix 1 all nve
+fix wi in wall/region ball harmonic 1.0 1.0 1.0
+fix wo out wall/region shell harmonic 2.0 1.0 1.5
+variable ei equal f_wi
+variable eo equal f_wo
+timestep 0.05
+run 0
+#CHECK setup
+#VALUE setup ei
+#VALUE setup eo
+run 3
+#CHECK step3
+#VALUE step3 ei
+#VALUE step3 eo
+"""
+
+CASES = {"wall_sphere": WALL_SPHERE, "setforce": SETFORCE, "fix_variables": FIX_VARIABLES, "velocity": VELOCITY, "nbond": NBOND, "wall_open": WALL_OPEN, "wall_3d": WALL_3D,
          "group_dynamic": GROUP_DYNAMIC, "group_wrap": GROUP_WRAP}
 
 
