@@ -1,4 +1,5 @@
-"""``fix ID group wall/region REGION harmonic EPS SIGMA CUTOFF`` (LAMMPS ``fix_wall_region.cpp``).
+"""``fix ID group wall/region REGION harmonic|lj93|lj126|lj1043 EPS SIGMA CUTOFF`` (LAMMPS
+``fix_wall_region.cpp``).
 
 The region's surface is a wall.  For each owned group atom, each contact of the atom with the
 surface closer than CUTOFF (:meth:`pshell.geometry.region.Region.surface`, LAMMPS's
@@ -11,8 +12,17 @@ atom adds, with ``dr = CUTOFF - r``,
 
     f += 2 EPS dr * del / r      energy += EPS dr^2
 
+for ``harmonic`` (SIGMA read and unused, as LAMMPS), and for the other laws f += fwall(r) del / r,
+energy += E(r) - E(CUTOFF), with LAMMPS's formulas and its coefficients (``MathSpecial::powint``
+powers of SIGMA):
+
+* ``lj93``: fwall = 6/5 eps s^9 / r^10 - 3 eps s^3 / r^4, E = 2/15 eps s^9 / r^9 - eps s^3 / r^3;
+* ``lj126``: fwall = (48 eps s^12 / r^12 - 24 eps s^6 / r^6) / r, E = 4 eps ((s/r)^12 - (s/r)^6);
+* ``lj1043``: fwall = 2 pi eps (4 s^10 / r^11 - 4 s^4 / r^5 - sqrt(2) s^3 / (r + 0.61 s / sqrt(2))^4),
+  E = 2 pi eps (2/5 s^10 / r^10 - s^4 / r^4 - sqrt(2)/3 s^3 / (r + 0.61 s / sqrt(2))^3);
+
 in LAMMPS's contact order (faces xlo, xhi, ylo, yhi, zlo, zhi), so the forces are LAMMPS's bit for
-bit.  SIGMA is read and unused, as in LAMMPS's harmonic wall.  An atom outside the region (for a
+bit.  An atom outside the region (for a
 region without open faces), or on its surface (r = 0), stops the run, as LAMMPS's "Particle outside
 surface of region used in fix wall/region".  The region is the one named when the run starts (a
 region redefined later is used).  Applied at post_force and at the run's set-up.  ``f_ID`` is the
@@ -21,8 +31,7 @@ and extensive.  No virial is tallied and the energy is not in thermo ``pe`` (LAM
 with ``fix_modify virial/energy yes``, which pshell does not implement).
 
 pshell computes the surface of block and sphere regions only; other region styles (cylinder,
-union, intersect) and the wall styles lj93, lj126, lj1043, morse, colloid and tjatjopoulos are refused by
-name.
+union, intersect) and the wall styles morse, colloid and tjatjopoulos are refused by name.
 """
 
 import numpy as np
@@ -31,7 +40,80 @@ from ..deck.args import to_float
 from ..errors import DeckError, NotImplementedInPshell
 from .base import Fix, register
 
-LAMMPS_STYLES = ("lj93", "lj126", "lj1043", "colloid", "morse", "tjatjopoulos")
+LAMMPS_STYLES = ("colloid", "morse", "tjatjopoulos")
+STYLES = ("harmonic", "lj93", "lj126", "lj1043")
+MY_2PI = 6.28318530717958647692     # LAMMPS's math_const.h
+MY_SQRT2 = 1.41421356237309504880
+
+
+def powint(x, n):
+    """x^n for an integer n by repeated squaring, as LAMMPS's MathSpecial::powint (the same products
+    in the same order; x a float or an array, 0 gives 0 for n != 0)."""
+    if n == 0:
+        return np.ones_like(x) if isinstance(x, np.ndarray) else 1.0
+    nn, ww, yy = abs(n), x, 1.0
+    while nn:
+        if nn & 1:
+            yy = yy * ww
+        nn >>= 1
+        ww = ww * ww
+    out = yy if n > 0 else 1.0 / yy
+    return np.where(x == 0.0, 0.0, out) if isinstance(x, np.ndarray) else (0.0 if x == 0.0 else out)
+
+
+class _Law:
+    """One wall law of fix_wall_region.cpp: ``(fwall, eng) = law(r)`` for contact distances r (arrays)."""
+
+    def __init__(self, style, epsilon, sigma, cutoff):
+        self.style, self.epsilon, self.cutoff = style, epsilon, cutoff
+        if style == "lj93":
+            self.c = (6.0 / 5.0 * epsilon * powint(sigma, 9), 3.0 * epsilon * powint(sigma, 3),
+                      2.0 / 15.0 * epsilon * powint(sigma, 9), epsilon * powint(sigma, 3))
+            self.offset = self._lj93(np.array([cutoff]))[1][0]
+        elif style == "lj126":
+            self.c = (48.0 * epsilon * powint(sigma, 12), 24.0 * epsilon * powint(sigma, 6),
+                      4.0 * epsilon * powint(sigma, 12), 4.0 * epsilon * powint(sigma, 6))
+            r2inv = 1.0 / (cutoff * cutoff)
+            r6inv = r2inv * r2inv * r2inv
+            self.offset = r6inv * (self.c[2] * r6inv - self.c[3])
+        elif style == "lj1043":
+            c1 = MY_2PI * 2.0 / 5.0 * epsilon * powint(sigma, 10)
+            c2 = MY_2PI * epsilon * powint(sigma, 4)
+            c3 = MY_2PI * MY_SQRT2 / 3.0 * epsilon * powint(sigma, 3)
+            c4 = 0.61 / MY_SQRT2 * sigma
+            self.c = (c1, c2, c3, c4, c1 * 10.0, c2 * 4.0, c3 * 3.0)
+            rinv = 1.0 / cutoff
+            r2inv = rinv * rinv
+            r4inv = r2inv * r2inv
+            self.offset = c1 * r4inv * r4inv * r2inv - c2 * r4inv - c3 * powint(cutoff + c4, -3)
+        else:
+            self.offset = 0.0
+
+    def _lj93(self, r, offset=0.0):
+        c1, c2, c3, c4 = self.c
+        rinv = 1.0 / r
+        r2inv = rinv * rinv
+        r4inv = r2inv * r2inv
+        r10inv = r4inv * r4inv * r2inv
+        return c1 * r10inv - c2 * r4inv, c3 * r4inv * r4inv * rinv - c4 * r2inv * rinv - offset
+
+    def __call__(self, r):
+        if self.style == "harmonic":
+            dr = self.cutoff - r
+            return 2.0 * self.epsilon * dr, self.epsilon * dr * dr
+        if self.style == "lj93":
+            return self._lj93(r, self.offset)
+        rinv = 1.0 / r
+        r2inv = rinv * rinv
+        if self.style == "lj126":
+            c1, c2, c3, c4 = self.c
+            r6inv = r2inv * r2inv * r2inv
+            return r6inv * (c1 * r6inv - c2) * rinv, r6inv * (c3 * r6inv - c4) - self.offset
+        c1, c2, c3, c4, c5, c6, c7 = self.c
+        r4inv = r2inv * r2inv
+        r10inv = r4inv * r4inv * r2inv
+        return (c5 * r10inv * rinv - c6 * r4inv * rinv - c7 * powint(r + c4, -4),
+                c1 * r10inv - c2 * r4inv - c3 * powint(r + c4, -3) - self.offset)
 
 
 @register("fix", "wall/region")
@@ -48,16 +130,17 @@ class FixWallRegion(Fix):
         if self.region_id not in sim.regions:
             raise DeckError(f"fix wall/region: region '{self.region_id}' does not exist")
         if style in LAMMPS_STYLES:
-            raise NotImplementedInPshell(f"fix wall/region style {style}", "use harmonic")
-        if style != "harmonic":
-            raise DeckError(f"fix wall/region: unknown wall style '{style}' (expected harmonic)")
+            raise NotImplementedInPshell(f"fix wall/region style {style}", "use harmonic, lj93, lj126 or lj1043")
+        if style not in STYLES:
+            raise DeckError(f"fix wall/region: unknown wall style '{style}' (expected {', '.join(STYLES)})")
         if len(args) != 5:
-            raise DeckError(f"fix wall/region harmonic: expected EPS SIGMA CUTOFF, got {len(args) - 2} values")
-        self.epsilon = to_float(args[2], "fix wall/region epsilon")
-        to_float(args[3], "fix wall/region sigma")
+            raise DeckError(f"fix wall/region {style}: expected EPS SIGMA CUTOFF, got {len(args) - 2} values")
+        epsilon = to_float(args[2], "fix wall/region epsilon")
+        sigma = to_float(args[3], "fix wall/region sigma")
         self.cutoff = to_float(args[4], "fix wall/region cutoff")
         if self.cutoff <= 0.0:
             raise DeckError(f"fix wall/region: cutoff must be > 0, got {args[4]}")
+        self.law = _Law(style, epsilon, sigma, self.cutoff)
         self._region(sim)
         self.tally = np.zeros(4)     # rank-local: energy, then minus the added force (x, y, z)
 
@@ -92,14 +175,13 @@ class FixWallRegion(Fix):
                 message = self._outside(sim, sel[idx[np.flatnonzero(on)[0]]])
             act = ~on
             rows, r, dl = sel[idx[act]], r[act], dl[act]
-            dr = self.cutoff - r
-            fwall = 2.0 * self.epsilon * dr
+            fwall, eng = self.law(r)
             rinv = 1.0 / r
             for d in range(3):
                 fd = fwall * dl[:, d] * rinv
                 f[rows, d] += fd
                 self.tally[1 + d] -= float(np.sum(fd))
-            self.tally[0] += float(np.sum(self.epsilon * dr * dr))
+            self.tally[0] += float(np.sum(eng))
         if message is not None and sim.local_error is None:
             sim.local_error = message   # raised on every rank with the step's flags: no extra collective
 

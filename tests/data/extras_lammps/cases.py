@@ -319,7 +319,47 @@ run 3
 #VALUE step3 eo
 """
 
-CASES = {"wall_sphere": WALL_SPHERE, "setforce": SETFORCE, "fix_variables": FIX_VARIABLES, "velocity": VELOCITY, "nbond": NBOND, "wall_open": WALL_OPEN, "wall_3d": WALL_3D,
+# the Lennard-Jones wall laws (sigma 1.1, so the powers of sigma matter) on a block, three groups
+WALL_LJ = """units lj
+atom_style atomic
+boundary f f f
+region box block -5 5 -5 5 -5 5 units box
+create_box 1 box
+create_atoms 1 single 3.3 0.1 0.0 units box
+create_atoms 1 single -2.77 3.41 0.0 units box
+create_atoms 1 single 2.9 -3.2 3.05 units box
+create_atoms 1 single -3.1 -0.2 0.4 units box
+create_atoms 1 single 0.3 3.0 -3.2 units box
+create_atoms 1 single 1.2 -2.6 0.0 units box
+mass 1 1.0
+pair_style zero 1.0
+pair_coeff * *
+region b block -4 4 -4 4 -4.5 4.5 units box
+group g1 id 1 2
+group g2 id 3 4
+group g3 id 5 6
+velocity all set 0.05 -0.02 0.01 units box
+fix 1 all nve
+fix w1 g1 wall/region b lj93 1.3 1.1 2.5
+fix w2 g2 wall/region b lj126 0.7 1.1 2.0
+fix w3 g3 wall/region b lj1043 0.9 1.1 2.2
+variable e1 equal f_w1
+variable e2 equal f_w2
+variable e3 equal f_w3
+timestep 0.002
+run 0
+#CHECK setup
+#VALUE setup e1
+#VALUE setup e2
+#VALUE setup e3
+run 3
+#CHECK step3
+#VALUE step3 e1
+#VALUE step3 e2
+#VALUE step3 e3
+"""
+
+CASES = {"wall_lj": WALL_LJ, "wall_sphere": WALL_SPHERE, "setforce": SETFORCE, "fix_variables": FIX_VARIABLES, "velocity": VELOCITY, "nbond": NBOND, "wall_open": WALL_OPEN, "wall_3d": WALL_3D,
          "group_dynamic": GROUP_DYNAMIC, "group_wrap": GROUP_WRAP}
 
 
