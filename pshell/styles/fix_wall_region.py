@@ -47,10 +47,8 @@ MY_SQRT2 = 1.41421356237309504880
 
 
 def powint(x, n):
-    """x^n for an integer n by repeated squaring, as LAMMPS's MathSpecial::powint (the same products
-    in the same order; x a float or an array, 0 gives 0 for n != 0)."""
-    if n == 0:
-        return np.ones_like(x) if isinstance(x, np.ndarray) else 1.0
+    """x^n for an integer n != 0 by repeated squaring, as LAMMPS's MathSpecial::powint (the same
+    products in the same order; x a float or an array; x = 0 gives 0)."""
     nn, ww, yy = abs(n), x, 1.0
     while nn:
         if nn & 1:
