@@ -3,7 +3,8 @@ wall/region, group dynamic and equal-style variables in fixes (shared by make_re
 LAMMPS, and tests/test_deck_extras_lammps.py, which runs pshell).  Plain Python, no imports.
 
 A deck's line ``#CHECK tag [COLUMNS]`` marks a check point: LAMMPS writes the per-atom columns
-``id x y z vx vy vz fx fy fz`` (without the forces in BEFORE_RUN cases) and the COLUMNS (c_ID references) of every atom there; a line
+``id x y z vx vy vz fx fy fz`` (without the forces in BEFORE_RUN cases) and the COLUMNS (c_ID
+references) of every atom there; a line
 ``#VALUE tag NAME`` records the equal-style variable NAME.  pshell runs the deck in pieces between
 the markers and compares at each one.
 """
@@ -70,7 +71,8 @@ compute d all nbond/atom bond/type 7
 run 0
 #CHECK counts c_a c_b c_c c_d
 """
-NBOND_BONDS = {"lammps": "bond_style zero\nbond_coeff *", "pshell": "bond_style rheo/shell t/form 1.0\nbond_coeff * 1.0 0.15 0.0"}
+NBOND_BONDS = {"lammps": "bond_style zero\nbond_coeff *",
+               "pshell": "bond_style rheo/shell t/form 1.0\nbond_coeff * 1.0 0.15 0.0"}
 
 # like ice-cubes: a 2d block with its top face (4, yhi) open; atoms near one or two walls, near the
 # open face (no contact), and outside the block beside a wall and above the open face (contact with
@@ -359,7 +361,8 @@ run 3
 #VALUE step3 e3
 """
 
-CASES = {"wall_lj": WALL_LJ, "wall_sphere": WALL_SPHERE, "setforce": SETFORCE, "fix_variables": FIX_VARIABLES, "velocity": VELOCITY, "nbond": NBOND, "wall_open": WALL_OPEN, "wall_3d": WALL_3D,
+CASES = {"wall_lj": WALL_LJ, "wall_sphere": WALL_SPHERE, "setforce": SETFORCE, "fix_variables": FIX_VARIABLES,
+         "velocity": VELOCITY, "nbond": NBOND, "wall_open": WALL_OPEN, "wall_3d": WALL_3D,
          "group_dynamic": GROUP_DYNAMIC, "group_wrap": GROUP_WRAP}
 
 
