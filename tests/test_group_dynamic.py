@@ -158,3 +158,42 @@ def test_restart_continues_a_dynamic_group_bitwise(rundir):
     assert split.sim.par.sum(int(np.count_nonzero(members(split.sim, "g")))) > 0
     split.close()
     again.close()
+
+
+# The official oxidation deck's geometry (examples/rheo/oxidation: a hex-lattice bar of two halves on a
+# floor), its coordination compute and its dynamic surface group.  LAMMPS 22Jul2025u4 on the
+# unchanged official deck prints count(surf) = 551 at steps 0, 10 and 20 (thermo of
+# ``variable ns equal count(surf)`` added to in.rheo.oxidation with run 20, 1 rank).
+OXIDATION_GEOMETRY = """dimension 2
+units lj
+atom_style hybrid rheo bond
+boundary m m p
+comm_modify vel yes
+newton off
+region box block -60 60 0 80 -0.01 0.01 units box
+create_box 3 box bond/types 2 extra/bond/per/atom 20 extra/special/per/atom 50
+region lbar block -15 0 3 80 EDGE EDGE units box
+region rbar block 0 15 3 80 EDGE EDGE units box
+region bar union 2 lbar rbar
+region floor block EDGE EDGE EDGE 3.0 EDGE EDGE units box
+lattice hex 1.0
+create_atoms 1 region bar
+create_atoms 3 region floor
+set region rbar type 2
+set group all rheo/status 1
+mass * 1.0
+pair_style zero 3.0
+pair_coeff * *
+compute coord all rheo/property/atom coordination
+variable surf atom c_coord<22
+group surf dynamic all var surf every 10
+fix 1 all rheo 3.0 quintic 0 surface/detection coordination 22 8
+fix 11 all enforce2d
+run 0
+"""
+
+
+def test_oxidation_deck_surface_group_count_matches_lammps():
+    s = session(OXIDATION_GEOMETRY)
+    assert s.sim.par.sum(int(np.count_nonzero(members(s.sim, "surf")))) == 551
+    s.close()
