@@ -361,7 +361,40 @@ run 3
 #VALUE step3 e3
 """
 
-CASES = {"wall_lj": WALL_LJ, "wall_sphere": WALL_SPHERE, "setforce": SETFORCE, "fix_variables": FIX_VARIABLES,
+# the ice-cube deck's wall, gravity and enforce2d on its fluid block (pair zero, no RHEO): the
+# official lines ``region wall block EDGE EDGE EDGE EDGE -5 5 side in open 4 units box`` and
+# ``fix wall/region wall harmonic 1.0 1.0 1.0``; the bottom row and the side columns start at the
+# cutoff, sink into it and are pushed back
+ICE_WALL = """dimension 2
+units lj
+atom_style atomic
+boundary m m p
+comm_modify vel yes
+newton off
+region box block -25 25 0 100 -0.01 0.01 units box
+create_box 1 box
+region fluid block $(xlo+1) $(xhi-1) $(ylo+1) $(ylo+30) EDGE EDGE units box
+lattice sq 1.0
+create_atoms 1 region fluid
+mass * 1.0
+timestep 0.1
+pair_style zero 3.0
+pair_coeff * *
+region wall block EDGE EDGE EDGE EDGE -5 5 side in open 4 units box
+velocity all set 0.001 -0.002 0.0 units box
+fix 1 all nve
+fix 5 all wall/region wall harmonic 1.0 1.0 1.0
+fix 6 all gravity 2e-4 vector 0 -1 0
+fix 8 all enforce2d
+variable ew equal f_5
+run 20
+#CHECK run20
+#VALUE run20 ew
+run 80
+#CHECK run100
+"""
+
+CASES = {"ice_wall": ICE_WALL, "wall_lj": WALL_LJ, "wall_sphere": WALL_SPHERE, "setforce": SETFORCE, "fix_variables": FIX_VARIABLES,
          "velocity": VELOCITY, "nbond": NBOND, "wall_open": WALL_OPEN, "wall_3d": WALL_3D,
          "group_dynamic": GROUP_DYNAMIC, "group_wrap": GROUP_WRAP}
 
