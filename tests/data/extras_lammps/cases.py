@@ -11,7 +11,7 @@ the markers and compares at each one.
 
 BASE_COLUMNS = ("x", "y", "z", "vx", "vy", "vz", "fx", "fy", "fz")
 #: cases checked before any run, where LAMMPS's forces are not defined yet: no force columns
-BEFORE_RUN = ("velocity",)
+BEFORE_RUN = ("velocity", "taylor_green")
 
 
 def columns(name):
@@ -394,7 +394,32 @@ run 80
 #CHECK run100
 """
 
-CASES = {"ice_wall": ICE_WALL, "wall_lj": WALL_LJ, "wall_sphere": WALL_SPHERE, "setforce": SETFORCE, "fix_variables": FIX_VARIABLES,
+# the Taylor-Green deck's set-up and its velocity line, unchanged but for atom_style atomic (no RHEO)
+TAYLOR_GREEN = """dimension 2
+units lj
+atom_style atomic
+boundary p p p
+comm_modify vel yes
+newton off
+variable n equal 1.0
+variable cut equal 3.0
+region box block 0 40 0 40 -0.01 0.01
+create_box 1 box
+lattice sq ${n}
+create_atoms 1 region box
+displace_atoms all random 0.1 0.1 0 135414 units box
+variable rho0 equal 1.0
+variable mp equal ${rho0}/${n}
+variable cs equal 1.0
+mass * ${mp}
+variable u0 equal 0.05
+variable uy atom  ${u0}*sin(2*PI*x/lx)*cos(2*PI*y/ly)
+variable ux atom -${u0}*sin(2*PI*y/ly)*cos(2*PI*x/ly)
+velocity all set v_ux v_uy 0.0 units box
+#CHECK velocity
+"""
+
+CASES = {"taylor_green": TAYLOR_GREEN, "ice_wall": ICE_WALL, "wall_lj": WALL_LJ, "wall_sphere": WALL_SPHERE, "setforce": SETFORCE, "fix_variables": FIX_VARIABLES,
          "velocity": VELOCITY, "nbond": NBOND, "wall_open": WALL_OPEN, "wall_3d": WALL_3D,
          "group_dynamic": GROUP_DYNAMIC, "group_wrap": GROUP_WRAP}
 
