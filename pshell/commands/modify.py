@@ -5,11 +5,13 @@ import numpy as np
 from ..deck.args import need, to_float, to_int, yes_no
 from ..deck.context import SimContext
 from ..deck.expression import ExpressionError
+from ..deck.variables import evaluate_variable, variable_style
 from ..errors import DeckError, NotImplementedInPshell
 from ..random_park import (GAUSSIAN, LARGEST_SEED, UNIFORM, check_seed, triples_by_coordinate, triples_by_tag,
                            triples_in_sequence)
 from ..state.fields import LAMMPS_NAME, has_rheo, has_thermal
 from ..styles.compute_temp import ComputeTemp, group_temperature
+from ..styles.fix_group import FixGroup, dynamic_fix_id
 from . import command
 from .setup import get_region
 
@@ -52,6 +54,9 @@ def group(deck, args):
         for f in sim.fixes:
             if f.group == gid:
                 raise DeckError(f"cannot delete group {gid}: fix {f.id} uses it")
+        dynamic = sim.fix_by_id(dynamic_fix_id(gid))
+        if dynamic is not None:
+            sim.fixes.remove(dynamic)
         p = sim.particles
         p.mask[:p.nall] &= ~bit
         del groups.bits[gid]
@@ -77,6 +82,9 @@ def group(deck, args):
     elif style in ("union", "subtract", "intersect"):
         need(rest, 1 if style == "union" else 2, f"group ID {style} G1 G2 ...")
         bits = [groups.bit(g) for g in rest]
+        for g in rest:
+            if sim.fix_by_id(dynamic_fix_id(g)) is not None:
+                raise DeckError(f"group {gid} {style}: cannot use the dynamic group {g} (LAMMPS's rule)")
         m = p.mask[:n]
         if style == "union":
             sel = np.zeros(n, dtype=bool)
@@ -96,7 +104,20 @@ def group(deck, args):
             p.mask[:n] &= ~bit
             sim.invalidate(rebuild=True, forces=False)
         return
-    elif style in ("variable", "include", "dynamic", "static"):
+    elif style == "dynamic":
+        _dynamic(deck, gid, rest)
+        return
+    elif style == "static":
+        if rest:
+            raise DeckError(f"group {gid} static takes no arguments")
+        groups.bit(gid)
+        old = sim.fix_by_id(dynamic_fix_id(gid))
+        if old is not None:
+            sim.fixes.remove(old)
+        count = int(sim.par.sum(int(np.count_nonzero(p.mask[:n] & groups.bit(gid)))))
+        deck.out.print(f"{count} atoms in group {gid}")
+        return
+    elif style in ("variable", "include"):
         raise NotImplementedInPshell(f"group {style}")
     else:
         raise DeckError(f"group: unknown style '{style}' (expected region, type, id, empty, union, subtract, "
@@ -108,6 +129,24 @@ def group(deck, args):
         sim.invalidate(rebuild=True, forces=False)    # ghosts carry group bits
     count = int(sim.par.sum(int(np.count_nonzero(p.mask[:n] & bit))))
     deck.out.print(f"{count} atoms in group {gid}")
+
+
+def _dynamic(deck, gid, rest):
+    """``group ID dynamic PARENT [region R] [var V] [every N]``: the fix GROUP_ID (see
+    :mod:`pshell.styles.fix_group`) at the end of the fix list, replacing an earlier one, as LAMMPS."""
+    sim = deck.sim
+    need(rest, 2, f"group {gid} dynamic PARENT keyword value ...")
+    parent = rest[0]
+    if parent == gid:
+        raise DeckError(f"group {gid} dynamic: a dynamic group cannot be its own parent")
+    sim.groups.bit(parent)
+    new = FixGroup(sim, gid, parent, rest[1:])
+    sim.groups.create(gid)
+    old = sim.fix_by_id(new.id)
+    if old is not None:
+        sim.fixes.remove(old)
+    sim.fixes.append(new)      # the run's set-up assigns the group (and recomputes forces if it changed)
+    deck.out.print(f"dynamic group {gid} defined")
 
 
 # ---- set -------------------------------------------------------------------------------------------------------
@@ -370,6 +409,41 @@ def _create(deck, group, sel, pos, o):
         p.v[:n][sel] += vhold[sel]
 
 
+def _set(sim, sel, pos, scale, add):
+    """``velocity GROUP set vx vy vz``, as LAMMPS's Velocity::set: each component a number (times the
+    lattice spacing under ``units lattice``), NULL (left alone) or ``v_name`` of an equal-style
+    (one value) or atom-style (per atom) variable, whose values are never scaled; all variables are
+    evaluated before any velocity changes; ``sum yes`` adds instead of setting.  In 2d, vz must be 0,
+    NULL or absent of variables (LAMMPS's errors).  Collective when a variable needs it."""
+    values = []
+    for d, word in enumerate(pos):
+        if word == "NULL":
+            values.append(None)
+        elif word.startswith("v_"):
+            variable_style(sim, word[2:], ("equal", "atom"), "velocity set")
+            values.append(word[2:])
+        else:
+            values.append(to_float(word, f"velocity component v{'xyz'[d]}") * scale[d])
+    if sim.dimension == 2:
+        if isinstance(values[2], str):
+            raise DeckError("velocity set: cannot set a variable z velocity in a 2d simulation")
+        if values[2] is not None and values[2] != 0.0:
+            raise DeckError(f"velocity set: cannot set a non-zero z velocity ({pos[2]}) in a 2d simulation")
+    ctx = SimContext(sim)
+    for d, val in enumerate(values):
+        if isinstance(val, str):
+            val = evaluate_variable(sim, val, ctx, "velocity set")
+            values[d] = val[sel] if isinstance(val, np.ndarray) else float(val)
+    v = sim.particles.v[:sim.particles.nlocal]
+    for d, val in enumerate(values):
+        if val is None:
+            continue
+        if add:
+            v[sel, d] += val
+        else:
+            v[sel, d] = val
+
+
 @command("velocity")
 def velocity(deck, args):
     need(args, 2, "velocity group style args")
@@ -388,14 +462,7 @@ def velocity(deck, args):
     scale = sim.lattice.spacing() if o["units"] == "lattice" else np.ones(3)
     v = p.v[:n]
     if style == "set":
-        for d in range(3):
-            if pos[d] == "NULL":
-                continue
-            val = to_float(pos[d], "velocity component") * scale[d]
-            if o["sum"]:
-                v[sel, d] += val
-            else:
-                v[sel, d] = val
+        _set(sim, sel, pos, scale, o["sum"])
     elif style == "ramp":
         dims = {"vx": 0, "vy": 1, "vz": 2}
         if pos[0] not in dims or pos[3] not in ("x", "y", "z"):
