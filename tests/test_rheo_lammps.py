@@ -29,6 +29,7 @@ TOL = 1e-12
 CASES = {
     "poiseuille": "in.rheo.poiseuille.short",
     "dam-break": "in.rheo.dam.break.short",
+    "taylor-green": "in.rheo.taylor.green.short",
 }
 
 
