@@ -25,6 +25,7 @@ from ..deck.args import to_float
 from ..deck.context import SimContext
 from ..deck.variables import evaluate_variable, variable_style
 from ..errors import DeckError, NotImplementedInPshell
+from ..kernels import external as kext
 from .base import Fix, register
 
 NVALUES = {"chute": 1, "spherical": 2, "vector": 3}
@@ -88,7 +89,6 @@ class FixGravity(Fix):
         values = [_number(a, f"{style} value") for a in args[2:]]
         self.gstyle, self.magnitude, self.values = style, magnitude, values
         self.names = [v for v in [magnitude] + values if isinstance(v, str)]
-        self.energy = 0.0
         if not self.names:
             self.acceleration = magnitude * unit_vector_checked(sim, style, values)
 
@@ -103,13 +103,18 @@ class FixGravity(Fix):
             current = [now[v] if isinstance(v, str) else v for v in [self.magnitude] + self.values]
             self.acceleration = current[0] * unit_vector_checked(sim, self.gstyle, current[1:], step=sim.step)
         p = sim.particles
+        kext.add_mass_times(p.f, p.mass, p.mask, self.groupbit, p.nlocal, self.acceleration)
+
+    def local_energy(self, sim):
+        """-sum m a.x over the owned group atoms (energy; rank-local), from the positions of the last
+        post_force (positions change only in the next initial_integrate), formed only when asked."""
+        p = sim.particles
         n = p.nlocal
         sel = (p.mask[:n] & self.groupbit) != 0
         m = p.mass[:n][sel]
-        p.f[:n][sel] += m[:, None] * self.acceleration[None, :]
         x = p.x[:n][sel]
         a = self.acceleration
-        self.energy = -float(np.sum(m * (a[0] * x[:, 0] + a[1] * x[:, 1] + a[2] * x[:, 2])))
+        return -float(np.sum(m * (a[0] * x[:, 0] + a[1] * x[:, 1] + a[2] * x[:, 2])))
 
     def extensive_value(self, sim, index):
         """The energy are extensive (thermo divides them by N under ``thermo_modify norm yes``)."""
@@ -118,4 +123,4 @@ class FixGravity(Fix):
     def value(self, sim, index):
         if index is not None:
             raise DeckError(f"f_{self.id} (fix gravity) is a scalar: use it without an index")
-        return float(sim.par.sum(self.energy))
+        return float(sim.par.sum(self.local_energy(sim)))
