@@ -111,3 +111,42 @@ def test_fluid_restart_continues_bitwise(rundir):
     for name in FLUID_FIELDS:
         assert np.array_equal(a[name], b[name]), f"{name} differs after the restart"
     assert not np.array_equal(a["vshift"], 0.0)
+
+
+def test_oxidation_no_shift_on_bonded_atoms_matches_lammps(tmp_path):
+    """The oxidized drop with particle shifting (tests/data/rheo_lammps/in.drop_shift_oxidation)
+    against LAMMPS over 300 steps: rheo/oxidation marks every bonded atom NO_SHIFT (status bit 64) in
+    post_force, so shifting leaves the skin in place.  x, v to 1e-13 absolute (measured 1e-14 at step
+    300; pair order differs, decision P13); the status word identical once LAYER (8) is read as BULK
+    (4): LAMMPS's binary marks LAYER only from the first atom of each half-list pair, so its LAYER set
+    depends on its internal atom order and is a subset of pshell's symmetric one (docs/commands.md);
+    LAYER feeds no force, shift or bond decision."""
+    comm = MPI.COMM_WORLD
+    work = comm.bcast(str(tmp_path) if comm.rank == 0 else None)
+    if comm.rank == 0:
+        shutil.copy(os.path.join(HERE, "in.drop_shift_oxidation"), work)
+    comm.Barrier()
+    cwd = os.getcwd()
+    os.chdir(work)
+    try:
+        Simulation.from_file("in.drop_shift_oxidation", log="none", screen=False).close()
+    finally:
+        os.chdir(cwd)
+    if comm.rank != 0:
+        return
+    ours = read_dump(os.path.join(work, "ns.dump"))
+    ref = read_dump(os.path.join(HERE, "drop_shift_oxidation.lammps.dump"))
+    assert [s for s, _, _ in ours] == [s for s, _, _ in ref] == [0, 100, 200, 300]
+    for (step, cols, a), (_, rcols, b) in zip(ours, ref):
+        assert cols == rcols
+        for name in ("x", "y", "vx", "vy"):
+            k = cols.index(name)
+            err = float(np.max(np.abs(a[:, k] - b[:, k])))
+            assert err < 1e-13, f"step {step}: {name} differs from LAMMPS by {err:.2e}"
+        k = cols.index("c_st")
+        sa, sb = a[:, k].astype(int), b[:, k].astype(int)
+        fold = lambda s: np.where(s & 8, (s & ~8) | 4, s)   # noqa: E731
+        assert np.array_equal(fold(sa), fold(sb)), f"step {step}: status differs beyond the LAYER bit"
+        if step > 0:
+            assert np.count_nonzero(sa & 64) > 0          # bonded atoms are NO_SHIFT
+        assert set(np.flatnonzero(sb & 8)) <= set(np.flatnonzero(sa & 8))

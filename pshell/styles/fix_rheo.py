@@ -28,6 +28,7 @@ from ..kernels import surface as ksurf
 from ..kernels.sph.smoothing import KERNEL_IDS
 from ..state.fields import RHEO_SURFACE, has_rheo
 from ..state.bonds import BOND_DTYPE
+from ..state.status import NO_SHIFT
 from .base import Fix, register
 from .fix_integrate import VerletFix
 
@@ -235,6 +236,7 @@ class FixRheoOxidation(Fix):
             raise DeckError(f"fix rheo/oxidation: rsurf must be > 0, got {self.rsurf:g}")
         self._a = np.zeros(256, dtype=np.int64)
         self._b = np.zeros(256, dtype=np.int64)
+        self._sim = sim
         self.created = 0
         self.rheo = None
         self._members_at_build = -1
@@ -264,6 +266,29 @@ class FixRheoOxidation(Fix):
 
     def neighbor_cutoff(self):
         return self.cut
+
+    def implements(self, hook):
+        """post_force only where a fix rheo shifts particles: it marks bonded atoms NO_SHIFT, which
+        nothing else reads."""
+        if hook == "post_force":
+            rheo = self._sim.fix_by_style("rheo")
+            return bool(rheo) and rheo[0].shift and uses_sph(self._sim)
+        return super().implements(hook)
+
+    def post_force(self, sim):
+        """LAMMPS's FixRHEOOxidation::post_force: every owned atom holding a bond (of any style and
+        type, pending or enabled; newton-off semantics, both ends) gets the temporary NO_SHIFT bit,
+        so the next step's shifting leaves bonded atoms in place.  The ends held by another rank's
+        bonds are folded back with one reverse message."""
+        p, b = sim.particles, sim.bonds
+        held = np.zeros(p.nall)
+        live = b.btype[:b.n] > 0
+        held[b.i1[:b.n][live]] = 1.0
+        i2 = b.i2[:b.n][live]
+        held[i2[i2 >= 0]] = 1.0
+        sim.exchange.reverse(held, "max")
+        st = p.status[:p.nlocal]
+        st[held[:p.nlocal] > 0.0] |= NO_SHIFT
 
     def post_integrate(self, sim):
         """Phase 2: create pending bonds from the previous step's classification (rank-local)."""
