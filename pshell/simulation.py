@@ -114,6 +114,7 @@ class Simulation:
         self.newton_bond = True
         self.special_lj = (0.0, 0.0, 0.0)     # special_bonds weights of 1-2, 1-3, 1-4 pairs (LAMMPS defaults)
         self.special_coul = (0.0, 0.0, 0.0)
+        self.special = None                   # per-entry 1-2 weights (kernels.special), set by a pair style's init
         self.user_grid = None
         # neighbour list (rank-local)
         self.nbr_start = np.zeros(1, dtype=np.int64)
@@ -436,6 +437,8 @@ class Simulation:
                 self.nbr = np.zeros(int(npair * 1.2) + 1024, dtype=np.int32)
             if n2[0] > len(self.nbr2):
                 self.nbr2 = np.zeros(int(n2[0] * 1.2) + 1024, dtype=np.int32)
+        if self.special is not None:
+            self.special.build(self)
 
     def neighbor_pairs(self):
         """(start, nbr) CSR half list of the owned rows (rank-local; see kernels.neighbor)."""
@@ -556,6 +559,7 @@ class Simulation:
         for m in range(1, self.ntypes + 1):
             if not self.type_mass_set[m]:
                 raise DeckError(f"no mass set for atom type {m} (use the mass command)")
+        self.special = None
         if self.pair is not None:
             self.pair.init(self)
         for f in self.fixes:

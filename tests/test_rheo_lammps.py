@@ -30,6 +30,7 @@ CASES = {
     "poiseuille": "in.rheo.poiseuille.short",
     "dam-break": "in.rheo.dam.break.short",
     "taylor-green": "in.rheo.taylor.green.short",
+    "balloon": "in.rheo.balloon.short",
 }
 
 

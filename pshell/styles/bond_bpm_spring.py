@@ -22,6 +22,9 @@ from ..kernels import bpm as kbpm
 from .base import BondStyle, register
 from .broken_records import RecordOptions
 
+# pair styles whose bonded pairs act as LAMMPS's with special lj 0 1 1: zero has no force, rheo/solid
+# skips 1-2 pairs (kernels.special), rheo never excludes them in LAMMPS either (RHEO_SPEC 3.7)
+EXCLUDING_PAIRS = ("zero", "rheo", "rheo/solid")
 FLAGS = ("smooth", "normalize", "break", "overlay/pair", "volume/factor")
 
 
@@ -119,10 +122,16 @@ class BondBpmSpring(BondStyle):
             if self.flags["break"] and coul != (1.0, 1.0, 1.0):
                 raise DeckError(f"bond_style bpm/spring: with overlay/pair no and break yes, special_bonds coul "
                                 f"weights must be 1 1 1 (got {_w(coul)})")
-            if sim.pair is not None and sim.pair.style != "zero":
-                raise NotImplementedInPshell(f"bond_style bpm/spring overlay/pair no with pair_style {sim.pair.style}",
-                                             "pshell does not exclude bonded pairs from pair forces; use "
-                                             "overlay/pair yes or pair_style zero")
+            pairs = [] if sim.pair is None else getattr(sim.pair, "styles", [sim.pair])
+            other = [s.style for s in pairs if s.style not in EXCLUDING_PAIRS]
+            if other:
+                raise NotImplementedInPshell(f"bond_style bpm/spring overlay/pair no with pair_style {other[0]}",
+                                             "that pair style does not read special-bond weights in pshell; "
+                                             "use overlay/pair yes, or pair_style zero, rheo or rheo/solid")
+            if sim.special_coul[0] == 0.0 and sim.particles.has("status"):
+                raise NotImplementedInPshell("special_bonds lj 0 coul 0 with bpm/spring bonds in a RHEO scene",
+                                             "LAMMPS then drops bonded pairs from every neighbour list, "
+                                             "fix rheo's included; pshell keeps them (use coul 1 1 1)")
         if lj[1:] != (1.0, 1.0) or coul[1:] != (1.0, 1.0):
             raise DeckError(f"bond_style bpm/spring: the 1-3 and 1-4 special_bonds weights must be 1.0 (got lj "
                             f"{_w(lj)} coul {_w(coul)})")
@@ -161,7 +170,10 @@ class BondBpmSpring(BondStyle):
         if sim.checks is not None:
             sim.checks.bonds_broken(nbroken)
         if nbroken:
-            self.records.record(sim, self._events[:nbroken].copy(), self._broken_type[:nbroken])
+            idx = self._events[:nbroken].copy()
+            self.records.record(sim, idx, self._broken_type[:nbroken])
+            if sim.special is not None:
+                sim.special.broke(b.tag1[idx], b.tag2[idx])
 
 
 def _w(weights):

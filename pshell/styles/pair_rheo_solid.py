@@ -4,14 +4,17 @@ particles (RHEO_SPEC 3.8, :mod:`pshell.kernels.sph.pair_rheo_solid`).
 Only pairs of two SOLID atoms closer than sigma (length) interact: ``f = k (sigma - r) - gamma (dx.dv)
 (1 - (r^2/sigma^2)^4)/r`` along dx (k force/length, gamma mass/time).  Unset I != J pairs mix: k and
 gamma geometrically, sigma arithmetically.  No energy.  ``single()`` equals the force kernel (P6).
-LAMMPS skips bonded pairs whose special lj weight is 0 (decision P14); pshell has no special lists
-yet, so a scene with a bond style other than rheo/shell is refused until they exist.
+Pairs bonded by a bond of a type that enters special lists (any bond style but rheo/shell) are
+weighted by the 1-2 ``special_bonds lj`` weight (decision P14; with bpm/spring bonds it is 0, so they
+are skipped), through the per-entry weights of :class:`pshell.kernels.special.SpecialWeights`: a
+broken bond's pair interacts again from the next force call on, as in LAMMPS.  A scene without such
+bonds, or with a 1-2 weight of 1, builds no weights.
 """
 
 import numpy as np
 
 from ..deck.args import bounds, positive, to_float
-from ..errors import DeckError, NotImplementedInPshell
+from ..errors import DeckError
 from .base import register
 from .pair import Pair
 from .pair_rheo import GhostRows
@@ -57,10 +60,10 @@ class PairRheoSolid(Pair):
             raise DeckError("pair rheo/solid needs atom_style rheo, rheo/thermal or a hybrid with one of them")
         if not sim.comm_vel:
             raise DeckError("pair rheo/solid needs ghost velocities: use comm_modify vel yes")
-        bond = sim.bond_style
-        if bond is not None and bond.style != "rheo/shell":
-            raise NotImplementedInPshell(f"pair rheo/solid with bond_style {bond.style}",
-                                         "its special-bond exclusions (decision P14) are not implemented yet")
+        from ..kernels import special
+        types = special.special_bond_types(sim)
+        if types.any() and sim.special_lj[0] != 1.0:
+            sim.special = special.SpecialWeights(types, sim.special_lj[0])
         try:
             self.tables = ksolid.tables({k: tuple(v) for k, v in self.coeffs.items()}, sim.ntypes)
         except KeyError as e:
@@ -76,9 +79,13 @@ class PairRheoSolid(Pair):
         k, cutsq, cut, gamma = self.tables
         vir = self._vir
         vir[:] = 0.0
+        w, w2 = _EMPTY, _EMPTY
+        if sim.special is not None:
+            sim.special.sync(sim)
+            w, w2 = sim.special.half, sim.special.complement
         keep = GhostRows(p, ("f",))
         ksolid.compute(x=p.x, v=p.v, atype=p.type, status=p.status, nlocal=p.nlocal, start=start, nbr=nbr,
-                       start2=start2, nbr2=nbr2, special_lj=_EMPTY, special_lj2=_EMPTY, ntypes=sim.ntypes, k=k,
+                       start2=start2, nbr2=nbr2, special_lj=w, special_lj2=w2, ntypes=sim.ntypes, k=k,
                        cutsq=cutsq, cut=cut, gamma=gamma, f=p.f, virial=vir)
         keep.restore()
         sim.tally[1:7] += vir
