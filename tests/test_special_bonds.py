@@ -17,7 +17,7 @@ import pytest
 from mpi4py import MPI
 
 from pshell import Simulation
-from pshell.errors import DeckError, NotImplementedInPshell
+from pshell.errors import NotImplementedInPshell
 from pshell.io.dumpfile import read_dump
 from pshell.kernels import special
 
@@ -25,10 +25,12 @@ HERE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "special
 BREAK_STEP = 16      # the step whose force call breaks bond 2-3 in the LAMMPS reference
 
 
-def test_broken_bond_pair_interacts_from_the_next_force_call_as_lammps(tmp_path):
+def test_broken_bond_pair_interacts_from_the_next_force_call_as_lammps(tmp_path, monkeypatch):
     """The deck unchanged (its run 40 and per-step dump), at any rank count: the dump equals LAMMPS's."""
     comm = MPI.COMM_WORLD
-    out = comm.bcast(str(tmp_path / "dump.special") if comm.rank == 0 else None)
+    shared = comm.bcast(str(tmp_path) if comm.rank == 0 else None)
+    monkeypatch.chdir(shared)                  # the broken-bond log is written in the working directory
+    out = os.path.join(shared, "dump.special")
     with open(os.path.join(HERE, "in.special_break")) as fh:
         # processors * 1 1: at 2 ranks the slabs meet at x = 1, so bond 2-3 and its pair cross ranks
         # (rank 1 learns the bond from rank 0 at the list build and its break at the next force call)
@@ -121,7 +123,8 @@ fix 1 all nve
 """
 
 
-def test_a_shell_bond_scene_builds_no_weights_and_its_bonded_pair_interacts():
+def test_a_shell_bond_scene_builds_no_weights_and_its_bonded_pair_interacts(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
     sim = Simulation.from_text(SHELL_DECK.format(bonds="bond_style rheo/shell t/form 1.0\nbond_coeff 1 1.0 1.0 0.1"
                                                  "\ncreate_bonds single/bond 1 1 2"), log="none", screen=False)
     sim.run(0)
@@ -134,7 +137,8 @@ def test_a_shell_bond_scene_builds_no_weights_and_its_bonded_pair_interacts():
         assert abs(f[0, 0] + 0.1) < 1e-15
 
 
-def test_bpm_scene_with_unit_weight_builds_no_weights():
+def test_bpm_scene_with_unit_weight_builds_no_weights(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
     text = SHELL_DECK.format(bonds="special_bonds lj/coul 1 1 1\nbond_style bpm/spring overlay/pair yes\n"
                                    "bond_coeff 1 1.0 0.5 0.0\ncreate_bonds single/bond 1 1 2")
     sim = Simulation.from_text(text, log="none", screen=False)
@@ -147,7 +151,8 @@ def test_bpm_scene_with_unit_weight_builds_no_weights():
         assert abs(f[0, 0] + 0.1) < 1e-15
 
 
-def test_overlay_pair_no_refuses_a_pair_style_without_weights():
+def test_overlay_pair_no_refuses_a_pair_style_without_weights(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
     text = SHELL_DECK.format(bonds="special_bonds lj 0 1 1 coul 1 1 1\nbond_style bpm/spring\n"
                                    "bond_coeff 1 1.0 0.5 0.0\ncreate_bonds single/bond 1 1 2")
     text = text.replace("pair_style rheo/solid\npair_coeff * * 1.0 1.0 0.5", "pair_style lj/cut 1.0\npair_coeff * * 1.0 1.0")
@@ -155,7 +160,8 @@ def test_overlay_pair_no_refuses_a_pair_style_without_weights():
         Simulation.from_text(text, log="none", screen=False).run(0)
 
 
-def test_overlay_pair_no_with_rheo_solid_skips_the_bonded_pair():
+def test_overlay_pair_no_with_rheo_solid_skips_the_bonded_pair(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
     text = SHELL_DECK.format(bonds="special_bonds lj 0 1 1 coul 1 1 1\nbond_style bpm/spring\n"
                                    "bond_coeff 1 1.0 0.5 0.0\ncreate_bonds single/bond 1 1 2")
     sim = Simulation.from_text(text, log="none", screen=False)
@@ -165,7 +171,8 @@ def test_overlay_pair_no_with_rheo_solid_skips_the_bonded_pair():
         assert np.all(f == 0.0)          # bond unstretched (r0 = r) and the pair weighted 0
 
 
-def test_lj_and_coul_zero_with_bpm_bonds_in_a_rheo_scene_is_refused():
+def test_lj_and_coul_zero_with_bpm_bonds_in_a_rheo_scene_is_refused(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
     text = SHELL_DECK.format(bonds="special_bonds lj/coul 0 1 1\nbond_style bpm/spring break no smooth no\n"
                                    "bond_coeff 1 1.0 0.5 0.0\ncreate_bonds single/bond 1 1 2")
     with pytest.raises(NotImplementedInPshell, match="coul 0"):
