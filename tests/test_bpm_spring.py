@@ -256,7 +256,7 @@ INIT_ERRORS = [   # LAMMPS's init checks of BondBPM / BondBPMSpring
     (dict(special="special_bonds lj/coul 1 0.5 1"), "overlay/pair yes", "every special_bonds weight"),
     (dict(comm=""), "", "comm_modify vel yes"),
     (dict(special="special_bonds fene"), "", "coul weights must be 1 1 1"),      # fene: lj 0 1 1, coul 0 1 1
-    (dict(pair="lj/cut 1.5", pc=" 1 1"), "", "does not exclude bonded pairs"),
+    (dict(pair="lj/cut 1.5", pc=" 1 1"), "", "does not read special-bond weights"),
 ]
 
 
