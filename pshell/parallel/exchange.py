@@ -410,7 +410,9 @@ class Exchange:
             if arr.dtype != np.float64:
                 raise TypeError(f"reverse communication of {arr.dtype} is not supported (float64 only)")
         views = [_rows(arr) for arr in arrs]
-        offsets = np.concatenate(([0], np.cumsum([a.shape[1] for a in views]))).tolist()
+        offsets = [0]
+        for a in views:
+            offsets.append(offsets[-1] + a.shape[1])
         k = offsets[-1]
         fold = OPS[op]
         if len(views) == 1:
@@ -418,10 +420,16 @@ class Exchange:
 
             def pack(s, buf):
                 buf[:] = a[s.first:s.first + s.nrecv]
-        else:
-            def pack(s, buf):
-                for a, c0, c1 in zip(views, offsets, offsets[1:]):
-                    buf[:, c0:c1] = a[s.first:s.first + s.nrecv]
+
+            def scatter(s, buf):
+                kcomm.scatter_rows(a, s.sendlist, buf, 0, fold)
+
+            self._reverse(k, pack, scatter, lambda run: run.reverse(arrs[0], op))
+            return
+
+        def pack(s, buf):
+            for a, c0, c1 in zip(views, offsets, offsets[1:]):
+                buf[:, c0:c1] = a[s.first:s.first + s.nrecv]
 
         def scatter(s, buf):
             for a, c0 in zip(views, offsets):
