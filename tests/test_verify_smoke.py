@@ -10,7 +10,7 @@ import math
 import pytest
 
 from conftest import serial_only
-from pshell.verify import common, convergence, reference, report, stability
+from pshell.verify import common, convergence, fluid, reference, report, stability
 
 
 @pytest.mark.parametrize("gamma", [0.0, 0.2, 2.0, 10.0])
@@ -84,3 +84,49 @@ def test_worker_launch():
                                     kwargs=dict(dt=0.05, ec=ec, gamma=gamma, v1=v1, v2=v2, T=1.0))], 2, timeout=120)
     assert res[0]["error"] is None and res[0]["nprocs"] == 2
     assert res[0]["result"]["steps"] == 21 and res[0]["wall"] > 0
+
+
+def test_poiseuille_start_up_solution():
+    """The series is the start-up from rest: zero at t = 0 (200 terms leave ~4e-8 of u_max, bound 1e-6)
+    and the parabola f/(2 nu) (a^2 - y^2) as t -> inf; it solves u_t = nu u_yy + f (finite differences,
+    step 1e-3 in y and t: truncation ~1e-6 of the terms, bound 1e-4 of f)."""
+    f, nu, a = 1e-4, 0.1, 7.5
+    umax = f * a * a / (2 * nu)
+    y = [-7.5, -3.0, 0.0, 2.0, 7.5]
+    assert max(abs(u) for u in fluid.poiseuille_exact(y, 0.0, f, nu, a)) < 1e-6 * umax
+    assert fluid.poiseuille_exact(0.0, math.inf, f, nu, a) == pytest.approx(umax, rel=1e-15)
+    y0, t0, h = 2.0, 50.0, 1e-3
+    u_t = (fluid.poiseuille_exact(y0, t0 + h, f, nu, a) - fluid.poiseuille_exact(y0, t0 - h, f, nu, a)) / (2 * h)
+    u_yy = (fluid.poiseuille_exact(y0 + h, t0, f, nu, a) - 2 * fluid.poiseuille_exact(y0, t0, f, nu, a)
+            + fluid.poiseuille_exact(y0 - h, t0, f, nu, a)) / h ** 2
+    assert abs(u_t - nu * u_yy - f) < 1e-4 * f
+
+
+def test_fluid_quick_path(rundir):
+    """Short runs of the fluid checks.  Momentum: ``conservative yes`` pairs are equal and opposite, so the
+    drift is summation round-off (~1e-17 of sum m|v| measured; bound 1e-13), while the default single-volume
+    law drifts (2.1e-4 measured after 40 steps; bound 1e-6, far above round-off).  Poiseuille: after 100
+    steps the profile follows the start-up solution (0.4% of u_max measured; bound 2%), far from the steady
+    parabola (96%).  Hydrostatic column: the preset densities give p = rho0 g (h - y) at step 0 up to
+    round-off (3e-15 of the floor pressure; bound 1e-12)."""
+    assert fluid.momentum(True, nsteps=40, every=20)["rel_drift"] < 1e-13
+    assert fluid.momentum(False, nsteps=40, every=20)["rel_drift"] > 1e-6
+    p = fluid.poiseuille(nsteps=100, every=100)
+    assert p["samples"][0]["err_transient"] < 0.02 and p["samples"][0]["err_steady"] > 0.5
+    h = fluid.hydrostatic(nsteps=10, every=10)
+    assert h["samples"][0]["err"] < 1e-12 and h["natoms"] == 12 * 27
+
+
+@serial_only()
+def test_fluid_section_and_plot(rundir, tmp_path):
+    """The fluid section and its plot from short runs (ranks: both decks 2 steps at 1 and 2 ranks, which
+    agree to round-off: bound 1e-12)."""
+    fl = dict(poiseuille=fluid.poiseuille(nsteps=200, every=100), hydrostatic=fluid.hydrostatic(nsteps=20, every=10),
+              momentum={c: fluid.momentum(*fluid.MOMENTUM_CASES[c], nsteps=20, every=10) for c in fluid.MOMENTUM_CASES},
+              ranks=fluid.rank_collect(log=lambda msg: None, counts=(1, 2), nsteps=2))
+    for d in fl["ranks"].values():
+        assert d["rows"][2]["ids"] and max(d["rows"][2][k] for k in ("max_dx", "max_dv", "max_drho")) < 1e-12
+    text = fluid.section(fl) + fluid.summary_line(fl)
+    assert "## 7. The RHEO fluid" in text and "| `dam-break` (3046 atoms) | 1 |" in text
+    fluid.plot(fl, str(tmp_path / "fluid.png"))
+    assert (tmp_path / "fluid.png").stat().st_size > 10000

@@ -20,46 +20,51 @@ def main(argv=None):
     t_start = time.perf_counter()
     warnings.filterwarnings("ignore", category=RuntimeWarning)
 
-    from . import common, convergence, extremes, lammps_compare, ranks, report, stability
+    from . import common, convergence, extremes, fluid, lammps_compare, ranks, report, stability
     common.load_kernels()
 
     def log(msg):
         print(f"[{time.perf_counter() - t_start:6.1f} s] {msg}", flush=True)
 
-    log("1/6 convergence (1 and 2 ranks)")
+    log("1/7 convergence (1 and 2 ranks)")
     conv = convergence.collect(ranks=(1, 2), log=log)
-    log("2/6 stability map")
+    log("2/7 stability map")
     with common.scratch(prefix="pshell-verify-stability-"):
         stab = stability.collect(log=log)
-    log("3/6 extreme cases")
+    log("3/7 extreme cases")
     ext = extremes.collect(log=log)
     ext_rows = extremes.describe(ext)
-    log("4/6 LAMMPS comparison")
+    log("4/7 LAMMPS comparison")
     lam = lammps_compare.collect(log=log)
     lmp_rows = lammps_compare.read_lammps_events()
     repro = max((float(r["repro_max_diff"]) for r in lmp_rows.values()), default=float("nan"))
-    log("5/6 rank-count agreement and --check")
+    log("5/7 rank-count agreement and --check")
     rk = ranks.collect(log=log)
     chk = ranks.check_collect(log=log)
 
-    log("6/6 plots and page")
+    log("6/7 the RHEO fluid")
+    fl = fluid.collect(log=log)
+
+    log("7/7 plots and page")
     figdir = os.path.join(args.out, "verification")
     os.makedirs(figdir, exist_ok=True)
     report.plot_convergence(conv, os.path.join(figdir, "convergence.png"))
     report.plot_convergence_dt(conv, os.path.join(figdir, "convergence_dt.png"))
     report.plot_stability(stab, os.path.join(figdir, "stability.png"))
+    fluid.plot(fl, os.path.join(figdir, "fluid.png"))
     if args.data:
         import pickle
         with open(args.data, "wb") as fh:
-            pickle.dump(dict(conv=conv, stab=stab, ext=ext, lam=lam, rk=rk, chk=chk), fh)
+            pickle.dump(dict(conv=conv, stab=stab, ext=ext, lam=lam, rk=rk, chk=chk, fl=fl), fh)
     m = report.machine()
     body = "\n\n".join([
-        report.summary(conv, stab, lam, rk, ext),
+        report.summary(conv, stab, lam, rk, ext) + fluid.summary_line(fl),
         report.section_convergence(conv),
         report.section_stability(stab),
         report.section_extremes(ext_rows),
         report.section_lammps(lam, common.fmt(repro)),
         report.section_ranks(rk, chk),
+        fluid.section(fl),
         report.findings(ext),
     ])
     total = time.perf_counter() - t_start

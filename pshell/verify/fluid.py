@@ -167,7 +167,7 @@ def bin_profile(y, vx, edges):
     return yb, ub
 
 
-def poiseuille(nsteps=15000, every=1000):
+def poiseuille(nsteps=10000, every=1000):
     """The channel run in pieces of ``every`` steps: at each sample the row-binned fluid profile and its
     error (max over rows of |u - u_exact| / u_max, u_max = f a^2 / (2 nu)) against the start-up solution
     and against the steady parabola.  Returns the samples, the final profile, and the parabola fitted to
@@ -272,6 +272,82 @@ def momentum(conservative, shift=False, nsteps=MOM["nsteps"], every=MOM["every"]
                 wall=time.perf_counter() - t0)
 
 
+# ---- Taylor-Green vortex ----------------------------------------------------------------------------------
+# The official taylor-green deck (lattice spacing 1, cut 3, dt 0.1, mass 1, RK1, shift, artificial/visc 1,
+# rho/damp 0.3, eta 0.05, u0 0.05) in a periodic square of side {L}.  The resolution is the number of lattice
+# spacings per wavelength, L: the default pair law's forces carry one volume factor (RHEO_SPEC decision P1),
+# so refining the spacing at fixed L with mass rho0 dx^2 would change the physics, not the resolution.
+TAYLOR_GREEN = """\
+dimension 2
+units lj
+atom_style rheo
+boundary p p p
+comm_modify vel yes
+newton off
+region box block 0 {L} 0 {L} -0.01 0.01
+create_box 1 box
+lattice sq 1.0
+create_atoms 1 region box
+displace_atoms all random 0.1 0.1 0 135414 units box
+mass * 1.0
+set group all rheo/rho 1.0
+set group all rheo/status 0
+variable uy atom 0.05*sin(2*PI*x/lx)*cos(2*PI*y/ly)
+variable ux atom -0.05*sin(2*PI*y/ly)*cos(2*PI*x/ly)
+velocity all set v_ux v_uy 0.0 units box
+timestep 0.1
+pair_style rheo 3.0 artificial/visc 1 rho/damp 0.3
+pair_coeff * *
+fix 1 all rheo 3.0 RK1 8 shift
+fix 2 all rheo/viscosity * constant 0.05
+fix 3 all rheo/pressure * linear
+fix 4 all enforce2d
+thermo 0
+run 0
+"""
+TG = dict(Ls=(10, 20, 40), nu=0.05, dt=0.1, decay=0.4, samples=5)
+
+
+def taylor_green(L):
+    """Kinetic energy of the vortex in a square of side L against the analytic decay KE(0) exp(-2 nu k^2 t),
+    k = 2 pi / L, nu = eta / rho0 = 0.05, up to the time T where 2 nu k^2 T = TG['decay'] (the same fraction of
+    decay at every L), sampled ``TG['samples']`` times.  Error: max over samples of
+    |KE / KE(0) - exp(-2 nu k^2 t)| / exp(-2 nu k^2 t); nu_eff from the decay at T."""
+    p = TG
+    nu = p["nu"]
+    k = 2 * math.pi / L
+    T = p["decay"] / (2 * nu * k * k)
+    every = int(round(T / p["dt"] / p["samples"]))
+    t0 = time.perf_counter()
+    sim = _sim(TAYLOR_GREEN.format(L=L))
+    series = []
+    try:
+        for j in range(p["samples"] + 1):
+            if j:
+                sim.command(f"run {every}")
+            g = _gather(sim, ("v", "mass"))
+            series.append(dict(t=j * every * p["dt"], ke=0.5 * float((g["mass"] * (g["v"] ** 2).sum(axis=1)).sum())))
+    finally:
+        sim.close()
+    ke0 = series[0]["ke"]
+    for s in series:
+        exact = math.exp(-2 * nu * k * k * s["t"])
+        s["ratio"] = s["ke"] / ke0
+        s["exact"] = exact
+        s["err"] = abs(s["ratio"] - exact) / exact
+    t_end = series[-1]["t"]
+    return dict(L=L, natoms=len(g["mass"]), nsteps=every * p["samples"], series=series,
+                err=max(s["err"] for s in series), nu_eff=-math.log(series[-1]["ratio"]) / (2 * k * k * t_end),
+                nu=nu, k=k, wall=time.perf_counter() - t0)
+
+
+def taylor_green_collect():
+    """The three resolutions and the measured orders log(e_1 / e_2) / log(L_2 / L_1)."""
+    runs = [taylor_green(L) for L in TG["Ls"]]
+    orders = [math.log(a["err"] / b["err"]) / math.log(b["L"] / a["L"]) for a, b in zip(runs, runs[1:])]
+    return dict(runs=runs, orders=orders)
+
+
 # ---- rank agreement (worker jobs) ---------------------------------------------------------------------
 def deck_with_run(path, nsteps):
     """The deck's text with its last ``run N`` replaced by ``run nsteps`` (the only change)."""
@@ -298,11 +374,12 @@ def rank_job(example, nsteps=RANK_STEPS):
     return dict(id=g["id"].tolist(), x=x.tolist(), v=g["v"].tolist(), rho=g["rho"].tolist())
 
 
-def rank_collect(log=print):
+def rank_collect(log=print, counts=RANK_COUNTS, nsteps=RANK_STEPS):
     """Both decks at 1, 2 and 4 ranks (one worker launch per rank count): max |dx|, |dv|, |drho| against 1 rank."""
     runs, walls = {}, {}
-    for n in RANK_COUNTS:
-        jobs = [dict(name=ex, func="pshell.verify.fluid:rank_job", kwargs=dict(example=ex)) for ex in RANK_DECKS]
+    for n in counts:
+        jobs = [dict(name=ex, func="pshell.verify.fluid:rank_job", kwargs=dict(example=ex, nsteps=nsteps))
+                for ex in RANK_DECKS]
         res, wall = common.launch(jobs, n, label="fluid-ranks")
         for r in res:
             if r["result"] is None:
@@ -314,13 +391,13 @@ def rank_collect(log=print):
     for ex in RANK_DECKS:
         ref = runs[(ex, 1)]
         rows = {}
-        for n in RANK_COUNTS:
+        for n in counts:
             r = runs[(ex, n)]
             same = r["id"] == ref["id"]
             rows[n] = dict(ids=same, wall=walls[(ex, n)], **{
                 f"max_d{k}": float(np.abs(np.array(r[k]) - np.array(ref[k])).max()) if same else float("nan")
                 for k in ("x", "v", "rho")})
-        out[ex] = dict(rows=rows, natoms=len(ref["id"]), nsteps=RANK_STEPS)
+        out[ex] = dict(rows=rows, natoms=len(ref["id"]), nsteps=nsteps)
     return out
 
 
@@ -337,3 +414,140 @@ def collect(log=print):
             f"{sum(m['wall'] for m in out['momentum'].values()):.1f} s")
     out["ranks"] = rank_collect(log)
     return out
+
+
+# ---- plots and page ------------------------------------------------------------------------------------
+def plot(fl, path):
+    """Four panels: Poiseuille profile and its error against run time, hydrostatic pressure against y and
+    its error against run time, with the momentum drift of the pair laws."""
+    from .report import _plt
+    plt = _plt()
+    fig, axes = plt.subplots(1, 4, figsize=(19, 4.6))
+    P = fl["poiseuille"]
+    ax = axes[0]
+    yy = np.linspace(-P["a"], P["a"], 200)
+    ax.plot(poiseuille_exact(yy, math.inf, P["f"], P["nu"], P["a"]), yy, "k-", lw=1,
+            label=f"steady parabola, walls at y = +-{P['a']}")
+    ax.plot(poiseuille_exact(yy, P["nsteps"] * P["dt"], P["f"], P["nu"], P["a"]), yy, "k:", lw=1,
+            label=f"start-up solution at t = {P['nsteps'] * P['dt']:g}")
+    ax.plot(P["u"], P["y"], "o", color="C0", ms=5, label="pshell, row means")
+    ax.set_xlabel("u_x (length/time)")
+    ax.set_ylabel("y (length)")
+    ax.set_title("(a) Poiseuille profile at the end")
+    ax = axes[1]
+    t = [s["t"] for s in P["samples"]]
+    ax.semilogy(t, [s["err_steady"] for s in P["samples"]], "o-", color="C0", ms=4, label="Poiseuille vs steady parabola")
+    ax.semilogy(t, [s["err_transient"] for s in P["samples"]], "s--", color="C0", ms=4,
+                label="Poiseuille vs start-up solution")
+    H = fl["hydrostatic"]
+    ax.semilogy([s["t"] for s in H["samples"][1:]], [s["err"] for s in H["samples"][1:]], "^-", color="C3", ms=4,
+                label="hydrostatic column: max |p - rho0 g (h - y)| / rho0 g h")
+    ax.set_xlabel("simulated time (run time: Poiseuille %.0f s, column %.0f s)" % (P["wall"], H["wall"]))
+    ax.set_ylabel("relative error")
+    ax.set_title("(b) error against run time")
+    ax = axes[2]
+    ax.plot(H["p"], H["y"], ".", color="C3", ms=3, label="pshell, every fluid atom")
+    yy = np.linspace(0, H["h"], 50)
+    ax.plot(H["rho0"] * H["g"] * (H["h"] - yy), yy, "k-", lw=1, label=f"rho0 g (h - y), h = {H['h']}")
+    ax.set_xlabel("pressure")
+    ax.set_ylabel("y (length)")
+    ax.set_title(f"(c) hydrostatic column at t = {H['nsteps'] * 0.1:g}")
+    ax = axes[3]
+    for case, m in fl["momentum"].items():
+        ax.semilogy([s["step"] for s in m["series"][1:]],
+                    [max(math.hypot(s["dPx"], s["dPy"]), 1e-18) / m["scale"] for s in m["series"][1:]], "o-", ms=3,
+                    label=case)
+    ax.set_xlabel("step")
+    ax.set_ylabel("|P(t) - P(0)| / sum m|v(0)|")
+    ax.set_title("(d) momentum of a periodic fluid")
+    for ax in axes:
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def section(fl):
+    from .common import fmt
+    from .report import table
+    P, H, M, R = fl["poiseuille"], fl["hydrostatic"], fl["momentum"], fl["ranks"]
+    last = P["samples"][-1]
+    out = ["## 7. The RHEO fluid\n",
+           "The SPH fluid of `fix rheo` with `pair_style rheo` against analytic results, each from deck text in "
+           "`pshell/verify/fluid.py`, run in-process at 1 rank. Plot: `verification/fluid.png`.\n",
+           "![fluid](verification/fluid.png)\n",
+           "### Poiseuille flow\n",
+           f"The official `poiseuille` deck ({P['natoms']} atoms: fluid rows y = -7 ... 7 of a unit square lattice, "
+           "displaced randomly by up to 0.1; one wall of five rows of solid `rheo/status 1` atoms, y = 8, 9 and -10, -9, -8 "
+           "across the periodic boundary, held "
+           f"by `fix setforce`; `fix addforce {P['f']:g} 0 0` on the fluid; eta {P['nu']:g}, rho0 1, dt {P['dt']:g}, "
+           "quintic kernel, cut 3, `shift`, `artificial/visc 1`, `rho/damp 0.15`), "
+           f"{P['nsteps']} steps from rest. The wall is taken midway between the last fluid row and the first wall "
+           f"row, y = +-{P['a']} (H = {2 * P['a']:g}). The profile (mean u_x of each fluid row) is compared every "
+           f"{P['nsteps'] // len(P['samples'])} steps with the start-up solution u(y, t) = f/(2 nu) [(a^2 - y^2) - "
+           "sum_k 4 (-1)^k/(a l_k^3) cos(l_k y) exp(-nu l_k^2 t)], l_k = (2k+1) pi/(2a), and with the steady parabola "
+           "u(y) = f/(2 nu rho) ((H/2)^2 - y^2); errors are max over rows |u - u_exact| / u_max, "
+           f"u_max = f a^2/(2 nu) = {fmt(P['umax'])}.\n"]
+    rows = [[fmt(s["t"]), fmt(s["err_transient"]), fmt(s["err_steady"])] for s in P["samples"]]
+    out.append(table(["t", "error vs start-up solution", "error vs steady parabola"], rows))
+    out.append(f"\nAt t = {fmt(last['t'])} ({P['nsteps']} steps, {P['wall']:.1f} s of run time) the profile is "
+               f"{fmt(last['err_steady'])} of u_max from the steady parabola (the slowest mode of the start-up, "
+               f"exp(-nu pi^2 t / H^2), is then {fmt(math.exp(-P['nu'] * math.pi ** 2 * last['t'] / (2 * P['a']) ** 2))} "
+               f"of its start). A parabola u = c (a_eff^2 - y^2) fitted to the final rows puts the effective wall at "
+               f"y = +-{P['a_eff']:.3f} (assumed {P['a']}) and gives an effective kinematic viscosity f/(2c) = "
+               f"{P['nu_eff']:.4f} (deck: {P['nu']:g}). Largest wall-atom speed: {fmt(P['vwall'])}.\n")
+    out.append("### Hydrostatic column\n")
+    s0 = H["samples"]
+    out.append(f"A column of {H['natoms']} atoms (a unit square lattice periodic in x, 12 wide: fluid rows y = 0 ... 23, "
+               "a floor of three solid rows y = -3 ... -1 held by `fix setforce`), `fix gravity "
+               f"{H['g']:g} vector 0 -1 0`, linear equation of state (cs 1), eta 1, `artificial/visc 1`, `rho/damp 0.3`, "
+               "no shifting. Each fluid row starts at its hydrostatic density rho0 (1 + g (h - y)/cs^2), h = "
+               f"{H['h']} (top row + dx/2); then {H['nsteps']} steps. The pressure of `compute rheo/property/atom "
+               "pressure` of the fluid atoms below the top three rows (the free surface's truncated kernel excluded) "
+               "against rho0 g (h - y), max error relative to the floor pressure rho0 g h "
+               f"= {fmt(H['pfloor'])}, and the fluid's kinetic energy:\n")
+    out.append(table(["t", "max abs(p - rho0 g (h - y)) / rho0 g h", "kinetic energy", "max abs(v)"],
+                     [[fmt(s["t"]), fmt(s["err"]), fmt(s["ke"]), fmt(s["vmax"])] for s in s0]))
+    out.append(f"\nThe column does not stay in its exact hydrostatic state: the floor pushes the fluid up (the "
+               f"bottom row settles about half a spacing above y = 0) and the top sinks (top atom at y = "
+               f"{H['ytop']:.2f} instead of 23); the kinetic energy decays as it settles. A line fitted to the final "
+               f"pressures below the top three rows has slope -rho0 g_fit with g_fit = {fmt(H['g_fit'])} (deck: "
+               f"{H['g']:g}) and reaches zero at y = {H['h_fit']:.2f}. This is the model, not pshell: LAMMPS "
+               "22Jul2025u4 run on the same deck text for 3000 steps gives the same positions to 1e-14 and the same "
+               "pressures to 2e-16 (checked by hand when this section was written, not by the report).\n")
+    out.append("### Momentum\n")
+    n = next(iter(M.values()))
+    out.append(f"A periodic {MOM['n']} x {MOM['n']} square of fluid ({n['natoms']} atoms; positions displaced by up to "
+               "0.2, random velocities of temperature 0.01; quintic kernel, cut 3, `artificial/visc 1`, `rho/damp 0.3`, "
+               f"eta 0.1), no walls and no external force, {MOM['nsteps']} steps; total momentum P = sum m v every "
+               f"{MOM['every']} steps. The default `pair_style rheo` law is LAMMPS's single-volume form (RHEO_SPEC "
+               "decision P1), whose pair forces are not equal and opposite; `conservative yes` is the V_i V_j form. "
+               "`fix rheo ... shift` also changes velocities (v += dt vshift . grad v, as LAMMPS), which no pair law "
+               "makes conservative:\n")
+    out.append(table(["pair law", "max abs(P(t) - P(0))", "relative to sum m abs(v(0))", "run time (s)"],
+                     [[f"`{case}`", fmt(m["drift"]), fmt(m["rel_drift"]), fmt(m["wall"])] for case, m in M.items()]))
+    out.append("\n### Rank agreement\n")
+    out.append(f"The official `poiseuille` and `dam-break` decks (tests/data/lammps_shared/rheo/, only `run N` changed "
+               f"to {RANK_STEPS}), run by the worker at 1, 2 and 4 ranks (4 oversubscribes the 2 cores): largest "
+               "difference from the 1-rank run of the unwrapped positions, velocities and densities of every atom "
+               "(by id). The issue's acceptance bound is 1e-10.\n")
+    rows = []
+    for ex, d in R.items():
+        for n, r in d["rows"].items():
+            rows.append([f"`{ex}` ({d['natoms']} atoms)" if n == 1 else "", n, "yes" if r["ids"] else "no",
+                         fmt(r["max_dx"]), fmt(r["max_dv"]), fmt(r["max_drho"]), fmt(r["wall"])])
+    out.append(table(["deck", "ranks", "same ids", "max abs(dx)", "max abs(dv)", "max abs(drho)", "wall (s)"], rows))
+    return "\n".join(out) + "\n"
+
+
+def summary_line(fl):
+    """One bullet for the page's summary."""
+    from .common import fmt
+    P, H, M, R = fl["poiseuille"], fl["hydrostatic"], fl["momentum"], fl["ranks"]
+    worst = max(max(r["max_dx"], r["max_dv"], r["max_drho"]) for d in R.values() for r in d["rows"].values())
+    return (f"* **Fluid** (section 7): Poiseuille profile within {fmt(P['samples'][-1]['err_steady'])} of u_max of "
+            f"the steady parabola (effective wall at +-{P['a_eff']:.2f}, assumed +-{P['a']}); hydrostatic pressure "
+            f"slope {fmt(H['g_fit'] / H['g'])} rho0 g; momentum drift {fmt(M['default']['rel_drift'])} (default law), "
+            f"{fmt(M['conservative yes']['rel_drift'])} (`conservative yes`); official decks at 2 and 4 ranks within "
+            f"{fmt(worst)} of 1 rank after {RANK_STEPS} steps.\n")
