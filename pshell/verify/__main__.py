@@ -52,6 +52,7 @@ def main(argv=None):
     report.plot_convergence_dt(conv, os.path.join(figdir, "convergence_dt.png"))
     report.plot_stability(stab, os.path.join(figdir, "stability.png"))
     fluid.plot(fl, os.path.join(figdir, "fluid.png"))
+    fluid.plot_taylor_green(fl["taylor_green"], os.path.join(figdir, "fluid_taylor_green.png"))
     if args.data:
         import pickle
         with open(args.data, "wb") as fh:

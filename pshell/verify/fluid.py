@@ -305,21 +305,23 @@ fix 4 all enforce2d
 thermo 0
 run 0
 """
-TG = dict(Ls=(10, 20, 40), nu=0.05, dt=0.1, decay=0.4, samples=5)
+TG = dict(Ls=(10, 20, 40), nu=0.05, dt=0.1, decay=0.2, samples=5)
 
 
-def taylor_green(L):
+def taylor_green(L, avisc=True):
     """Kinetic energy of the vortex in a square of side L against the analytic decay KE(0) exp(-2 nu k^2 t),
     k = 2 pi / L, nu = eta / rho0 = 0.05, up to the time T where 2 nu k^2 T = TG['decay'] (the same fraction of
     decay at every L), sampled ``TG['samples']`` times.  Error: max over samples of
-    |KE / KE(0) - exp(-2 nu k^2 t)| / exp(-2 nu k^2 t); nu_eff from the decay at T."""
+    |KE / KE(0) - exp(-2 nu k^2 t)| / exp(-2 nu k^2 t); nu_eff from the decay at T.  ``avisc=False``
+    removes ``artificial/visc 1`` from the deck."""
     p = TG
     nu = p["nu"]
     k = 2 * math.pi / L
     T = p["decay"] / (2 * nu * k * k)
     every = int(round(T / p["dt"] / p["samples"]))
     t0 = time.perf_counter()
-    sim = _sim(TAYLOR_GREEN.format(L=L))
+    text = TAYLOR_GREEN.format(L=L)
+    sim = _sim(text if avisc else text.replace("artificial/visc 1 ", ""))
     series = []
     try:
         for j in range(p["samples"] + 1):
@@ -336,16 +338,17 @@ def taylor_green(L):
         s["exact"] = exact
         s["err"] = abs(s["ratio"] - exact) / exact
     t_end = series[-1]["t"]
-    return dict(L=L, natoms=len(g["mass"]), nsteps=every * p["samples"], series=series,
+    return dict(L=L, avisc=avisc, natoms=len(g["mass"]), nsteps=every * p["samples"], series=series,
                 err=max(s["err"] for s in series), nu_eff=-math.log(series[-1]["ratio"]) / (2 * k * k * t_end),
                 nu=nu, k=k, wall=time.perf_counter() - t0)
 
 
 def taylor_green_collect():
-    """The three resolutions and the measured orders log(e_1 / e_2) / log(L_2 / L_1)."""
+    """The three resolutions and the measured orders log(e_1 / e_2) / log(L_2 / L_1), and the middle one
+    without artificial viscosity."""
     runs = [taylor_green(L) for L in TG["Ls"]]
     orders = [math.log(a["err"] / b["err"]) / math.log(b["L"] / a["L"]) for a, b in zip(runs, runs[1:])]
-    return dict(runs=runs, orders=orders)
+    return dict(runs=runs, orders=orders, no_avisc=taylor_green(TG["Ls"][1], avisc=False))
 
 
 # ---- rank agreement (worker jobs) ---------------------------------------------------------------------
@@ -412,6 +415,9 @@ def collect(log=print):
         out["momentum"] = {case: momentum(*MOMENTUM_CASES[case]) for case in MOMENTUM_CASES}
         log("  fluid: momentum of both pair laws in "
             f"{sum(m['wall'] for m in out['momentum'].values()):.1f} s")
+        out["taylor_green"] = taylor_green_collect()
+        log("  fluid: Taylor-Green at three resolutions in "
+            f"{sum(r['wall'] for r in out['taylor_green']['runs']):.1f} s")
     out["ranks"] = rank_collect(log)
     return out
 
@@ -468,6 +474,62 @@ def plot(fl, path):
     plt.close(fig)
 
 
+def plot_taylor_green(tg, path):
+    """Kinetic-energy decay of the three resolutions against the analytic one, and the error against run time."""
+    from .report import _plt
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.4))
+    ax = axes[0]
+    for r in tg["runs"]:
+        tt = [s["t"] * 2 * r["nu"] * r["k"] ** 2 for s in r["series"]]
+        ax.plot(tt, [s["ratio"] for s in r["series"]], "o-", ms=4, label=f"pshell, L = {r['L']} ({r['natoms']} atoms)")
+    tt = np.linspace(0, TG["decay"], 50)
+    ax.plot(tt, np.exp(-tt), "k-", lw=1, label="exp(-2 nu k^2 t)")
+    ax.set_xlabel("2 nu k^2 t")
+    ax.set_ylabel("KE / KE(0)")
+    ax.set_title("(a) Taylor-Green kinetic energy")
+    ax = axes[1]
+    ax.loglog([r["wall"] for r in tg["runs"]], [r["err"] for r in tg["runs"]], "o-", color="C0")
+    for r in tg["runs"]:
+        ax.annotate(f"L = {r['L']}", (r["wall"], r["err"]), fontsize=8, xytext=(4, 4), textcoords="offset points")
+    ax.set_xlabel("wall time of the run (s)")
+    ax.set_ylabel("max relative error of KE / KE(0)")
+    ax.set_title("(b) error against run time")
+    from matplotlib.ticker import NullFormatter
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.yaxis.set_minor_formatter(NullFormatter())
+    for ax in axes:
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def section_taylor_green(tg):
+    from .common import fmt
+    from .report import table
+    out = ["### Taylor-Green vortex\n",
+           "The official `taylor-green` deck (unit square lattice displaced by up to 0.1, u0 0.05, eta 0.05, cs 1, "
+           "RK1 kernel, cut 3, zmin 8, `shift`, `artificial/visc 1`, `rho/damp 0.3`, dt 0.1, its `velocity set v_ux "
+           "v_uy` line) in periodic squares of side L = "
+           + ", ".join(str(r["L"]) for r in tg["runs"]) +
+           " (L lattice spacings per wavelength; the spacing stays 1 because the default pair law's single volume "
+           "factor, RHEO_SPEC decision P1, makes the forces depend on the spacing itself). Each runs to the time "
+           f"where 2 nu k^2 t = {TG['decay']} (k = 2 pi / L), and the kinetic energy is compared with "
+           "KE(0) exp(-2 nu k^2 t). Plot: `verification/fluid_taylor_green.png`.\n",
+           "![Taylor-Green](verification/fluid_taylor_green.png)\n"]
+    rows = [[r["L"], r["natoms"], r["nsteps"], fmt(r["err"]), fmt(r["nu_eff"]), fmt(r["wall"])] for r in tg["runs"]]
+    out.append(table(["L", "atoms", "steps", "max relative error of KE / KE(0)", "nu from the decay (deck: 0.05)",
+                      "run time (s)"], rows))
+    na = tg["no_avisc"]
+    out.append(f"\nMeasured order in L: {', '.join(f'{o:.2f}' for o in tg['orders'])}. The vortex decays faster "
+               "than the analytic one at every L. The artificial viscosity is only part of it: at L = "
+               f"{na['L']} without `artificial/visc` the error is {fmt(na['err'])} and nu from the decay "
+               f"{fmt(na['nu_eff'])} ({fmt(na['wall'])} s).\n")
+    return "\n".join(out)
+
+
 def section(fl):
     from .common import fmt
     from .report import table
@@ -516,6 +578,8 @@ def section(fl):
                f"{H['g']:g}) and reaches zero at y = {H['h_fit']:.2f}. This is the model, not pshell: LAMMPS "
                "22Jul2025u4 run on the same deck text for 3000 steps gives the same positions to 1e-14 and the same "
                "pressures to 2e-16 (checked by hand when this section was written, not by the report).\n")
+    if "taylor_green" in fl:
+        out.append(section_taylor_green(fl["taylor_green"]))
     out.append("### Momentum\n")
     n = next(iter(M.values()))
     out.append(f"A periodic {MOM['n']} x {MOM['n']} square of fluid ({n['natoms']} atoms; positions displaced by up to "
@@ -550,4 +614,9 @@ def summary_line(fl):
             f"the steady parabola (effective wall at +-{P['a_eff']:.2f}, assumed +-{P['a']}); hydrostatic pressure "
             f"slope {fmt(H['g_fit'] / H['g'])} rho0 g; momentum drift {fmt(M['default']['rel_drift'])} (default law), "
             f"{fmt(M['conservative yes']['rel_drift'])} (`conservative yes`); official decks at 2 and 4 ranks within "
-            f"{fmt(worst)} of 1 rank after {RANK_STEPS} steps.\n")
+            f"{fmt(worst)} of 1 rank after {RANK_STEPS} steps"
+            + ("" if "taylor_green" not in fl else
+               "; Taylor-Green kinetic-energy error " + ", ".join(fmt(r["err"]) for r in fl["taylor_green"]["runs"])
+               + " at L = " + ", ".join(str(r["L"]) for r in fl["taylor_green"]["runs"]) + " (order "
+               + ", ".join(f"{o:.2f}" for o in fl["taylor_green"]["orders"]) + ")")
+            + ".\n")
