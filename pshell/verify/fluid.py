@@ -242,7 +242,7 @@ def hydrostatic(nsteps=3000, every=250, preset=True):
     (b, m), *_ = np.linalg.lstsq(A, pr[inner], rcond=None)
     return dict(samples=samples, y=y.tolist(), p=pr.tolist(), h=h, g=p["g"], rho0=p["rho0"], pfloor=pfloor,
                 g_fit=float(-m / p["rho0"]), h_fit=float(-b / m), wall=time.perf_counter() - t0, nsteps=nsteps,
-                natoms=len(g["status"]), ytop=float(y.max()), preset=preset)
+                natoms=len(g["status"]), ytop=float(y.max()), ybottom=float(y.min()), preset=preset)
 
 
 # ---- momentum -------------------------------------------------------------------------------------------
@@ -571,13 +571,14 @@ def section(fl):
                f"= {fmt(H['pfloor'])}, and the fluid's kinetic energy:\n")
     out.append(table(["t", "max abs(p - rho0 g (h - y)) / rho0 g h", "kinetic energy", "max abs(v)"],
                      [[fmt(s["t"]), fmt(s["err"]), fmt(s["ke"]), fmt(s["vmax"])] for s in s0]))
-    out.append(f"\nThe column does not stay in its exact hydrostatic state: the floor pushes the fluid up (the "
-               f"bottom row settles about half a spacing above y = 0) and the top sinks (top atom at y = "
-               f"{H['ytop']:.2f} instead of 23); the kinetic energy decays as it settles. A line fitted to the final "
-               f"pressures below the top three rows has slope -rho0 g_fit with g_fit = {fmt(H['g_fit'])} (deck: "
-               f"{H['g']:g}) and reaches zero at y = {H['h_fit']:.2f}. This is the model, not pshell: LAMMPS "
-               "22Jul2025u4 run on the same deck text for 3000 steps gives the same positions to 1e-14 and the same "
-               "pressures to 2e-16 (checked by hand when this section was written, not by the report).\n")
+    out.append(f"\nThe column does not stay in its exact hydrostatic state: it sinks towards the floor (lowest "
+               f"fluid atom at y = {H['ybottom']:.2f}, started at 0; the floor's top row is at y = -1; top atom at "
+               f"y = {H['ytop']:.2f}, started at 23) and the kinetic energy decays as it settles. A line fitted to "
+               "the final pressures below the top three rows has slope -rho0 g_fit with g_fit = "
+               f"{fmt(H['g_fit'])} (deck: {H['g']:g}) and reaches zero at y = {H['h_fit']:.2f}. This is the "
+               "model, not pshell: LAMMPS 22Jul2025u4 run on the same deck text for 3000 steps gives the same "
+               "positions to 1e-14 and the same pressures to 2e-16 (checked by hand when this section was "
+               "written, not by the report).\n")
     if "taylor_green" in fl:
         out.append(section_taylor_green(fl["taylor_green"]))
     out.append("### Momentum\n")
@@ -599,9 +600,12 @@ def section(fl):
     rows = []
     for ex, d in R.items():
         for n, r in d["rows"].items():
+            worst = max(r["max_dx"], r["max_dv"], r["max_drho"])
             rows.append([f"`{ex}` ({d['natoms']} atoms)" if n == 1 else "", n, "yes" if r["ids"] else "no",
-                         fmt(r["max_dx"]), fmt(r["max_dv"]), fmt(r["max_drho"]), fmt(r["wall"])])
-    out.append(table(["deck", "ranks", "same ids", "max abs(dx)", "max abs(dv)", "max abs(drho)", "wall (s)"], rows))
+                         fmt(r["max_dx"]), fmt(r["max_dv"]), fmt(r["max_drho"]),
+                         "yes" if r["ids"] and worst <= 1e-10 else "**no**", fmt(r["wall"])])
+    out.append(table(["deck", "ranks", "same ids", "max abs(dx)", "max abs(dv)", "max abs(drho)", "within 1e-10",
+                      "wall (s)"], rows))
     return "\n".join(out) + "\n"
 
 
