@@ -606,6 +606,12 @@ def section(fl):
                          "yes" if r["ids"] and worst <= 1e-10 else "**no**", fmt(r["wall"])])
     out.append(table(["deck", "ranks", "same ids", "max abs(dx)", "max abs(dv)", "max abs(drho)", "within 1e-10",
                       "wall (s)"], rows))
+    over = [(ex, n, max(r["max_dx"], r["max_dv"], r["max_drho"])) for ex, d in R.items() for n, r in d["rows"].items()
+            if not (r["ids"] and max(r["max_dx"], r["max_dv"], r["max_drho"]) <= 1e-10)]
+    if over:
+        out.append("\nOver the bound: " + "; ".join(f"`{ex}` at {n} ranks ({fmt(w)})" for ex, n, w in over)
+                   + ". The ranks sum pair forces in different orders (decision P13), so the runs start apart by "
+                   "round-off and the differences grow with the flow.\n")
     return "\n".join(out) + "\n"
 
 
