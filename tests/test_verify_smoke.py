@@ -130,3 +130,16 @@ def test_fluid_section_and_plot(rundir, tmp_path):
     assert "## 7. The RHEO fluid" in text and "| `dam-break` (3046 atoms) | 1 |" in text
     fluid.plot(fl, str(tmp_path / "fluid.png"))
     assert (tmp_path / "fluid.png").stat().st_size > 10000
+
+
+def test_taylor_green_quick(rundir):
+    """The official deck's vortex at L = 10 (100 atoms, 50 steps).  At t = 0 the kinetic energy is the
+    analytic field's, sum m u0^2 (sin^2 ky cos^2 kx + sin^2 kx cos^2 ky) / 2 = N u0^2 / 4 on the lattice
+    (the 0.1 displacements change it by ~(0.1 k)^2 ~ 0.4%; bound 2%); then it decays, faster than
+    exp(-2 nu k^2 t) (measured 0.459 relative error at L = 10; bounds 0.1 and 0.9: the excess decay of the
+    under-resolved vortex, not round-off)."""
+    r = fluid.taylor_green(10)
+    assert r["series"][0]["ke"] == pytest.approx(r["natoms"] * 0.05 ** 2 / 4, rel=0.02)
+    ratios = [s["ratio"] for s in r["series"]]
+    assert all(a > b for a, b in zip(ratios, ratios[1:]))
+    assert all(s["ratio"] < s["exact"] for s in r["series"][1:]) and 0.1 < r["err"] < 0.9
