@@ -19,21 +19,15 @@ DECK = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "examples"
 G, DT = 1e-3, 0.1
 
 
-def drop(tmp_path, skin):
-    comm = MPI.COMM_WORLD
-    work = comm.bcast(str(tmp_path) if comm.rank == 0 else None)
-    cwd = os.getcwd()
-    os.chdir(work)
-    try:
-        text = open(DECK).read()
-        return Simulation.from_text(text, log="none", screen=False,
-                                    variables={"nsteps": "0", "skin": skin})
-    finally:
-        os.chdir(cwd)
+def drop(skin):
+    """The example deck set up (run 0) in the current directory (the test's scratch ``rundir``)."""
+    with open(DECK) as fh:
+        text = fh.read()
+    return Simulation.from_text(text, log="none", screen=False, variables={"nsteps": "0", "skin": skin})
 
 
-def test_free_fall_then_skin(tmp_path):
-    sim = drop(tmp_path, "all")
+def test_free_fall_then_skin(rundir):
+    sim = drop("all")
     top = sim.thermo("v_height")
     sim.run(500)
     t = 500 * DT
@@ -45,7 +39,7 @@ def test_free_fall_then_skin(tmp_path):
     assert sim.thermo("v_bonds") > 0
 
 
-def test_no_skin_without_oxidation(tmp_path):
-    sim = drop(tmp_path, "none")
+def test_no_skin_without_oxidation(rundir):
+    sim = drop("none")
     sim.run(500)
     assert sim.thermo("v_bonds") == 0
