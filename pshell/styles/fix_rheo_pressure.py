@@ -21,9 +21,9 @@ class FixRheoPressure(Fix):
 
     def __init__(self, sim, fid, group, args):
         super().__init__(sim, fid, group, args)
-        from ..kernels.sph import eos
+        from ..kernels.sph import laws
         try:
-            self.table = eos.parse_pressure(list(args), sim.ntypes, has_thermal(sim.atom_style))
+            self.table = laws.parse_pressure(list(args), sim.ntypes, has_thermal(sim.atom_style))
         except DeckError as e:
             raise DeckError(f"fix rheo/pressure: {e}") from None
         self.active = False

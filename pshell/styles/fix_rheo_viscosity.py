@@ -20,9 +20,9 @@ class FixRheoViscosity(Fix):
 
     def __init__(self, sim, fid, group, args):
         super().__init__(sim, fid, group, args)
-        from ..kernels.sph import viscosity
+        from ..kernels.sph import laws
         try:
-            self.table = viscosity.parse_viscosity(list(args), sim.ntypes)
+            self.table = laws.parse_viscosity(list(args), sim.ntypes)
         except DeckError as e:
             raise DeckError(f"fix rheo/viscosity: {e}") from None
         self.active = False

@@ -21,89 +21,17 @@ forward-communicates pressure).  LAMMPS's ideal/gas uses ``atom->mass[type]``; p
 per-row mass, which is the same for the per-type-mass RHEO atom styles.
 """
 
-from collections import namedtuple
-
 import numba
 import numpy as np
 
-from ...deck.args import bounds, positive, to_float
 from ...errors import DeckError
 from ..jit import kernel
 from .binder import by_name
 
-NONE = 0
-LINEAR = 1
-CUBIC = 2
-TAIT_WATER = 3
-TAIT_GENERAL = 4
-IDEAL_GAS = 5
-
-STYLES = {"linear": LINEAR, "tait/water": TAIT_WATER, "tait/general": TAIT_GENERAL, "cubic": CUBIC,
-          "ideal/gas": IDEAL_GAS}
-# style word -> number of values it takes ("background" is an add-on, not a law)
-_NVALUES = {"linear": 0, "tait/water": 0, "tait/general": 1, "cubic": 1, "ideal/gas": 1, "background": 1}
+from .laws import (CUBIC, IDEAL_GAS, LINEAR, NONE, STYLES, TAIT_GENERAL, TAIT_WATER,  # noqa: F401
+                   EosTable, parse_pressure)
 
 SEVENTH = 1.0 / 7.0
-
-EosTable = namedtuple("EosTable", "style c_cubic tpower gamma pbackground background invertible variable_csq")
-EosTable.__doc__ = """Per-type EOS parameters (arrays of length ntypes+1, slot 0 unused).
-
-style int32 law id; c_cubic the cubic coefficient (1/density^2); tpower the tait/general exponent;
-gamma the ideal/gas ratio; pbackground the background pressure; background int (1 when any
-``background`` was given, as LAMMPS's background_flag); invertible (no type uses cubic);
-variable_csq (some type uses ideal/gas: c^2 per atom)."""
-
-
-def parse_pressure(args, ntypes, has_esph):
-    """Parse the arguments after ``rheo/pressure`` (type range, style, values, ...) into an
-    :class:`EosTable`.  ``has_esph``: the atom style carries the energy esph (ideal/gas needs it).
-    Raises :class:`~pshell.errors.DeckError` with a one-line message."""
-    if not args:
-        raise DeckError("expected <types> <style> [args] ... (styles: " + ", ".join(_NVALUES) + ")")
-    n1 = ntypes + 1
-    style = np.zeros(n1, np.int32)
-    c_cubic = np.zeros(n1)
-    tpower = np.zeros(n1)
-    gamma = np.zeros(n1)
-    pbackground = np.zeros(n1)
-    background = 0
-    k = 0
-    while k < len(args):
-        lo, hi = bounds(args[k], ntypes, "atom type range")
-        if k + 1 >= len(args):
-            raise DeckError(f"expected a pressure style after types '{args[k]}'")
-        word = args[k + 1]
-        if word not in _NVALUES:
-            raise DeckError(f"unknown pressure style '{word}' for types '{args[k]}' "
-                            f"(expected {', '.join(_NVALUES)})")
-        nv = _NVALUES[word]
-        if k + 2 + nv > len(args):
-            raise DeckError(f"expected a value after '{word}' for types '{args[k]}'")
-        sl = slice(lo, hi + 1)
-        if word == "tait/general":
-            tpower[sl] = positive(to_float(args[k + 2], "the tait/general exponent"), "the tait/general exponent")
-        elif word == "cubic":
-            c_cubic[sl] = to_float(args[k + 2], "the cubic coefficient")
-        elif word == "ideal/gas":
-            if not has_esph:
-                raise DeckError("pressure style ideal/gas needs atom property esph (atom_style rheo/thermal)")
-            g = to_float(args[k + 2], "the ideal/gas gamma")
-            if g <= 1.0:
-                raise DeckError(f"the ideal/gas gamma must be > 1, got {g:g}")
-            gamma[sl] = g
-        elif word == "background":
-            pbackground[sl] = to_float(args[k + 2], "the background pressure")
-            background = 1
-        if word != "background":
-            style[sl] = STYLES[word]
-        k += 2 + nv
-    for t in range(1, n1):
-        if style[t] == NONE:
-            raise DeckError(f"no pressure style for atom type {t} (every type needs linear, tait/water, "
-                            "tait/general, cubic or ideal/gas)")
-    return EosTable(style, c_cubic, tpower, gamma, pbackground, background,
-                    bool(not (style == CUBIC).any()), bool((style == IDEAL_GAS).any()))
-
 
 @numba.njit(inline="always", fastmath=False)
 def calc_pressure(rho, e, m, t, style, rho0, csq, c_cubic, tpower, gamma, pbackground, background):

@@ -11,77 +11,12 @@ mass/(length^(dim-2) time), gd0 and gdot 1/time, K eta time^(1-n), n dimensionle
 have length ntypes+1 (slot 0 unused).
 """
 
-from collections import namedtuple
-
 import numpy as np
 
-from ...deck.args import bounds, positive, to_float
-from ...errors import DeckError
 from ..jit import kernel
 from .binder import by_name
 
-NONE = 0
-CONSTANT = 1
-POWER = 2
-
-ViscosityTable = namedtuple("ViscosityTable", "style eta gd0 K npow tau0 constant evolve")
-ViscosityTable.__doc__ = """Per-type viscosity parameters (arrays of length ntypes+1, slot 0 unused):
-style int32 law id, eta, gd0, K, npow, tau0; constant (some type is constant: post_neighbor writes
-eta[type]); evolve (some type is power: pre_force updates and forwards viscosity)."""
-
-_USAGE = "expected <types> constant <eta> | <types> power <eta> <gd0> <K> <n> ..."
-
-
-def _value(word, what, allow_zero=False):
-    return positive(to_float(word, what), what, allow_zero)
-
-
-def parse_viscosity(args, ntypes):
-    """Parse ``<types> <law> values ...`` into a :class:`ViscosityTable`; one-line DeckError on bad input."""
-    if not args:
-        raise DeckError(_USAGE)
-    n1 = ntypes + 1
-    style = np.zeros(n1, np.int32)
-    eta = np.zeros(n1)
-    gd0 = np.zeros(n1)
-    K = np.zeros(n1)
-    npow = np.zeros(n1)
-    tau0 = np.zeros(n1)
-    k = 0
-    while k < len(args):
-        lo, hi = bounds(args[k], ntypes, "atom type range")
-        if k + 1 >= len(args):
-            raise DeckError(f"expected a viscosity law (constant or power) after types '{args[k]}'")
-        word = args[k + 1]
-        sl = slice(lo, hi + 1)
-        if word == "constant":
-            if k + 3 > len(args):
-                raise DeckError(f"expected <eta> after 'constant' for types '{args[k]}'")
-            eta[sl] = _value(args[k + 2], "the viscosity", allow_zero=True)
-            style[sl] = CONSTANT
-            k += 3
-        elif word == "power":
-            if k + 6 > len(args):
-                raise DeckError(f"expected <eta> <gd0> <K> <n> after 'power' for types '{args[k]}'")
-            e = _value(args[k + 2], "the power viscosity eta", allow_zero=True)
-            g = _value(args[k + 3], "the power critical strain rate gd0")
-            kk = _value(args[k + 4], "the power consistency K", allow_zero=True)
-            nn = _value(args[k + 5], "the power exponent n")
-            style[sl] = POWER
-            eta[sl] = e
-            gd0[sl] = g
-            K[sl] = kk
-            npow[sl] = nn
-            tau0[sl] = e * g - kk * g ** nn
-            k += 6
-        else:
-            raise DeckError(f"unknown viscosity law '{word}' for types '{args[k]}' (expected constant or power)")
-    for t in range(1, n1):
-        if style[t] == NONE:
-            raise DeckError(f"no viscosity law for atom type {t}")
-    return ViscosityTable(style, eta, gd0, K, npow, tau0, bool((style == CONSTANT).any()),
-                          bool((style == POWER).any()))
-
+from .laws import CONSTANT, NONE, POWER, ViscosityTable, parse_viscosity  # noqa: F401
 
 @kernel("void(int32[::1], int64, int32[::1], float64[::1], float64[::1])")
 def _set_constant(atype, nall, style, eta, viscosity):
