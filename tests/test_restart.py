@@ -5,7 +5,6 @@ ranks; the cross-rank-count and damaged-file tests launch their own mpirun.
 """
 
 import os
-import signal
 import subprocess
 import time
 
@@ -265,7 +264,9 @@ write_restart r.h5
     while time.time() < deadline and proc.poll() is None:
         tmps = [p for p in os.listdir(tmp_path) if p.startswith("r.h5.tmp")]
         if tmps and os.path.exists(tmp_path / "r.h5"):   # the second write has started
-            proc.send_signal(signal.SIGKILL)
+            # SIGKILL every process of the job at once (ranks and launcher): had only the launcher been
+            # killed, a surviving rank could still run its failure path and clean up after itself
+            subprocess.run(["pkill", "-9", "-f", "pshell big.in"], check=False)
             killed = True
             break
         time.sleep(0.005)
