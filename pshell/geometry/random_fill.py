@@ -10,7 +10,6 @@ gives up after ``maxtry`` (1000) and is skipped.  Positions in box units; no com
 import numpy as np
 
 from ..errors import DeckError
-from ..kernels import deposit as kdep
 from ..random_park import RanPark
 
 WARMUP = 30
@@ -26,6 +25,7 @@ def random_points(seed, count, box, region, dimension, maxtry=MAXTRY):
         lo, hi = np.maximum(lo, ext[0]), np.minimum(hi, ext[1])
     if np.any(lo > hi):
         raise DeckError(f"create_atoms random: region {region.id} does not overlap the box")
+    from ..kernels import deposit as kdep     # compiled only by decks that use create_atoms random
     gen = RanPark(seed)
     for _ in range(WARMUP):
         gen.uniform()

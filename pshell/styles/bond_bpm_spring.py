@@ -18,7 +18,6 @@ import numpy as np
 
 from ..deck.args import bounds, to_float, yes_no
 from ..errors import DeckError, NotImplementedInPshell
-from ..kernels import bpm as kbpm
 from .base import BondStyle, register
 from .broken_records import RecordOptions
 
@@ -153,6 +152,7 @@ class BondBpmSpring(BondStyle):
         cnt = self._counts
         store_all = 0 if self.r0_stored else 1
         self.r0_stored = True
+        from ..kernels import bpm as kbpm     # compiled only by scenes with this style
         kbpm.bpm_spring_bonds(p.x, p.v, p.f, b.i1, b.i2, b.btype, b.r0, b.fbond, nb, self.owns, self.k,
                               self.ecrit, self.gamma, int(self.flags["smooth"]), int(self.flags["normalize"]),
                               int(self.flags["break"]), store_all, self._events, self._broken_type, cnt)

@@ -36,7 +36,6 @@ from ..commands.setup import add_atoms
 from ..deck.args import positive, to_float, to_int
 from ..errors import DeckError, NotImplementedInPshell
 from ..geometry.molecule import place, remap, rotation
-from ..kernels import deposit as kdep
 from ..random_park import RanPark, check_seed
 from .base import Fix, register
 
@@ -200,6 +199,7 @@ class FixDeposit(Fix):
         return c
 
     def _insert(self, sim):
+        from ..kernels import deposit as kdep     # compiled only by scenes that deposit
         """One insertion with up to ``attempt`` tries; returns the number of atoms inserted (0 on failure)."""
         p, box, u = sim.particles, sim.box, self.random
         if not self.idnext:
