@@ -20,22 +20,24 @@ from pshell.io.dumpfile import read_dump
 HERE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "rheo_lammps")
 
 
-def test_hybrid_overlay_rheo_solid_shift_surface_matches_lammps(tmp_path):
+def run_reference_deck(deck, dump):
+    """Run tests/data/rheo_lammps/``deck`` in the current directory (the test's shared ``rundir``) on
+    all ranks; rank 0 returns its dump ``dump`` and LAMMPS's, the others None."""
     comm = MPI.COMM_WORLD
-    work = comm.bcast(str(tmp_path) if comm.rank == 0 else None)
     if comm.rank == 0:
-        shutil.copy(os.path.join(HERE, "in.hybrid_solid"), work)
+        shutil.copy(os.path.join(HERE, deck), ".")
     comm.Barrier()
-    cwd = os.getcwd()
-    os.chdir(work)
-    try:
-        Simulation.from_file("in.hybrid_solid", log="none", screen=False).close()
-    finally:
-        os.chdir(cwd)
+    Simulation.from_file(deck, log="none", screen=False).close()
     if comm.rank != 0:
+        return None
+    return read_dump(dump), read_dump(os.path.join(HERE, deck[3:] + ".lammps.dump"))
+
+
+def test_hybrid_overlay_rheo_solid_shift_surface_matches_lammps(rundir):
+    dumps = run_reference_deck("in.hybrid_solid", "dump.hy")
+    if dumps is None:
         return
-    ours = read_dump(os.path.join(work, "dump.hy"))
-    ref = read_dump(os.path.join(HERE, "hybrid_solid.lammps.dump"))
+    ours, ref = dumps
     assert [s for s, _, _ in ours] == [s for s, _, _ in ref] == [0, 50]
     for (step, cols, a), (_, rcols, b) in zip(ours, ref):
         assert cols == rcols
@@ -113,7 +115,7 @@ def test_fluid_restart_continues_bitwise(rundir):
     assert not np.array_equal(a["vshift"], 0.0)
 
 
-def test_oxidation_no_shift_on_bonded_atoms_matches_lammps(tmp_path):
+def test_oxidation_no_shift_on_bonded_atoms_matches_lammps(rundir):
     """The oxidized drop with particle shifting (tests/data/rheo_lammps/in.drop_shift_oxidation)
     against LAMMPS over 300 steps: rheo/oxidation marks every bonded atom NO_SHIFT (status bit 64) in
     post_force, so shifting leaves the skin in place.  x, v to 1e-13 absolute (measured 1e-14 at step
@@ -121,21 +123,10 @@ def test_oxidation_no_shift_on_bonded_atoms_matches_lammps(tmp_path):
     (4): LAMMPS's binary marks LAYER only from the first atom of each half-list pair, so its LAYER set
     depends on its internal atom order and is a subset of pshell's symmetric one (docs/commands.md);
     LAYER feeds no force, shift or bond decision."""
-    comm = MPI.COMM_WORLD
-    work = comm.bcast(str(tmp_path) if comm.rank == 0 else None)
-    if comm.rank == 0:
-        shutil.copy(os.path.join(HERE, "in.drop_shift_oxidation"), work)
-    comm.Barrier()
-    cwd = os.getcwd()
-    os.chdir(work)
-    try:
-        Simulation.from_file("in.drop_shift_oxidation", log="none", screen=False).close()
-    finally:
-        os.chdir(cwd)
-    if comm.rank != 0:
+    dumps = run_reference_deck("in.drop_shift_oxidation", "ns.dump")
+    if dumps is None:
         return
-    ours = read_dump(os.path.join(work, "ns.dump"))
-    ref = read_dump(os.path.join(HERE, "drop_shift_oxidation.lammps.dump"))
+    ours, ref = dumps
     assert [s for s, _, _ in ours] == [s for s, _, _ in ref] == [0, 100, 200, 300]
     for (step, cols, a), (_, rcols, b) in zip(ours, ref):
         assert cols == rcols

@@ -217,6 +217,32 @@ class FixRheo(VerletFix):
         ex.refresh(SURFACE_FIELDS, plan)
 
 
+class RheoSolverFix(Fix):
+    """Base of ``fix rheo/pressure`` and ``fix rheo/viscosity``: fixes that fill a field only the
+    SPH solver reads.  They must follow ``fix rheo`` (as LAMMPS requires), and in a scene without a
+    RHEO pair style their pre_force is no pass of the step and a note says they compute nothing."""
+
+    def __init__(self, sim, fid, group, args):
+        super().__init__(sim, fid, group, args)
+        self._sim = sim
+        self.rheo = None
+
+    def implements(self, hook):
+        return super().implements(hook) and uses_sph(self._sim)
+
+    def init(self, sim):
+        rheo = sim.fix_by_style("rheo")
+        if not rheo:
+            raise DeckError(f"fix {self.id} {self.style} needs a fix rheo")
+        if sim.fixes.index(rheo[0]) > sim.fixes.index(self):
+            raise DeckError(f"fix {self.id} {self.style} must come after fix {rheo[0].id} rheo "
+                            f"(as LAMMPS requires)")
+        self.rheo = rheo[0]
+        if not uses_sph(sim):
+            sim.warn_once(f"{self.style} idle", f"fix {self.id} {self.style}: no pair_style rheo in this scene, "
+                          f"so nothing reads the {self.field} and pshell does not compute it")
+
+
 @register("fix", "rheo/oxidation")
 class FixRheoOxidation(Fix):
     """``fix rheo/oxidation cut btype rsurf``: creates pending shell bonds in phase 2."""

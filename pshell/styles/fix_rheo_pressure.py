@@ -12,12 +12,15 @@ LAMMPS does, with or without the pair style.
 
 from ..errors import DeckError
 from ..state.fields import has_thermal
-from .base import Fix, register
+from .base import register
+from .fix_rheo import RheoSolverFix
 
 
 @register("fix", "rheo/pressure")
-class FixRheoPressure(Fix):
+class FixRheoPressure(RheoSolverFix):
     """Pressure from density, per type range (rank-local, forwarded to the ghosts)."""
+
+    field = "pressure"
 
     def __init__(self, sim, fid, group, args):
         super().__init__(sim, fid, group, args)
@@ -26,29 +29,6 @@ class FixRheoPressure(Fix):
             self.table = laws.parse_pressure(list(args), sim.ntypes, has_thermal(sim.atom_style))
         except DeckError as e:
             raise DeckError(f"fix rheo/pressure: {e}") from None
-        self.active = False
-        self._sim = sim
-        self.rheo = None
-
-    def implements(self, hook):
-        """pre_force only where a RHEO pair style reads the result: a shell-bond scene's step has no
-        pass of this fix."""
-        from .fix_rheo import uses_sph
-        return super().implements(hook) and uses_sph(self._sim)
-
-    def init(self, sim):
-        from .fix_rheo import uses_sph
-        rheo = sim.fix_by_style("rheo")
-        if not rheo:
-            raise DeckError(f"fix {self.id} rheo/pressure needs a fix rheo")
-        if sim.fixes.index(rheo[0]) > sim.fixes.index(self):
-            raise DeckError(f"fix {self.id} rheo/pressure must come after fix {rheo[0].id} rheo "
-                            f"(as LAMMPS requires)")
-        self.rheo = rheo[0]
-        self.active = uses_sph(sim)
-        if not self.active:
-            sim.warn_once("rheo/pressure idle", f"fix {self.id} rheo/pressure: no pair_style rheo in this scene, "
-                          f"so nothing reads the pressure and pshell does not compute it")
 
     def pressure_of(self, sim, rho, n, out):
         """p(rho) of rows [0, n) into ``out`` (the law of each row's type)."""
@@ -60,8 +40,6 @@ class FixRheoPressure(Fix):
                      csq=rheo.csq, out=out)
 
     def pre_force(self, sim):
-        if not self.active:
-            return
         p = sim.particles
         self.pressure_of(sim, p.rho, p.nlocal, p.pressure)
         sim.exchange.forward("pressure")

@@ -11,12 +11,15 @@ nothing (one note says so).
 """
 
 from ..errors import DeckError
-from .base import Fix, register
+from .base import register
+from .fix_rheo import RheoSolverFix
 
 
 @register("fix", "rheo/viscosity")
-class FixRheoViscosity(Fix):
+class FixRheoViscosity(RheoSolverFix):
     """Viscosity per type range (rank-local; ghost rows set or forwarded)."""
+
+    field = "viscosity"
 
     def __init__(self, sim, fid, group, args):
         super().__init__(sim, fid, group, args)
@@ -25,31 +28,8 @@ class FixRheoViscosity(Fix):
             self.table = laws.parse_viscosity(list(args), sim.ntypes)
         except DeckError as e:
             raise DeckError(f"fix rheo/viscosity: {e}") from None
-        self.active = False
-        self._sim = sim
-
-    def implements(self, hook):
-        """pre_force only where a RHEO pair style reads the result: a shell-bond scene's step has no
-        pass of this fix."""
-        from .fix_rheo import uses_sph
-        return super().implements(hook) and uses_sph(self._sim)
-
-    def init(self, sim):
-        from .fix_rheo import uses_sph
-        rheo = sim.fix_by_style("rheo")
-        if not rheo:
-            raise DeckError(f"fix {self.id} rheo/viscosity needs a fix rheo")
-        if sim.fixes.index(rheo[0]) > sim.fixes.index(self):
-            raise DeckError(f"fix {self.id} rheo/viscosity must come after fix {rheo[0].id} rheo "
-                            f"(as LAMMPS requires)")
-        self.active = uses_sph(sim)
-        if not self.active:
-            sim.warn_once("rheo/viscosity idle", f"fix {self.id} rheo/viscosity: no pair_style rheo in this "
-                          f"scene, so nothing reads the viscosity and pshell does not compute it")
 
     def pre_force(self, sim):
-        if not self.active:
-            return
         from ..kernels.sph import viscosity
         p = sim.particles
         if self.table.constant:
