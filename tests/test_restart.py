@@ -257,29 +257,22 @@ run 5
 write_restart r.h5
 """
     (tmp_path / "big.in").write_text(deck)
-    proc = subprocess.Popen([mpirun(), "-n", "2", PYTHON, "-m", "pshell", "big.in", "-echo", "none",
-                             "-screen", "none"], cwd=tmp_path)
-    deadline = time.time() + 120
-    killed = False
-    while time.time() < deadline and proc.poll() is None:
-        tmps = [p for p in os.listdir(tmp_path) if p.startswith("r.h5.tmp")]
-        if tmps and os.path.exists(tmp_path / "r.h5"):   # the second write has started
-            # SIGKILL every process of the job at once (ranks and launcher): had only the launcher been
-            # killed, a surviving rank could still run its failure path and clean up after itself
-            subprocess.run(["pkill", "-9", "-f", "pshell big.in"], check=False)
-            killed = True
+    # The kill must land inside the second write, which takes a fraction of a second; if the machine is
+    # slow to deliver it and the write completes first, the case under test did not happen: try again.
+    for _attempt in range(4):
+        for p in os.listdir(tmp_path):
+            if p != "big.in":
+                os.remove(tmp_path / p)
+        killed = _kill_job_during_second_write(tmp_path)
+        assert rio.check_file(str(tmp_path / "r.h5")) is None
+        with h5py.File(tmp_path / "r.h5", "r") as f:
+            step, n = int(f.attrs["step"]), f["particles"].shape[0]
+        assert n == 64 ** 3
+        if killed and step == 0:        # the second write was interrupted and r.h5 is the first one
             break
-        time.sleep(0.005)
-    proc.wait()
-    subprocess.run(["pkill", "-9", "-f", "pshell big.in"], check=False)
-    for _ in range(1000):           # the killed ranks must be gone before their locks count as stale
-        if subprocess.run(["pgrep", "-f", "pshell big.in"], capture_output=True).returncode != 0:
-            break
-        time.sleep(0.01)
-    assert killed, "the second write finished before it could be interrupted"
-    assert rio.check_file(str(tmp_path / "r.h5")) is None
-    with h5py.File(tmp_path / "r.h5", "r") as f:
-        assert int(f.attrs["step"]) == 0 and f["particles"].shape[0] == 64 ** 3
+        # a complete step-5 file is only possible if the kill came after the rename, so no temp file
+        assert step == 5 and not [p for p in os.listdir(tmp_path) if p.startswith("r.h5.tmp")]
+    assert step == 0, "the second write finished before every attempt to interrupt it"
     assert [p for p in os.listdir(tmp_path) if p.startswith("r.h5.tmp")]    # the killed write's file
     (tmp_path / "c.in").write_text("read_restart r.h5\nbond_coeff 1 1.0 0.1 0.0\nfix 1 all nve\nrun 1\n")
     assert run_pshell(["c.in", "-echo", "none", "-screen", "none"], nprocs=2, cwd=tmp_path).returncode == 0
@@ -287,3 +280,48 @@ write_restart r.h5
     assert not [p for p in os.listdir(tmp_path) if ".tmp" in p or p.endswith(".lock")], os.listdir(tmp_path)
     log = (tmp_path / "log.pshell").read_text()
     assert "NOTE: removed './r.h5.tmp" in log and "the lock file of pid" in log
+
+
+def _job_pids(pattern):
+    """PIDs of this machine's processes whose command line contains pattern (read from /proc)."""
+    pids = []
+    for d in os.listdir("/proc"):
+        if d.isdigit() and int(d) != os.getpid():
+            try:
+                with open(f"/proc/{d}/cmdline", "rb") as f:
+                    if pattern in f.read().replace(b"\0", b" ").decode(errors="replace"):
+                        pids.append(int(d))
+            except OSError:
+                pass
+    return pids
+
+
+def _kill_job_during_second_write(tmp_path):
+    """Run big.in at 2 ranks and SIGKILL every process of the job (launcher and ranks at once, so no
+    surviving rank can run its failure path and clean up) as soon as the second restart write has
+    started. Returns whether it killed the job before it ended."""
+    proc = subprocess.Popen([mpirun(), "-n", "2", PYTHON, "-m", "pshell", "big.in", "-echo", "none",
+                             "-screen", "none"], cwd=tmp_path)
+    deadline = time.time() + 120
+    killed = False
+    pids = []
+    while time.time() < deadline and proc.poll() is None:
+        if len(pids) < 3:               # collected before the writes, so the kill is one syscall each
+            pids = _job_pids("pshell big.in")
+        tmps = [p for p in os.listdir(tmp_path) if p.startswith("r.h5.tmp")]
+        if tmps and os.path.exists(tmp_path / "r.h5"):   # the second write has started
+            for pid in pids:
+                try:
+                    os.kill(pid, 9)
+                except ProcessLookupError:
+                    pass
+            killed = True
+            break
+        time.sleep(0.002)
+    proc.wait()
+    subprocess.run(["pkill", "-9", "-f", "pshell big.in"], check=False)
+    for _ in range(1000):           # the killed ranks must be gone before their locks count as stale
+        if not _job_pids("pshell big.in"):
+            break
+        time.sleep(0.01)
+    return killed
