@@ -268,11 +268,13 @@ write_restart r.h5
         with h5py.File(tmp_path / "r.h5", "r") as f:
             step, n = int(f.attrs["step"]), f["particles"].shape[0]
         assert n == 64 ** 3
-        if killed and step == 0:        # the second write was interrupted and r.h5 is the first one
+        left = [p for p in os.listdir(tmp_path) if p.startswith("r.h5.tmp")]
+        if killed and step == 0 and left:   # the second write was interrupted; r.h5 is the first one
             break
         # a complete step-5 file is only possible if the kill came after the rename, so no temp file
-        assert step == 5 and not [p for p in os.listdir(tmp_path) if p.startswith("r.h5.tmp")]
-    assert step == 0, "the second write finished before every attempt to interrupt it"
+        # (or the kill came between the probe and the HDF5 file: the previous file is intact either way)
+        assert (step == 5 and not left) or step == 0
+    assert step == 0 and left, "the second write finished before every attempt to interrupt it"
     assert [p for p in os.listdir(tmp_path) if p.startswith("r.h5.tmp")]    # the killed write's file
     (tmp_path / "c.in").write_text("read_restart r.h5\nbond_coeff 1 1.0 0.1 0.0\nfix 1 all nve\nrun 1\n")
     assert run_pshell(["c.in", "-echo", "none", "-screen", "none"], nprocs=2, cwd=tmp_path).returncode == 0
@@ -296,6 +298,15 @@ def _job_pids(pattern):
     return pids
 
 
+def _is_hdf5(path):
+    """Whether path begins with the HDF5 signature (False if it vanished meanwhile)."""
+    try:
+        with open(path, "rb") as f:
+            return f.read(8) == b"\x89HDF\r\n\x1a\n"
+    except OSError:
+        return False
+
+
 def _kill_job_during_second_write(tmp_path):
     """Run big.in at 2 ranks and SIGKILL every process of the job (launcher and ranks at once, so no
     surviving rank can run its failure path and clean up) as soon as the second restart write has
@@ -309,7 +320,9 @@ def _kill_job_during_second_write(tmp_path):
         if len(pids) < 3:               # collected before the writes, so the kill is one syscall each
             pids = _job_pids("pshell big.in")
         tmps = [p for p in os.listdir(tmp_path) if p.startswith("r.h5.tmp")]
-        if tmps and os.path.exists(tmp_path / "r.h5"):   # the second write has started
+        # the second write has started: r.h5 exists and the temporary file is HDF5 already (before
+        # it, write_restart's free-space probe has the same name and holds zeros)
+        if tmps and os.path.exists(tmp_path / "r.h5") and _is_hdf5(tmp_path / tmps[0]):
             for pid in pids:
                 try:
                     os.kill(pid, 9)
