@@ -14,19 +14,17 @@ sides plain, P3).  Interface reconstruction (3.11) is not handled here.
 
 import math
 
+import numba
 import numpy as np
 
-from ..jit import kernel
+from ..jit import lazy_kernel, variants
 from .rk import pair_dw
 from .smoothing import prefactors
 
 
-@kernel("void(int64, float64[:, ::1], float64[:, ::1], float64[::1], float64[::1], float64[::1], float64[::1], "
-        "int64, int64, int64[::1], int32[::1], int64[::1], int32[::1], float64, float64, float64, int64, "
-        "float64[:, :, ::1], float64[::1], int32[::1], boolean, boolean, "
-        "float64[:, ::1], float64[:, ::1], float64[:, ::1], float64[:, ::1])")
-def _gradients(kernel_id, x, v, rho, mass, energy, viscosity, nlocal, nall, start, nbr, start2, nbr2, h, pre_w,
-               pre_wp, dim, cmat, c0, corrected, do_e, do_n, gradv, gradr, grade, gradn):
+@numba.njit(inline="always", fastmath=False)
+def _gradients_body(kernel_id, dim, do_e, do_n, x, v, rho, mass, energy, viscosity, nlocal, nall, start, nbr, start2,
+                    nbr2, h, pre_w, pre_wp, cmat, c0, corrected, gradv, gradr, grade, gradn):
     hsq = h * h
     hb = np.zeros(10)
     for i in range(nall):
@@ -165,6 +163,16 @@ def _gradients(kernel_id, x, v, rho, mass, energy, viscosity, nlocal, nall, star
                 gradn[i, 2] += n2
 
 
+@variants
+def _gradients_for(kernel_id, dim):
+    @lazy_kernel
+    def run(do_e, do_n, x, v, rho, mass, energy, viscosity, nlocal, nall, start, nbr, start2, nbr2, h, pre_w, pre_wp,
+            cmat, c0, corrected, gradv, gradr, grade, gradn):
+        _gradients_body(kernel_id, dim, do_e, do_n, x, v, rho, mass, energy, viscosity, nlocal, nall, start, nbr,
+                        start2, nbr2, h, pre_w, pre_wp, cmat, c0, corrected, gradv, gradr, grade, gradn)
+    return run
+
+
 _NONE1 = np.zeros(1)
 _NONE2 = np.zeros((1, 1))
 
@@ -181,7 +189,7 @@ def gradients(*, corrections, x, v, rho, mass, nlocal, start, nbr, start2, nbr2,
     pre_w, pre_wp = prefactors(k, h, dim)
     do_e = energy is not None
     do_n = viscosity is not None
-    _gradients(k, x, v, rho, mass, energy if do_e else _NONE1, viscosity if do_n else _NONE1, nlocal,
-               x.shape[0], start, nbr, start2, nbr2, float(h), pre_w, pre_wp, dim, corrections.cmat,
-               corrections.c0, corrections.corrected, do_e, do_n, gradv, gradr,
-               grade if do_e else _NONE2, gradn if do_n else _NONE2)
+    run = _gradients_for(k, dim)
+    run(do_e, do_n, x, v, rho, mass, energy if do_e else _NONE1, viscosity if do_n else _NONE1, nlocal, x.shape[0],
+        start, nbr, start2, nbr2, float(h), pre_w, pre_wp, corrections.cmat, corrections.c0, corrections.corrected,
+        gradv, gradr, grade if do_e else _NONE2, gradn if do_n else _NONE2)

@@ -44,9 +44,10 @@ Interface reconstruction (3.11) is not handled here.
 
 import math
 
+import numba
 import numpy as np
 
-from ..jit import kernel
+from ..jit import lazy_kernel, variants
 from .rk import pair_dw
 from .smoothing import RK1, RK2, prefactors
 
@@ -54,20 +55,22 @@ PHASECHECK = 0x3
 EPSILON = 1e-2
 
 
-@kernel("void(int64, float64[:, ::1], float64[:, ::1], float64[::1], float64[::1], int32[::1], int32[::1], "
-        "float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], boolean, "
-        "float64[:, ::1], float64[:, ::1], int64, int64, int64[::1], int32[::1], int64[::1], int32[::1], "
-        "float64, float64, float64, int64, float64[:, :, ::1], float64[::1], int32[::1], "
-        "boolean, float64, boolean, float64, boolean, boolean, int64, "
-        "boolean, float64[::1], float64[::1], float64[::1], "
-        "float64[:, ::1], float64[::1], float64[::1], boolean, float64[::1])")
-def _pair_rheo(kernel_id, x, v, rho, mass, type_, status, pressure, viscosity, rho0, cs_type, csq_atom,
-               variable_csq, gradv, gradr, nlocal, nall, start, nbr, start2, nbr2, h, pre_w, pre_wp, dim,
-               cmat, c0, corrected, do_av, av, do_damp, rho_damp, harmonic, conservative, lap_order,
-               do_thermal, temperature, conductivity, cv, f, drho, heatflow, do_virial, virial):
+@numba.njit(inline="always", fastmath=False)
+def _pair_rheo_body(kernel_id, dim, flags, x, v, rho, mass, type_, status, pressure, viscosity, rho0, cs_type,
+                    csq_atom, gradv, gradr, nlocal, nall, lists, h, pre_w, pre_wp, corrections, av, rho_damp, thermal,
+                    f, drho, virial):
+    # grouped so that no call has more than 30 arguments (beyond that CPython passes them as *args,
+    # which numba cannot inline)
+    do_av, do_damp, harmonic, conservative, variable_csq, do_thermal, do_virial = flags
+    lap_order = 1 if kernel_id == RK1 or kernel_id == RK2 else 0
+    start, nbr, start2, nbr2 = lists
+    cmat, c0, corrected = corrections
+    temperature, conductivity, cv, heatflow = thermal
     hsq = h * h
     hinv3 = (1.0 / h) * 3.0
     hb = np.zeros(10)
+    # the virial in registers (stored into ``virial`` at the end): slots 0-5 pshell's form, 6-11 LAMMPS's
+    w0 = w1 = w2 = w3 = w4 = w5 = w6 = w7 = w8 = w9 = w10 = w11 = 0.0
     for i in range(nlocal):
         ti = type_[i]
         fluid_i = (status[i] & PHASECHECK) == 0
@@ -168,34 +171,34 @@ def _pair_rheo(kernel_id, x, v, rho, mass, type_, status, pressure, viscosity, r
                         f[j, 1] += fj1
                         f[j, 2] += fj2
                     if do_virial:
-                        virial[0] += 0.5 * d0 * fi0
-                        virial[1] += 0.5 * d1 * fi1
-                        virial[2] += 0.5 * d2 * fi2
-                        virial[3] += 0.5 * d0 * fi1
-                        virial[4] += 0.5 * d0 * fi2
-                        virial[5] += 0.5 * d1 * fi2
+                        w0 += 0.5 * d0 * fi0
+                        w1 += 0.5 * d1 * fi1
+                        w2 += 0.5 * d2 * fi2
+                        w3 += 0.5 * d0 * fi1
+                        w4 += 0.5 * d0 * fi2
+                        w5 += 0.5 * d1 * fi2
                         if both and j < nlocal:
                             # LAMMPS (second ev_tally_xyz with -dx and -f_j): dx (x) f_j in slots 6..11
-                            virial[6] += d0 * fi0 + d0 * fj0
-                            virial[7] += d1 * fi1 + d1 * fj1
-                            virial[8] += d2 * fi2 + d2 * fj2
-                            virial[9] += d0 * fi1 + d0 * fj1
-                            virial[10] += d0 * fi2 + d0 * fj2
-                            virial[11] += d1 * fi2 + d1 * fj2
+                            w6 += d0 * fi0 + d0 * fj0
+                            w7 += d1 * fi1 + d1 * fj1
+                            w8 += d2 * fi2 + d2 * fj2
+                            w9 += d0 * fi1 + d0 * fj1
+                            w10 += d0 * fi2 + d0 * fj2
+                            w11 += d1 * fi2 + d1 * fj2
                         else:
-                            virial[6] += 0.5 * d0 * fi0
-                            virial[7] += 0.5 * d1 * fi1
-                            virial[8] += 0.5 * d2 * fi2
-                            virial[9] += 0.5 * d0 * fi1
-                            virial[10] += 0.5 * d0 * fi2
-                            virial[11] += 0.5 * d1 * fi2
+                            w6 += 0.5 * d0 * fi0
+                            w7 += 0.5 * d1 * fi1
+                            w8 += 0.5 * d2 * fi2
+                            w9 += 0.5 * d0 * fi1
+                            w10 += 0.5 * d0 * fi2
+                            w11 += 0.5 * d1 * fi2
                         if both and j < nlocal:
-                            virial[0] -= 0.5 * d0 * fj0
-                            virial[1] -= 0.5 * d1 * fj1
-                            virial[2] -= 0.5 * d2 * fj2
-                            virial[3] -= 0.5 * d0 * fj1
-                            virial[4] -= 0.5 * d0 * fj2
-                            virial[5] -= 0.5 * d1 * fj2
+                            w0 -= 0.5 * d0 * fj0
+                            w1 -= 0.5 * d1 * fj1
+                            w2 -= 0.5 * d2 * fj2
+                            w3 -= 0.5 * d0 * fj1
+                            w4 -= 0.5 * d0 * fj2
+                            w5 -= 0.5 * d1 * fj2
                 if do_damp and fluid_i and fluid_j:
                     if lap_order >= 1:
                         gsum = 0.0
@@ -213,6 +216,31 @@ def _pair_rheo(kernel_id, x, v, rho, mass, type_, status, pressure, viscosity, r
                         drho[i] -= dd * volj
                         if both:
                             drho[j] += dd * voli
+    if do_virial:
+        virial[0] += w0
+        virial[1] += w1
+        virial[2] += w2
+        virial[3] += w3
+        virial[4] += w4
+        virial[5] += w5
+        virial[6] += w6
+        virial[7] += w7
+        virial[8] += w8
+        virial[9] += w9
+        virial[10] += w10
+        virial[11] += w11
+
+
+@variants
+def _pair_rheo_for(kernel_id, dim):
+    @lazy_kernel
+    def run(flags, x, v, rho, mass, type_, status, pressure, viscosity, rho0, cs_type, csq_atom, gradv, gradr, nlocal,
+            nall, start, nbr, start2, nbr2, h, pre_w, pre_wp, cmat, c0, corrected, av, rho_damp, temperature,
+            conductivity, cv, f, drho, heatflow, virial):
+        _pair_rheo_body(kernel_id, dim, flags, x, v, rho, mass, type_, status, pressure, viscosity, rho0, cs_type,
+                        csq_atom, gradv, gradr, nlocal, nall, (start, nbr, start2, nbr2), h, pre_w, pre_wp,
+                        (cmat, c0, corrected), av, rho_damp, (temperature, conductivity, cv, heatflow), f, drho, virial)
+    return run
 
 
 _NONE1 = np.zeros(1)
@@ -244,18 +272,16 @@ def pair_rheo(*, corrections, x, v, rho, mass, type, status, pressure, viscosity
     pre_w, pre_wp = prefactors(k, h, dim)
     do_thermal = heatflow is not None
     cs_type = np.sqrt(np.asarray(csq, dtype=np.float64))
-    lap = 1 if k in (RK1, RK2) else 0
     want_virial = virial is not None or virial_lammps is not None
     vir = np.zeros(12)
-    _pair_rheo(k, x, v, rho, mass, type, status, pressure, viscosity, np.asarray(rho0, dtype=np.float64), cs_type,
-               csq_atom if csq_atom is not None else _NONE1, csq_atom is not None, gradv, gradr, nlocal,
-               x.shape[0], start, nbr, start2, nbr2, float(h), pre_w, pre_wp, dim, corrections.cmat,
-               corrections.c0, corrections.corrected, artificial_visc is not None,
-               float(artificial_visc or 0.0), rho_damp is not None, float(rho_damp or 0.0), bool(harmonic_means),
-               bool(conservative), lap, do_thermal,
-               temperature if do_thermal else _NONE1, conductivity if do_thermal else _NONE1,
-               cv if do_thermal else _NONE1, f, drho, heatflow if do_thermal else _NONE1,
-               want_virial, vir)
+    flags = (artificial_visc is not None, rho_damp is not None, bool(harmonic_means), bool(conservative),
+             csq_atom is not None, do_thermal, want_virial)
+    run = _pair_rheo_for(k, dim)
+    run(flags, x, v, rho, mass, type, status, pressure, viscosity, np.asarray(rho0, dtype=np.float64), cs_type,
+        csq_atom if csq_atom is not None else _NONE1, gradv, gradr, nlocal, x.shape[0], start, nbr, start2, nbr2,
+        float(h), pre_w, pre_wp, corrections.cmat, corrections.c0, corrections.corrected, float(artificial_visc or 0.0),
+        float(rho_damp or 0.0), temperature if do_thermal else _NONE1, conductivity if do_thermal else _NONE1,
+        cv if do_thermal else _NONE1, f, drho, heatflow if do_thermal else _NONE1, vir)
     if virial is not None:
         virial += vir[:6]
     if virial_lammps is not None:

@@ -29,7 +29,7 @@ import math
 import numba
 import numpy as np
 
-from ..jit import kernel
+from ..jit import lazy_kernel, variants
 from .smoothing import QUINTIC, RK0, RK1, RK2, WENDLAND_C4, prefactors, w_quintic, wp_of
 
 MDIM_MAX = 10
@@ -183,22 +183,20 @@ def potri_upper(a, n):
     return 0
 
 
-@kernel("int64(int64, float64[:, ::1], float64[::1], float64[::1], int64, int64, int64[::1], int32[::1], "
-        "int64[::1], int32[::1], float64, float64, int64, int64, int32[::1], float64[:, ::1], "
-        "float64[:, :, ::1], float64[::1], int32[::1])")
-def _rk_coefficients(kernel_id, x, rho, mass, nlocal, nall, start, nbr, start2, nbr2, h, pre_w, dim, zmin,
-                     coord, mom, cmat, c0, corrected):
+@numba.njit(inline="always", fastmath=False)
+def _rk_coefficients_body(kernel_id, dim, x, rho, mass, nlocal, nall, start, nbr, start2, nbr2, h, pre_w, zmin,
+                          coord, mom, cmat, c0, corrected):
     hsq = h * h
     hinv = 1.0 / h
     hsqinv = hinv * hinv
     order = 0
     mdim = 1
-    if kernel_id == RK1:
+    if kernel_id == RK1:          # mdim as rk_shape gives it, a constant of each variant
         order = 1
-        mdim = cmat.shape[2]
+        mdim = 1 + dim
     elif kernel_id == RK2:
         order = 2
-        mdim = cmat.shape[2]
+        mdim = 1 + dim + dim * (dim + 1) // 2
     ntri = mdim * (mdim + 1) // 2
     hb = np.zeros(MDIM_MAX)
     hbj = np.zeros(MDIM_MAX)
@@ -272,6 +270,15 @@ def _rk_coefficients(kernel_id, x, rho, mass, nlocal, nall, start, nbr, start2, 
     return nfail
 
 
+@variants
+def _rk_coefficients_for(kernel_id, dim):
+    @lazy_kernel
+    def run(x, rho, mass, nlocal, nall, start, nbr, start2, nbr2, h, pre_w, zmin, coord, mom, cmat, c0, corrected):
+        return _rk_coefficients_body(kernel_id, dim, x, rho, mass, nlocal, nall, start, nbr, start2, nbr2, h, pre_w,
+                                     zmin, coord, mom, cmat, c0, corrected)
+    return run
+
+
 def rk_coefficients(*, kernel_id, x, rho, mass, nlocal, start, nbr, start2, nbr2, h, dim, zmin, coord,
                     cmat, c0, corrected, work=None):
     """Fill the RK0 (``c0``) or RK1/RK2 (``cmat``) corrections of the owned rows; returns the number of
@@ -297,8 +304,9 @@ def rk_coefficients(*, kernel_id, x, rho, mass, nlocal, start, nbr, start2, nbr2
     if work is None or work.shape[0] < nall or work.shape[1] < ntri:
         work = np.zeros((nall, ntri))
     pre_w = prefactors(QUINTIC, h, dim)[0]
-    return _rk_coefficients(kernel_id, x, rho, mass, nlocal, nall, start, nbr, start2, nbr2, float(h), pre_w,
-                            dim, zmin, coord, work, cmat, c0, corrected)
+    run = _rk_coefficients_for(kernel_id, dim)
+    return run(x, rho, mass, nlocal, nall, start, nbr, start2, nbr2, float(h), pre_w, int(zmin), coord, work, cmat, c0,
+               corrected)
 
 
 @numba.njit(inline="always", fastmath=False)
