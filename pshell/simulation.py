@@ -14,6 +14,8 @@ state since they were computed, so ``run 400`` and ``run 200`` twice are bitwise
 
 import math
 
+import re
+
 import numpy as np
 
 from .deck import limits
@@ -192,6 +194,19 @@ class Simulation:
 
     def fix_by_id(self, fid):
         return next((f for f in self.fixes if f.id == fid), None)
+
+    def compute_is_read(self, cid):
+        """Whether anything can read compute ``cid``: a ``c_ID`` in the thermo columns, a dump's
+        fields, a fix's, compute's or variable's arguments (a conservative text search, same on every
+        rank).  A compute defined and never read need not have its inputs prepared."""
+        pattern = re.compile(r"\bc_" + re.escape(cid) + r"\b")
+        texts = list(self.thermo.keywords) if self.thermo is not None else []
+        texts += [w for d in self.dumps for w in d.fields]
+        texts += [str(a) for f in self.fixes for a in f.args]
+        texts += [str(a) for c in self.computes.values() if c.id != cid for a in c.args]
+        for var in (self.variables.table.values() if self.variables is not None else ()):
+            texts += [str(a) for a in var.values] + ([str(var.expr)] if var.expr is not None else [])
+        return any(pattern.search(t) for t in texts)
 
     def warn_once(self, key, message):
         """Print a warning on rank 0 the first time ``key`` is seen (all ranks must agree on it)."""

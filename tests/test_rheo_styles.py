@@ -141,3 +141,28 @@ def test_oxidation_no_shift_on_bonded_atoms_matches_lammps(rundir):
         if step > 0:
             assert np.count_nonzero(sa & 64) > 0          # bonded atoms are NO_SHIFT
         assert set(np.flatnonzero(sb & 8)) <= set(np.flatnonzero(sa & 8))
+
+
+DAM_BREAK = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "lammps_shared", "rheo", "dam-break",
+                         "in.rheo.dam.break.short")
+
+
+@pytest.mark.parametrize("reader, read", [
+    ("", False),                                                         # defined, never read (the deck)
+    ("dump d all custom 10 sn.txt id c_sn[1]", True),
+    ("variable nx atom c_sn[2]", True),
+    ("compute snmax all reduce max c_sn[1]\nthermo_style custom step c_snmax", True),
+    ("dump d all custom 10 s.txt id c_surf_n", False),                   # another name, not c_sn
+])
+def test_surface_normals_are_computed_only_when_a_compute_asking_them_is_read(rundir, reader, read):
+    """The official dam-break deck defines ``compute sn ... surface/n/x surface/n/y`` and never reads
+    it: pshell then skips the divergence and normal pass (a third of the pre_force pass); any reader
+    of c_sn turns it on."""
+    with open(DAM_BREAK) as fh:
+        lines = [line for line in fh.read().splitlines() if not line.strip().startswith("run")]
+    if "c_surf_n" in reader:
+        lines.append("compute surf_n all rheo/property/atom surface")
+    sim = Simulation.from_text("\n".join(lines + [reader, "run 0"]), log="none", screen=False)
+    fix = next(f for f in sim.engine.fixes if f.style == "rheo")
+    assert fix.sph.want_normals is read
+    sim.close()

@@ -67,11 +67,13 @@ class RheoSPH:
 
     def init(self, sim):
         """Which optional sums this scene reads: the divergence and normals of surface detection feed
-        the shifting correction and ``compute rheo/property/atom surface/divr|surface/n/*`` only."""
+        the shifting correction and ``compute rheo/property/atom surface/divr|surface/n/*`` only, and
+        only a compute that something reads counts (the official dam-break deck defines one and
+        never reads it)."""
         fix = self.fix
         asked = any(getattr(c, "style", None) == "rheo/property/atom" and
-                    any(a == "surface/divr" or a.startswith("surface/n/") for a in c.props)
-                    for c in sim.computes.values())
+                    any(a == "surface/divr" or a.startswith("surface/n/") for a in c.props) and
+                    sim.compute_is_read(c.id) for c in sim.computes.values())
         self.want_normals = fix.shift or asked or fix.detect == "divergence"
 
     # ---- helpers ---------------------------------------------------------------------------------------
