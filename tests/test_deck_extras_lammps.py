@@ -71,3 +71,33 @@ def run_case(name):
 @pytest.mark.parametrize("name", list(cases.CASES))
 def test_matches_lammps(name):
     run_case(name)
+
+
+def test_setforce_with_numbers_resets_the_group_and_reports_the_force_before():
+    """fix setforce with numbers and NULL (the kernel path): the group's forces are set, NULL is left
+    alone, atoms outside the group keep theirs, and f_ID is the group's total force before the reset
+    (independent arithmetic: two atoms of the group, each with addforce 1 2 3)."""
+    from pshell import Simulation
+    sim = Simulation.from_text("""units lj
+atom_style atomic
+region box block 0 10 0 10 0 10
+create_box 1 box
+create_atoms 1 single 1 1 1
+create_atoms 1 single 5 5 5
+create_atoms 1 single 8 8 8
+mass 1 1.0
+pair_style zero 1.0
+pair_coeff * *
+group two id 1 3
+fix a all addforce 1.0 2.0 3.0
+fix s two setforce 0.5 NULL 0.0
+variable s1 equal f_s[1]
+variable s2 equal f_s[2]
+variable s3 equal f_s[3]
+run 0
+""", log="none", screen=False)
+    assert [sim.engine.variables.evaluate(f"s{k}", SimContext(sim.engine)) for k in (1, 2, 3)] == [2.0, 4.0, 6.0]
+    f = sim.gather("f")
+    if MPI.COMM_WORLD.rank == 0:
+        assert f.tolist() == [[0.5, 2.0, 0.0], [1.0, 2.0, 3.0], [0.5, 2.0, 0.0]]
+    sim.close()

@@ -7,6 +7,7 @@ import numpy as np
 from ..deck.context import SimContext
 from ..deck.variables import evaluate_variable, variable_style
 from ..errors import DeckError
+from ..kernels import external as kext
 from ..kernels import integrate as kint
 from .base import Fix, register
 
@@ -72,6 +73,8 @@ class FixSetForce(Fix):
                 raise DeckError(f"fix setforce: region '{args[4]}' does not exist")
             self.region_id = args[4]
         self.original = np.zeros(3)      # rank-local
+        self._use = np.array([v is not None for v in self.values])
+        self._values = np.array([v if isinstance(v, float) else 0.0 for v in self.values])
 
     def init(self, sim):
         for v in self.values:
@@ -83,6 +86,11 @@ class FixSetForce(Fix):
     def post_force(self, sim):
         p = sim.particles
         n = p.nlocal
+        if self.region_id is None and not any(isinstance(v, str) for v in self.values):
+            # constant values: one pass of a kernel instead of several numpy passes
+            self.original = np.zeros(3)
+            kext.set_force(p.f, p.mask, self.groupbit, n, self._values, self._use, self.original)
+            return
         sel = (p.mask[:n] & self.groupbit) != 0
         if self.region_id is not None:
             sel &= sim.regions[self.region_id].contains(p.x[:n])
