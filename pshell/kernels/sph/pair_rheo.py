@@ -61,7 +61,7 @@ def _pair_rheo_body(kernel_id, dim, flags, x, v, rho, mass, type_, status, press
                     f, drho, virial):
     # grouped so that no call has more than 30 arguments (beyond that CPython passes them as *args,
     # which numba cannot inline)
-    do_av, do_damp, harmonic, conservative, variable_csq, do_thermal, do_virial = flags
+    do_av, do_damp, harmonic, conservative, variable_csq, do_thermal, do_virial, do_virial_lammps = flags
     lap_order = 1 if kernel_id == RK1 or kernel_id == RK2 else 0
     start, nbr, start2, nbr2 = lists
     cmat, c0, corrected = corrections
@@ -178,6 +178,14 @@ def _pair_rheo_body(kernel_id, dim, flags, x, v, rho, mass, type_, status, press
                         w4 += 0.5 * d0 * fi2
                         w5 += 0.5 * d1 * fi2
                         if both and j < nlocal:
+                            w0 -= 0.5 * d0 * fj0
+                            w1 -= 0.5 * d1 * fj1
+                            w2 -= 0.5 * d2 * fj2
+                            w3 -= 0.5 * d0 * fj1
+                            w4 -= 0.5 * d0 * fj2
+                            w5 -= 0.5 * d1 * fj2
+                    if do_virial_lammps:
+                        if both and j < nlocal:
                             # LAMMPS (second ev_tally_xyz with -dx and -f_j): dx (x) f_j in slots 6..11
                             w6 += d0 * fi0 + d0 * fj0
                             w7 += d1 * fi1 + d1 * fj1
@@ -192,13 +200,6 @@ def _pair_rheo_body(kernel_id, dim, flags, x, v, rho, mass, type_, status, press
                             w9 += 0.5 * d0 * fi1
                             w10 += 0.5 * d0 * fi2
                             w11 += 0.5 * d1 * fi2
-                        if both and j < nlocal:
-                            w0 -= 0.5 * d0 * fj0
-                            w1 -= 0.5 * d1 * fj1
-                            w2 -= 0.5 * d2 * fj2
-                            w3 -= 0.5 * d0 * fj1
-                            w4 -= 0.5 * d0 * fj2
-                            w5 -= 0.5 * d1 * fj2
                 if do_damp and fluid_i and fluid_j:
                     if lap_order >= 1:
                         gsum = 0.0
@@ -223,6 +224,7 @@ def _pair_rheo_body(kernel_id, dim, flags, x, v, rho, mass, type_, status, press
         virial[3] += w3
         virial[4] += w4
         virial[5] += w5
+    if do_virial_lammps:
         virial[6] += w6
         virial[7] += w7
         virial[8] += w8
@@ -272,10 +274,9 @@ def pair_rheo(*, corrections, x, v, rho, mass, type, status, pressure, viscosity
     pre_w, pre_wp = prefactors(k, h, dim)
     do_thermal = heatflow is not None
     cs_type = np.sqrt(np.asarray(csq, dtype=np.float64))
-    want_virial = virial is not None or virial_lammps is not None
     vir = np.zeros(12)
     flags = (artificial_visc is not None, rho_damp is not None, bool(harmonic_means), bool(conservative),
-             csq_atom is not None, do_thermal, want_virial)
+             csq_atom is not None, do_thermal, virial is not None, virial_lammps is not None)
     run = _pair_rheo_for(k, dim)
     run(flags, x, v, rho, mass, type, status, pressure, viscosity, np.asarray(rho0, dtype=np.float64), cs_type,
         csq_atom if csq_atom is not None else _NONE1, gradv, gradr, nlocal, x.shape[0], start, nbr, start2, nbr2,
