@@ -166,3 +166,19 @@ def test_surface_normals_are_computed_only_when_a_compute_asking_them_is_read(ru
     fix = next(f for f in sim.engine.fixes if f.style == "rheo")
     assert fix.sph.want_normals is read
     sim.close()
+
+
+def test_timing_table_lists_the_fluid_parts_inside_modify(rundir):
+    """After a fluid run the log breaks fix rheo's share of Modify into its parts (the issue's
+    breakdown: kernel, gradients, surface, integration, messages); they run inside fix rheo's hooks,
+    so their sum cannot exceed Modify."""
+    lines = [ln for ln in open(POISEUILLE).read().splitlines() if not ln.strip().startswith("run")]
+    sim = Simulation.from_text("\n".join(lines + ["run 20"]), log="log.parts", screen=False)
+    sim.close()
+    if MPI.COMM_WORLD.rank != 0:
+        return
+    log = open("log.parts").read().split("Loop time")[-1]
+    modify = float(next(ln for ln in log.splitlines() if ln.startswith("Modify")).split("|")[2])
+    parts = {ln.split("|")[0].strip(): float(ln.split("|")[2]) for ln in log.splitlines() if ln.startswith("fluid ")}
+    assert {"fluid kernel", "fluid gradients", "fluid integrate", "fluid comm"} <= set(parts), parts
+    assert 0.0 < sum(parts.values()) <= modify * 1.0001 + 1e-6, (parts, modify)

@@ -7,7 +7,6 @@ import numpy as np
 from ..deck.args import to_int, yes_no
 from ..deck.limits import MAX_RUN_STEPS, MAX_STEP
 from ..errors import DeckError, NotImplementedInPshell
-from ..step import StepPrinted, print_step
 from ..timing import SECTIONS
 from . import command
 
@@ -46,6 +45,7 @@ def run(deck, args):
         raise DeckError(f"the run would end at step {sim.step + nsteps}, beyond the last step {MAX_STEP} "
                         f"(2^63 - 1) a step counter can hold")
     if sim.print_step_only:
+        from ..step import StepPrinted, print_step   # here: pshell.step imports the styles, which import this
         print_step(sim, f"at its first run ('run {' '.join(args)}')")
         raise StepPrinted()
     run_steps(sim, nsteps, post)
@@ -83,6 +83,24 @@ def run_steps(sim, nsteps, post=True):
     out.flush()
 
 
+def _print_parts(sim, loop):
+    """The finer timers inside the sections (pshell only; collective: every rank has the same parts,
+    since the passes that start them are the same on every rank)."""
+    names = sim.timers.parts()
+    if not names:
+        return
+    times = np.array([sim.timers.total[s] for s in names])
+    mins, maxs, avgs = sim.par.min(times), sim.par.max(times), sim.par.sum(times) / sim.par.size
+    out = sim.out
+    out.print("Parts of the sections above (pshell):")
+    out.print("Part             |  min time  |  avg time  |  max time  | %total")
+    out.print("-----------------------------------------------------------------")
+    for k, name in enumerate(names):
+        pct = 100.0 * avgs[k] / loop if loop > 0 else 0.0
+        out.print(f"{name:<17}| {mins[k]:<10.5g} | {avgs[k]:<10.5g} | {maxs[k]:<10.5g} |{pct:6.2f}")
+    out.print("")
+
+
 def summary(sim, nsteps, loop, nbuilds):
     """Loop time, performance and the timing breakdown, as LAMMPS prints them (collective)."""
     par, out = sim.par, sim.out
@@ -108,6 +126,7 @@ def summary(sim, nsteps, loop, nbuilds):
         out.print(f"{s.capitalize():<8}| {mins[k]:<10.5g} | {avgs[k]:<10.5g} | {maxs[k]:<10.5g} |{var:6.1f} |{pct:6.2f}")
     out.print(f"{'Other':<8}|            | {other:<10.5g} |            |       |"
               f"{(100.0 * other / loop if loop > 0 else 0.0):6.2f}\n")
+    _print_parts(sim, loop)
     p = sim.particles
     counts = np.array([p.nlocal, p.nghost, int(sim.nbr_start[p.nlocal]) if p.nlocal else 0], dtype=np.float64)
     cmin, cmax, csum = par.min(counts), par.max(counts), par.sum(counts)

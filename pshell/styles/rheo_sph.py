@@ -33,6 +33,14 @@ from ..kernels.sph import surface as ksph_surf
 from ..kernels.sph.smoothing import QUINTIC, RK0, RK1, RK2, WENDLAND_C4, prefactors
 from ..state.status import OPTIONSMASK
 
+# the parts of the run's timing table (pshell.timing: inside "modify"), as the issue's breakdown asks
+KERNEL = "fluid kernel"          # coordination, rho/sum, RK corrections
+GRADIENTS = "fluid gradients"
+SURFACE = "fluid surface"        # divergence, labels, normals
+SHIFT = "fluid shifting"
+INTEGRATE = "fluid integrate"    # half kicks, drift, continuity
+COMM = "fluid comm"              # fix rheo's own ghost messages (the step's x/v/status/rho message is "comm")
+
 
 class RheoSPH:
     """SPH passes of one ``fix rheo`` (settings from the fix, arrays in ``sim.particles``)."""
@@ -96,31 +104,46 @@ class RheoSPH:
 
     # ---- passes ----------------------------------------------------------------------------------------
     def initial_integrate(self, sim):
-        fix, p = self.fix, sim.particles
+        fix, p, t = self.fix, sim.particles, sim.timers
         n, g = p.nlocal, fix.groupbit
         dtf = 0.5 * sim.dt * sim.units.ftm2v
+        t.start(INTEGRATE)
         kint.half_kick(v=p.v, f=p.f, mass=p.mass, status=p.status, mask=p.mask, groupbit=g, nlocal=n, dtf=dtf)
+        t.stop(INTEGRATE)
         if self.early_gradients:
+            t.start(COMM)
             sim.exchange.forward(("v", "rho"))
+            t.stop(COMM)
+            t.start(GRADIENTS)
             self._gradients(sim)
+            t.stop(GRADIENTS)
+        t.start(INTEGRATE)
         kint.drift(x=p.x, v=p.v, status=p.status, mask=p.mask, groupbit=g, nlocal=n, dtv=sim.dt)
         if not fix.rho_sum:
             kdens.continuity(rho=p.rho, drho=p.drho, gradv=p.gradv, status=p.status, mask=p.mask, groupbit=g,
                              nlocal=n, dim=self.dim, dtf=dtf)
+        t.stop(INTEGRATE)
         if fix.shift:
+            t.start(SHIFT)
             kint.apply_shift(x=p.x, v=p.v, rho=p.rho, vshift=p.vshift, gradv=p.gradv, gradr=p.gradr,
                              status=p.status, mask=p.mask, groupbit=g, nlocal=n, dim=self.dim, dt=sim.dt,
                              rho_sum=fix.rho_sum)
+            t.stop(SHIFT)
 
     def pre_force(self, sim):
-        fix, p, ex = self.fix, sim.particles, sim.exchange
+        fix, p, ex, t = self.fix, sim.particles, sim.exchange, sim.timers
         n, nall, h, dim = p.nlocal, p.nall, fix.h, self.dim
         lists = self._lists(sim)
+        t.start(KERNEL)
         ksurf.coordination(p.x, n, nall, lists["start"], lists["nbr"], lists["start2"], lists["nbr2"], h, p.coord)
         if fix.rho_sum:
             kdens.rho_sum(kernel_id=self.kernel_id, x=p.x, mass=p.mass, nlocal=n, h=h, dim=dim,
                           self_mass=fix.self_mass, rho=p.rho, **lists)
+            t.stop(KERNEL)
+            t.start(COMM)
             ex.forward("rho")
+            t.stop(COMM)
+            t.start(KERNEL)
         if self.kernel_id in (RK0, RK1, RK2):
             nfail = krk.rk_coefficients(kernel_id=self.kernel_id, x=p.x, rho=p.rho, mass=p.mass, nlocal=n, h=h,
                                         dim=dim, zmin=fix.zmin, coord=p.coord, cmat=p.rk_c, c0=p.rk_c0,
@@ -130,20 +153,33 @@ class RheoSPH:
                 sim.warn_once("rk failure", f"fix {fix.id} rheo: the RK moment matrix of {nfail} atom(s) on a "
                               f"rank could not be factorised at step {sim.step}; they use the plain kernel "
                               f"gradient (pshell decision P3)")
+            t.stop(KERNEL)
+            t.start(COMM)
             ex.forward(("rk_c", "rk_c0", "rk_ok"))
+            t.stop(COMM)
+        else:
+            t.stop(KERNEL)
+        t.start(GRADIENTS)
         self._gradients(sim)
+        t.stop(GRADIENTS)
+        t.start(COMM)
         ex.forward(("gradv", "gradr"))
+        t.stop(COMM)
         if fix.shift:
+            t.start(SHIFT)
             kshift.vshift(x=p.x, v=p.v, rho=p.rho, mass=p.mass, atype=p.type, status=p.status, mask=p.mask,
                           groupbit=fix.groupbit, nlocal=n, nall=nall, h=h, kernel_id=self.kernel_id,
                           pre_w=self._pre_w, pre_wp=self._pre_wp, dim=dim, shift_type=self._shift_type,
                           vshift=p.vshift, **lists)
+            t.stop(SHIFT)
             if fix.cross_type is not None:
                 raise AssertionError("scale/cross/type is refused at the fix command")
         st = p.status[:nall]
         st &= OPTIONSMASK
         if fix.detect:
+            t.start(SURFACE)
             self._surface(sim, lists)
+            t.stop(SURFACE)
 
     def _surface(self, sim, lists):
         fix, p = self.fix, sim.particles
@@ -165,10 +201,12 @@ class RheoSPH:
         fix, p = self.fix, sim.particles
         n, g = p.nlocal, fix.groupbit
         dtf = 0.5 * sim.dt * sim.units.ftm2v
+        sim.timers.start(INTEGRATE)
         kint.half_kick(v=p.v, f=p.f, mass=p.mass, status=p.status, mask=p.mask, groupbit=g, nlocal=n, dtf=dtf)
         if not fix.rho_sum:
             kdens.continuity(rho=p.rho, drho=p.drho, gradv=p.gradv, status=p.status, mask=p.mask, groupbit=g,
                              nlocal=n, dim=self.dim, dtf=dtf)
+        sim.timers.stop(INTEGRATE)
         rho = p.rho[:n]
         if n and not rho.min() > 0.0 and sim.local_error is None:
             bad = int(np.flatnonzero(~(rho > 0.0))[0])
