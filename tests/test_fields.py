@@ -96,8 +96,13 @@ def test_add_field_is_one_call_and_grows_with_the_store():
     p.gradv_test[:3] = 1.5
     p.ensure_capacity(10 * p.capacity)
     assert p.gradv_test.shape[0] == p.capacity and np.all(p.gradv_test[:3] == 1.5)
-    with pytest.raises(ValueError, match="declared twice"):
+    with pytest.raises(ValueError, match="already allocated"):
         p.add_field("gradv_test", np.float64, (3,))
+    q = _style_store("rheo")                       # another store (scene) may lay it out differently
+    q.add_field("gradv_test", np.float64, (3,))
+    assert q.gradv_test.shape == (q.capacity, 3)
+    with pytest.raises(ValueError, match="per-atom field 'rho' is"):
+        q.add_field("rho", np.float64, (2,))       # a field every rheo store has keeps its layout
 
 
 def test_status_masks_are_lammps_bits():

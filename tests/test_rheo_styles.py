@@ -182,3 +182,38 @@ def test_timing_table_lists_the_fluid_parts_inside_modify(rundir):
     parts = {ln.split("|")[0].strip(): float(ln.split("|")[2]) for ln in log.splitlines() if ln.startswith("fluid ")}
     assert {"fluid kernel", "fluid gradients", "fluid integrate", "fluid comm"} <= set(parts), parts
     assert 0.0 < sum(parts.values()) <= modify * 1.0001 + 1e-6, (parts, modify)
+
+
+FLUID_3D = """
+units lj
+atom_style rheo
+boundary p p p
+comm_modify vel yes
+lattice sc 1.0
+region box block 0 6 0 6 0 6
+create_box 1 box
+create_atoms 1 box
+mass 1 1.0
+set group all rheo/rho 1.0
+set group all rheo/status 0
+velocity all create 0.01 4928 loop geom
+timestep 0.01
+pair_style rheo 2.5
+pair_coeff * *
+fix 1 all rheo 2.5 RK1 0 shift
+fix 2 all rheo/viscosity * constant 0.1
+fix 3 all rheo/pressure * linear
+run 2
+"""
+
+
+def test_a_3d_fluid_after_a_2d_one_in_the_same_process(rundir):
+    """The gradient and RK fields' layouts depend on the dimension; a 3D fluid after a 2D one in the
+    same process (a Python script, or this test suite) lays them out anew instead of refusing."""
+    lines = [ln for ln in open(POISEUILLE).read().splitlines() if not ln.strip().startswith("run")]
+    Simulation.from_text("\n".join(lines + ["run 2"]), log="none", screen=False).close()
+    sim = Simulation.from_text(FLUID_3D, log="none", screen=False)
+    p = sim.engine.particles
+    assert p.gradv.shape[1:] == (9,) and p.rk_c.shape[1:] == (4, 4)
+    assert np.isfinite(p.v[:p.nlocal]).all()
+    sim.close()

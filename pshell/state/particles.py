@@ -59,11 +59,19 @@ class Particles:
 
     def add_field(self, field, dtype=None, shape=(), **flags):
         """Allocate per-atom field ``field`` (a :class:`~pshell.state.fields.Field`, a name of
-        :data:`~pshell.state.fields.KNOWN`, or a new name with ``dtype``, ``shape`` and flags, which
-        declares it) with zeros in every row.  A field already present is kept as it is.  Every rank
+        :data:`~pshell.state.fields.KNOWN`, or a scene's own field given by name with ``dtype``,
+        ``shape`` and flags, known to this store only) with zeros in every row.  A field already present is kept as it is.  Every rank
         must add the same fields in the same order (border and migration messages carry them)."""
         if isinstance(field, str):
-            field = fl.declare(field, dtype, shape, **flags) if dtype is not None else fl.KNOWN[field]
+            if dtype is None:
+                field = self.fields[field] if field in self.fields else fl.KNOWN[field]
+            else:
+                # a scene's own field (its layout may depend on the scene, e.g. gradv on the dimension):
+                # kept in this store only, so a later scene in the same process may lay it out anew
+                field = fl.Field(field, dtype, shape, **flags)
+                known = fl.KNOWN.get(field.name)
+                if known is not None and known != field:
+                    raise ValueError(f"per-atom field '{field.name}' is {known}, not {field}")
         if field.name in self.fields:
             if self.fields[field.name] != field:
                 raise ValueError(f"per-atom field '{field.name}' is already allocated as {self.fields[field.name]}")
