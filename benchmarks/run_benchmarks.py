@@ -132,9 +132,14 @@ run 0
 """
 SECS = re.compile(r"([\d.]+) s\)")
 RHEO = os.path.join(ROOT, "tests", "data", "lammps_shared", "rheo")
-# the official RHEO fluid decks (only ``run N`` changed) and the steps each benchmark runs
-FLUID = [("poiseuille", "in.rheo.poiseuille.short", 2000), ("dam-break", "in.rheo.dam.break.short", 500),
-         ("taylor-green", "in.rheo.taylor.green.short", 300), ("balloon", "in.rheo.balloon.short", 500)]
+# the official RHEO fluid decks and the 3D dam break of benchmarks/ (only ``run N`` changed) and the steps each
+# benchmark runs; the 3D deck's 100,896 atoms take about 0.6 s of CPU a step in LAMMPS at 1 rank, so 50 steps
+# keep that case under a minute
+FLUID = [("poiseuille", os.path.join(RHEO, "poiseuille", "in.rheo.poiseuille.short"), 2000),
+         ("dam-break", os.path.join(RHEO, "dam-break", "in.rheo.dam.break.short"), 500),
+         ("taylor-green", os.path.join(RHEO, "taylor-green", "in.rheo.taylor.green.short"), 300),
+         ("balloon", os.path.join(RHEO, "balloon", "in.rheo.balloon.short"), 500),
+         ("dam-break-3d", os.path.join(HERE, "in.rheo_dam_break_3d"), 50)]
 SECTION = re.compile(r"^(Pair|Bond|Neigh|Comm|Output|Modify|Other)\s*\|(.*)$", re.M)
 
 
@@ -151,13 +156,12 @@ def breakdown(log):
 
 
 def fluid_table(args):
-    """pshell and LAMMPS atom-steps/s on the official fluid decks at 1 and 2 ranks (best of repeat),
+    """pshell and LAMMPS atom-steps/s on the fluid decks of ``FLUID`` at 1 and 2 ranks (best of repeat),
     with pshell's time breakdown; a deck pshell cannot run yet is reported as such."""
     rows = []
-    for name, deck, steps in FLUID:
+    for name, src, steps in FLUID:
         if args.quick:
             steps = max(20, steps // 10)
-        src = os.path.join(RHEO, name, deck)
         text = "\n".join(f"run {steps}" if ln.strip().startswith("run") else ln for ln in open(src).read().splitlines())
         path = os.path.join(args.work, f"in.{name}")
         open(path, "w").write(text + "\n")
@@ -193,7 +197,8 @@ def fluid_markdown(rows, args):
         sep += "---|---|"
     head += " pshell pair / modify / comm / neigh (s) |"
     sep += "---|"
-    out = ["### Official RHEO fluid decks (only run N changed)", "", head, sep]
+    out = ["### RHEO fluid: the official decks and benchmarks/in.rheo_dam_break_3d (only run N changed)", "",
+           head, sep]
     for r in rows:
         if "pshell" not in r:
             out.append(f"| {r['case']} | {r.get('atoms', '')} | {r['ranks']} | {r['steps']} | does not run: "
