@@ -7,6 +7,7 @@ Runs in the serial and in the 2-rank suite: the pshell runs are collective on MP
 
 import math
 
+import numpy as np
 import pytest
 
 from conftest import serial_only
@@ -117,19 +118,44 @@ def test_fluid_quick_path(rundir):
     assert h["samples"][0]["err"] < 1e-12 and h["natoms"] == 12 * 27
 
 
+def test_dam_break_quick(rundir):
+    """The column of width 10 to T = 1.  By construction Z/L = 1 at t = 0 (round-off), and the hex lattice's
+    rows (0.93 apart) leave the height within 10% of 2 L (1.914 measured).  The front advances, behind the
+    Ritter bound Z/L = 1 + 2T of frictionless shallow water, and at T = 1 within 25% of Koshizuka & Oka's
+    experiment (4% measured: the coarse column's error; the bound catches a wrong model, e.g. the official
+    deck's mass-2 walls, whose pressure throws the front to Z/L = 4.1 by T = 1)."""
+    r = fluid.dam_break(10, T_end=1.0, samples=2)
+    Z = [s["Z"] for s in r["series"]]
+    assert abs(Z[0] - 1) < 1e-12 and r["series"][0]["T"] == 0
+    assert abs(r["H_eff"] / r["L_eff"] - 2) < 0.2
+    assert Z[0] < Z[1] < Z[2] and all(z < 1 + 2 * s["T"] for z, s in zip(Z[1:], r["series"][1:]))
+    ko = fluid.DAM_BREAK_EXPERIMENTS["Koshizuka & Oka 1996, experiment"]
+    T = r["series"][-1]["T"]
+    assert abs(Z[-1] / np.interp(T, ko[:, 0], ko[:, 1]) - 1) < 0.25
+    assert r["errs"]["Koshizuka & Oka 1996, experiment"]["npoints"] == 3     # T = 0, 0.381, 0.769 <= T
+
+
 @serial_only()
 def test_fluid_section_and_plot(rundir, tmp_path):
-    """The fluid section and its plot from short runs (ranks: both decks 2 steps at 1 and 2 ranks, which
-    agree to round-off: bound 1e-12)."""
+    """The fluid section and its plots from short runs (ranks: both decks 2 steps at 1 and 2 ranks, which
+    agree to round-off: bound 1e-12 of each field's largest value, and the relative measure is the absolute
+    one over that value)."""
     fl = dict(poiseuille=fluid.poiseuille(nsteps=200, every=100), hydrostatic=fluid.hydrostatic(nsteps=20, every=10),
               momentum={c: fluid.momentum(*fluid.MOMENTUM_CASES[c], nsteps=20, every=10) for c in fluid.MOMENTUM_CASES},
-              ranks=fluid.rank_collect(log=lambda msg: None, counts=(1, 2), nsteps=2))
+              ranks=fluid.rank_collect(log=lambda msg: None, counts=(1, 2), nsteps=2),
+              dam_break=[fluid.dam_break(10, T_end=1.0, samples=2)])
     for d in fl["ranks"].values():
-        assert d["rows"][2]["ids"] and max(d["rows"][2][k] for k in ("max_dx", "max_dv", "max_drho")) < 1e-12
+        row = d["rows"][2]
+        assert row["ids"] and max(row[k] for k in ("rel_dx", "rel_dv", "rel_drho")) < 1e-12
+        for k in ("x", "v", "rho"):
+            assert row[f"rel_d{k}"] == row[f"max_d{k}"] / d["scale"][k] and d["scale"][k] > 0
     text = fluid.section(fl) + fluid.summary_line(fl)
     assert "## 7. The RHEO fluid" in text and "| `dam-break` (3046 atoms) | 1 |" in text
+    assert "### Dam break" in text and "Martin & Moyce" in text
     fluid.plot(fl, str(tmp_path / "fluid.png"))
     assert (tmp_path / "fluid.png").stat().st_size > 10000
+    fluid.plot_dam_break(fl["dam_break"], str(tmp_path / "fluid_dam_break.png"))
+    assert (tmp_path / "fluid_dam_break.png").stat().st_size > 10000
 
 
 def test_taylor_green_quick(rundir):

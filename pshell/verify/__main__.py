@@ -53,6 +53,7 @@ def main(argv=None):
     report.plot_stability(stab, os.path.join(figdir, "stability.png"))
     fluid.plot(fl, os.path.join(figdir, "fluid.png"))
     fluid.plot_taylor_green(fl["taylor_green"], os.path.join(figdir, "fluid_taylor_green.png"))
+    fluid.plot_dam_break(fl["dam_break"], os.path.join(figdir, "fluid_dam_break.png"))
     if args.data:
         import pickle
         with open(args.data, "wb") as fh:

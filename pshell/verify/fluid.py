@@ -10,8 +10,12 @@
 * Momentum: a periodic fluid without walls or external force, total momentum against time with the
   default pair law (LAMMPS's single-volume form, not antisymmetric: RHEO_SPEC decision P1) and with
   ``conservative yes``.
+* Dam break: a column of width L and height 2 L (the official dam-break deck's model, walls of the fluid's
+  mass) collapsing along the floor, the surge front Z/L against T = t sqrt(2 g / L) beside Martin & Moyce's
+  (1952) and Koshizuka & Oka's (1996) experiments, at three L.
 * Rank agreement: the official poiseuille and dam-break decks (only ``run N`` changed) at 1, 2 and 4
-  ranks, max difference of x, v and rho from the 1-rank run (worker jobs, :mod:`pshell.verify.worker`).
+  ranks, max difference of x, v and rho from the 1-rank run, absolute and relative to the field's largest
+  1-rank value (worker jobs, :mod:`pshell.verify.worker`).
 
 Every function here is collective; the runs use :class:`pshell.Simulation` on MPI.COMM_WORLD and
 return gathered values broadcast to every rank.  Lengths, times, masses in lj units of the decks.
@@ -131,6 +135,77 @@ run 0
 MOM = dict(n=16, nsteps=600, every=50)
 MOMENTUM_CASES = {"default": (False, False), "conservative yes": (True, False),
                   "conservative yes, shift": (True, True)}      # (conservative, shift)
+
+
+# A column of width L and height 2 L (n^2 = 2 in Martin & Moyce's notation) against the left wall of a tank
+# 6 L wide, the official dam-break deck's model otherwise (hex lattice of reduced density 1, cut 2.2,
+# quintic kernel, zmin 10, coordination surface detection, rho/sum, artificial/visc 0.1, linear equation
+# of state cs 1, dt = 0.1 cut / cs / 3, wall atoms of status 1 held by fix setforce, open top).  Two changes:
+# fluid and walls are one continuous lattice (the official deck leaves a gap of 1 between them), and the wall
+# atoms have the fluid's mass 1, not 2: with rho/sum a wall atom of mass 2 sums to rho ~ 2 and so pressure
+# cs^2 (rho - rho0) ~ 1, a hundred times this column's hydrostatic pressure rho0 g 2L, which blows the column
+# apart (measured at L = 10: Z/L = 4.1 at T = 1, where the experiments give 1.4).
+DAM_BREAK = """\
+dimension 2
+units lj
+atom_style rheo
+boundary f s p
+comm_modify vel yes
+newton off
+region box block -1 {xhi} -1 {yhi} -0.1 0.1 units box
+create_box 2 box
+lattice hex 1.0
+region fluid block 2.0 {xfl} 2.0 {yfl} EDGE EDGE units box
+region walls1 block 2.0 $(xhi-3.0) 2.0 $(yhi-3.0) EDGE EDGE side out units box
+region walls2 block EDGE EDGE EDGE $(yhi-3.0) EDGE EDGE side in units box
+region walls intersect 2 walls1 walls2
+create_atoms 1 region fluid
+create_atoms 2 region walls
+group fluid type 1
+group rig type 2
+mass 1 1.0
+mass 2 1.0
+set group all rheo/rho 1.0
+set group all rheo/status 0
+set group rig rheo/status 1
+timestep $(0.1*2.2/1.0/3)
+pair_style rheo 2.2 artificial/visc 0.1
+pair_coeff * *
+fix 1 all rheo 2.2 quintic 10 surface/detection coordination 22 8 rho/sum
+fix 2 all rheo/viscosity * constant {eta}
+fix 3 all rheo/pressure * linear
+fix 4 all gravity {g} vector 0 -1 0
+fix 5 rig setforce 0.0 0.0 0.0
+fix 6 all enforce2d
+thermo 0
+run 0
+"""
+# Ls: column widths (lattice spacings ~1); g = DB['gL'] / L keeps the Ritter front speed 2 sqrt(g 2L) at
+# 0.2 cs (Mach number the same at every L); eta = DB['nu_L'] L keeps the Reynolds number 2 sqrt(2 g L) L / nu
+# the same; run to T = t sqrt(2 g / L) = DB['T'], sampled DB['samples'] times.
+DB = dict(Ls=(10, 14, 20), gL=0.005, nu_L=5e-4, T=3.5, samples=35, dt=0.1 * 2.2 / 3)
+
+
+# Surge-front position of a collapsing water column, Z/L against T = t sqrt(2 g / L) (L the column's width,
+# height 2 L).  Martin & Moyce (1952), "Part IV. An experimental study of the collapse of liquid columns on a
+# rigid horizontal plane", Phil. Trans. R. Soc. Lond. A 244 (882), 312-324, figure 3 (n^2 = 2), for the
+# columns of a = 1.125 in and a = 2.25 in; Koshizuka & Oka (1996), "Moving-particle semi-implicit method for
+# fragmentation of incompressible fluid", Nucl. Sci. Eng. 123, 421-434 (their experiment, n^2 = 2).  The
+# numbers were read off those figures by the PySPH project (github.com/pypr/pysph,
+# pysph/examples/db_exp_data.py, commit 43b07665f81d65681a697485af9b87f69afb21f4: mm_data_1, mm_data_2,
+# ko_data); they are digitised points, good to about the width of a plotted symbol (~0.05 in Z/L).
+DAM_BREAK_EXPERIMENTS = {
+    "Martin & Moyce 1952, a = 1.125 in": np.array([
+        (0.849, 1.245), (1.212, 1.443), (1.602, 1.884), (2.283, 2.689), (2.950, 3.728), (3.598, 4.528),
+        (3.905, 4.999), (4.592, 5.841), (4.961, 6.271), (5.316, 6.717)]),
+    "Martin & Moyce 1952, a = 2.25 in": np.array([
+        (0.832, 1.217), (1.219, 1.474), (1.997, 2.292), (2.547, 2.995), (3.345, 4.134), (4.034, 4.944),
+        (4.418, 5.881), (5.091, 6.980), (5.685, 7.945), (6.306, 8.966), (6.822, 9.986), (7.439, 10.963),
+        (8.031, 11.977), (8.633, 13.005), (9.237, 13.970)]),
+    "Koshizuka & Oka 1996, experiment": np.array([
+        (0.0, 1.000), (0.381, 1.111), (0.769, 1.252), (1.153, 1.505), (1.537, 1.892), (1.935, 2.241),
+        (2.323, 2.615), (2.719, 3.003), (3.096, 3.624)]),
+}
 
 
 def _sim(text):
@@ -272,6 +347,64 @@ def momentum(conservative, shift=False, nsteps=MOM["nsteps"], every=MOM["every"]
                 wall=time.perf_counter() - t0)
 
 
+# ---- dam break -----------------------------------------------------------------------------------------
+def dam_break_front(x_fluid, x_wall_face, half_spacing):
+    """Surge-front distance from the wall face: the largest fluid x plus half a column spacing (the
+    edge of that atom's share of the lattice) minus the wall face (length units)."""
+    return float(x_fluid.max()) + half_spacing - x_wall_face
+
+
+def dam_break(L, T_end=DB["T"], samples=DB["samples"]):
+    """The column of width ``L`` (lattice spacings) collapsing in the tank of ``DAM_BREAK``, with g =
+    DB['gL'] / L and eta = DB['nu_L'] L, to T = t sqrt(2 g / L) = ``T_end``.  The wall face (and floor
+    face) is midway between the last wall atom and the first fluid atom; the column's width L_eff and
+    height H_eff are measured from it at t = 0 (each atom's share of the hex lattice included).  Returns the
+    front Z / L_eff against T = t sqrt(2 g / L_eff) at ``samples`` times."""
+    a = math.sqrt(2 / math.sqrt(3))          # hex lattice constant at reduced density 1 (area 1 per atom)
+    g, eta = DB["gL"] / L, DB["nu_L"] * L
+    t0 = time.perf_counter()
+    sim = _sim(DAM_BREAK.format(xhi=2.0 + 6 * L + 3.0, yhi=2.0 + 2 * L + 6.0, xfl=2.0 + L, yfl=2.0 + 2 * L,
+                                eta=eta, g=g))
+    series = []
+    try:
+        st = _gather(sim, ("x", "type"))
+        fl = st["type"] == 1
+        xf, yf = st["x"][fl, 0], st["x"][fl, 1]
+        wall = st["x"][~fl]
+        x_face = 0.5 * (wall[wall[:, 0] < xf.min(), 0].max() + xf.min())
+        y_face = 0.5 * (wall[wall[:, 1] < yf.min(), 1].max() + yf.min())
+        L_eff = dam_break_front(xf, x_face, a / 4)
+        H_eff = float(yf.max()) + a * math.sqrt(3) / 4 - y_face
+        tscale = math.sqrt(2 * g / L_eff)
+        done = 0
+        for k in range(samples + 1):
+            steps = int(round(k * T_end / samples / tscale / DB["dt"]))
+            if steps > done:
+                sim.command(f"run {steps - done}")
+                done = steps
+            st = _gather(sim, ("x", "type"))
+            series.append(dict(T=done * DB["dt"] * tscale,
+                               Z=dam_break_front(st["x"][st["type"] == 1, 0], x_face, a / 4) / L_eff))
+    finally:
+        sim.close()
+    T = np.array([s["T"] for s in series])
+    Z = np.array([s["Z"] for s in series])
+    errs = {}
+    for name, data in DAM_BREAK_EXPERIMENTS.items():
+        inside = data[:, 0] <= T[-1]
+        Ze = data[inside, 1]
+        dev = np.interp(data[inside, 0], T, Z) - Ze
+        worst = int(np.abs(dev / Ze).argmax())
+        errs[name] = dict(max_rel=float(np.abs(dev / Ze).max()), mean_rel=float((dev / Ze).mean()),
+                          npoints=int(inside.sum()), T_worst=float(data[inside, 0][worst]),
+                          dZ_worst=float(dev[worst]))
+    late = T >= T[-1] / 2
+    slope = float(np.polyfit(T[late], Z[late], 1)[0])
+    return dict(L=L, L_eff=L_eff, H_eff=H_eff, natoms=len(st["type"]), nfluid=int(fl.sum()), g=g, eta=eta,
+                nsteps=done, series=series, errs=errs, slope=slope, wall=time.perf_counter() - t0,
+                mach=2 * math.sqrt(g * H_eff) / 1.0, reynolds=2 * math.sqrt(g * H_eff) * L_eff / (eta / 1.0))
+
+
 # ---- Taylor-Green vortex ----------------------------------------------------------------------------------
 # The official taylor-green deck (lattice spacing 1, cut 3, dt 0.1, mass 1, RK1, shift, artificial/visc 1,
 # rho/damp 0.3, eta 0.05, u0 0.05) in a periodic square of side {L}.  The resolution is the number of lattice
@@ -378,7 +511,10 @@ def rank_job(example, nsteps=RANK_STEPS):
 
 
 def rank_collect(log=print, counts=RANK_COUNTS, nsteps=RANK_STEPS):
-    """Both decks at 1, 2 and 4 ranks (one worker launch per rank count): max |dx|, |dv|, |drho| against 1 rank."""
+    """Both decks at 1, 2 and 4 ranks (one worker launch per rank count): max |dx|, |dv|, |drho| against 1 rank
+    (``max_d*``, absolute) and the same divided by the 1-rank field's largest magnitude (``rel_d*``; the
+    issue's "agrees with its own 1-rank run to 1e-10" and the LAMMPS comparison's "1e-12 relative" are both
+    relative to the field's scale, as tests/test_rheo_lammps.py measures)."""
     runs, walls = {}, {}
     for n in counts:
         jobs = [dict(name=ex, func="pshell.verify.fluid:rank_job", kwargs=dict(example=ex, nsteps=nsteps))
@@ -393,6 +529,7 @@ def rank_collect(log=print, counts=RANK_COUNTS, nsteps=RANK_STEPS):
     out = {}
     for ex in RANK_DECKS:
         ref = runs[(ex, 1)]
+        scale = {k: float(np.abs(np.array(ref[k])).max()) for k in ("x", "v", "rho")}
         rows = {}
         for n in counts:
             r = runs[(ex, n)]
@@ -400,7 +537,8 @@ def rank_collect(log=print, counts=RANK_COUNTS, nsteps=RANK_STEPS):
             rows[n] = dict(ids=same, wall=walls[(ex, n)], **{
                 f"max_d{k}": float(np.abs(np.array(r[k]) - np.array(ref[k])).max()) if same else float("nan")
                 for k in ("x", "v", "rho")})
-        out[ex] = dict(rows=rows, natoms=len(ref["id"]), nsteps=nsteps)
+            rows[n].update({f"rel_d{k}": rows[n][f"max_d{k}"] / scale[k] for k in scale})
+        out[ex] = dict(rows=rows, natoms=len(ref["id"]), nsteps=nsteps, scale=scale)
     return out
 
 
@@ -418,6 +556,8 @@ def collect(log=print):
         out["taylor_green"] = taylor_green_collect()
         log("  fluid: Taylor-Green at three resolutions in "
             f"{sum(r['wall'] for r in out['taylor_green']['runs']):.1f} s")
+        out["dam_break"] = [dam_break(L) for L in DB["Ls"]]
+        log(f"  fluid: dam break at {len(DB['Ls'])} resolutions in {sum(r['wall'] for r in out['dam_break']):.1f} s")
     out["ranks"] = rank_collect(log)
     return out
 
@@ -506,6 +646,104 @@ def plot_taylor_green(tg, path):
     plt.close(fig)
 
 
+def plot_dam_break(runs, path):
+    """Surge front Z/L against T = t sqrt(2 g / L) of every resolution beside the experiments and the Ritter
+    bound, and the error against run time."""
+    from .report import _plt
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.4))
+    ax = axes[0]
+    for r in runs:
+        ax.plot([s["T"] for s in r["series"]], [s["Z"] for s in r["series"]], "-", lw=1.5,
+                label=f"pshell, L = {r['L_eff']:.1f} ({r['nfluid']} fluid atoms)")
+    for (name, data), mk in zip(DAM_BREAK_EXPERIMENTS.items(), "os^"):
+        ax.plot(data[:, 0], data[:, 1], mk, mfc="none", color="k", ms=5, label=name)
+    T = np.linspace(0, DB["T"], 20)
+    ax.plot(T, 1 + 2 * T, "k:", lw=1, label="Ritter (shallow water, no friction): Z/L = 1 + 2T")
+    ax.set_xlim(0, DB["T"] * 1.02)
+    ax.set_ylim(0.8, 1 + 1.3 * DB["T"])
+    ax.set_xlabel("T = t sqrt(2 g / L)")
+    ax.set_ylabel("Z / L")
+    ax.set_title("(a) dam break: surge front, column L x 2L")
+    ax.legend(fontsize=7, loc="upper left")
+    ax = axes[1]
+    for (name, _), mk in zip(DAM_BREAK_EXPERIMENTS.items(), "os^"):
+        ax.loglog([r["wall"] for r in runs], [r["errs"][name]["max_rel"] for r in runs], mk + "-", ms=5, label=name)
+    for r in runs:
+        ax.annotate(f"L = {r['L_eff']:.0f}", (r["wall"], max(e["max_rel"] for e in r["errs"].values())), fontsize=8,
+                    xytext=(4, 4), textcoords="offset points")
+    ax.set_xlabel("wall time of the run (s)")
+    ax.set_ylabel("max |Z_pshell - Z_exp| / Z_exp")
+    ax.set_title("(b) error against run time")
+    from matplotlib.ticker import NullFormatter
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.yaxis.set_minor_formatter(NullFormatter())
+    ax.legend(fontsize=7)
+    for ax in axes:
+        ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def section_dam_break(runs):
+    from .common import fmt
+    from .report import table
+    names = list(DAM_BREAK_EXPERIMENTS)
+    r0 = runs[0]
+    out = ["### Dam break\n",
+           "A water column of width L and height 2 L collapsing along a dry floor (Martin & Moyce's n^2 = 2), "
+           "against experiment. The deck is `DAM_BREAK` in `pshell/verify/fluid.py`, a variant of the official "
+           "`dam-break` deck with the same model (hex lattice of reduced density 1, cut 2.2, quintic kernel, zmin 10, "
+           "`surface/detection coordination 22 8`, `rho/sum`, `artificial/visc 0.1`, linear equation of state cs 1, "
+           "dt = 0.1 cut / cs / 3, rigid wall atoms of `rheo/status 1` held by `fix setforce`, open top) in a tank "
+           "6 L wide. Two changes from the official deck: fluid and walls are one continuous lattice (the "
+           "official deck leaves a gap of 1), and the wall atoms have the fluid's mass 1 instead of 2. With "
+           "`rho/sum` a wall of mass-2 atoms sums to rho ~ 2, so its pressure cs^2 (rho - rho0) ~ 1 is a hundred "
+           "times this column's hydrostatic pressure rho0 g 2L and throws the column along the floor (at L = 10 "
+           "the front reached Z/L = 4.1 at T = 1, where the experiments give 1.4). "
+           f"Gravity g = {DB['gL']:g} / L holds the Ritter front speed 2 sqrt(g 2L) at "
+           f"{fmt(r0['mach'])} cs at every L, and eta = {DB['nu_L']:g} L holds the Reynolds number "
+           f"2 sqrt(g 2L) L / nu at {r0['reynolds']:.0f} (the experiments' is some 10^5; the SPH fluid also has "
+           "the artificial viscosity). The wall face and the floor are taken midway between the last wall atom "
+           "and the first fluid atom. L and the height H are measured from them at t = 0, each atom's share of "
+           "the lattice included. The front Z is the largest fluid x plus half a column spacing, measured from the "
+           "wall face. Time is T = t sqrt(2 g / L).\n",
+           "Experimental data: J. C. Martin and W. J. Moyce (1952), \"Part IV. An experimental study of the "
+           "collapse of liquid columns on a rigid horizontal plane\", Phil. Trans. R. Soc. Lond. A 244 (882), "
+           "312-324, figure 3, n^2 = 2, columns a = 1.125 in and a = 2.25 in; S. Koshizuka and Y. Oka (1996), "
+           "\"Moving-particle semi-implicit method for fragmentation of incompressible fluid\", Nucl. Sci. Eng. 123, "
+           "421-434, their experiment (n^2 = 2). The numbers are points digitised from those figures by the "
+           "PySPH project (github.com/pypr/pysph, `pysph/examples/db_exp_data.py` at commit 43b07665f81d, "
+           "`mm_data_1`, `mm_data_2`, `ko_data`). They are good to about one plotted symbol. The dotted line is the Ritter shallow-water "
+           "front speed 2 sqrt(g h0), h0 = 2L (Z/L = 1 + 2T). It is an analytic upper bound for a frictionless "
+           "fluid, not a prediction for this one. Plot: `verification/fluid_dam_break.png`.\n",
+           "![dam break](verification/fluid_dam_break.png)\n"]
+    rows = []
+    for r in runs:
+        rows.append([f"{r['L_eff']:.2f}", f"{r['H_eff'] / r['L_eff']:.3f}", r["natoms"], r["nsteps"]]
+                    + [f"{fmt(r['errs'][n]['max_rel'])} (T = {r['errs'][n]['T_worst']:.2f}) / {r['errs'][n]['mean_rel']:+.3f}"
+                       for n in names]
+                    + [f"{r['slope']:.2f}", fmt(r["wall"])])
+    out.append(table(["L", "H / L", "atoms", "steps"] + [f"{n}: max (at) / mean of (Z - Z_exp) / Z_exp" for n in names]
+                     + [f"dZ/dT, T > {DB['T'] / 2:g}", "run time (s)"], rows))
+    late = {n: d[(d[:, 0] >= DB["T"] / 2) & (d[:, 0] <= DB["T"])] for n, d in DAM_BREAK_EXPERIMENTS.items()}
+    slopes = {n: float(np.polyfit(d[:, 0], d[:, 1], 1)[0]) for n, d in late.items() if len(d) >= 2}
+    at3 = {n: float(np.interp(3.0, d[:, 0], d[:, 1])) for n, d in DAM_BREAK_EXPERIMENTS.items()}
+    spread = (max(at3.values()) - min(at3.values())) / np.mean(list(at3.values()))
+    out.append(f"\nErrors are taken at the experimental points with T <= {DB['T']:g} ("
+               + ", ".join(f"{r0['errs'][n]['npoints']}" for n in names) + " points). The experiments' own slopes "
+               f"dZ/dT over the same late interval: " + ", ".join(f"{v:.2f}" for v in slopes.values())
+               + f" ({', '.join(slopes)}); Ritter's is 2. At T = 3 the three series give Z/L = "
+               + ", ".join(f"{v:.2f}" for v in at3.values()) + f", a spread of {spread:.0%} of their mean. The pshell "
+               "front runs ahead of the experiments around T ~ 1.2-1.5 and falls behind them late, where its "
+               "slope dZ/dT is lower than theirs; its mean deviation stays within a few per cent at every L. The "
+               "error does not fall with resolution at these sizes: the front of an SPH column this coarse, "
+               "with this Reynolds number, differs from the experiments by about as much as they differ from "
+               "each other.\n")
+    return "\n".join(out)
+
+
 def section_taylor_green(tg):
     from .common import fmt
     from .report import table
@@ -528,6 +766,16 @@ def section_taylor_green(tg):
                f"{na['L']} without `artificial/visc` the error is {fmt(na['err'])} and nu from the decay "
                f"{fmt(na['nu_eff'])} ({fmt(na['wall'])} s).\n")
     return "\n".join(out)
+
+
+def _rank_worst(r):
+    """The largest of a rank row's relative differences (x, v, rho)."""
+    return max(r["rel_dx"], r["rel_dv"], r["rel_drho"])
+
+
+def _rank_ok(r):
+    """Same ids and every field within the issue's 1e-10 of its largest 1-rank value."""
+    return r["ids"] and _rank_worst(r) <= 1e-10
 
 
 def section(fl):
@@ -581,6 +829,8 @@ def section(fl):
                "written, not by the report).\n")
     if "taylor_green" in fl:
         out.append(section_taylor_green(fl["taylor_green"]))
+    if "dam_break" in fl:
+        out.append(section_dam_break(fl["dam_break"]))
     out.append("### Momentum\n")
     n = next(iter(M.values()))
     out.append(f"A periodic {MOM['n']} x {MOM['n']} square of fluid ({n['natoms']} atoms; positions displaced by up to "
@@ -596,18 +846,21 @@ def section(fl):
     out.append(f"The official `poiseuille` and `dam-break` decks (tests/data/lammps_shared/rheo/, only `run N` changed "
                f"to {RANK_STEPS}), run by the worker at 1, 2 and 4 ranks (4 oversubscribes the 2 cores): largest "
                "difference from the 1-rank run of the unwrapped positions, velocities and densities of every atom "
-               "(by id). The issue's acceptance bound is 1e-10.\n")
+               "(by id), divided by the largest magnitude of that field in the 1-rank run. The issue's acceptance "
+               "bound is 1e-10 of the field, the same relative measure as its 1e-12 against LAMMPS "
+               "(tests/test_rheo_lammps.py). The absolute differences follow in brackets.\n")
     rows = []
     for ex, d in R.items():
         for n, r in d["rows"].items():
-            worst = max(r["max_dx"], r["max_dv"], r["max_drho"])
             rows.append([f"`{ex}` ({d['natoms']} atoms)" if n == 1 else "", n, "yes" if r["ids"] else "no",
-                         fmt(r["max_dx"]), fmt(r["max_dv"]), fmt(r["max_drho"]),
-                         "yes" if r["ids"] and worst <= 1e-10 else "**no**", fmt(r["wall"])])
-    out.append(table(["deck", "ranks", "same ids", "max abs(dx)", "max abs(dv)", "max abs(drho)", "within 1e-10",
-                      "wall (s)"], rows))
-    over = [(ex, n, max(r["max_dx"], r["max_dv"], r["max_drho"])) for ex, d in R.items() for n, r in d["rows"].items()
-            if not (r["ids"] and max(r["max_dx"], r["max_dv"], r["max_drho"]) <= 1e-10)]
+                         *(f"{fmt(r[f'rel_d{k}'])} ({fmt(r[f'max_d{k}'])})" for k in ("x", "v", "rho")),
+                         "yes" if _rank_ok(r) else "**no**", fmt(r["wall"])])
+    out.append(table(["deck", "ranks", "same ids", "dx / max abs(x)", "dv / max abs(v)", "drho / max rho",
+                      "within 1e-10", "wall (s)"], rows))
+    out.append("\nField scales (1 rank, largest magnitude): " + "; ".join(
+        f"`{ex}` x {fmt(d['scale']['x'])}, v {fmt(d['scale']['v'])}, rho {fmt(d['scale']['rho'])}" for ex, d in R.items())
+        + ".\n")
+    over = [(ex, n, _rank_worst(r)) for ex, d in R.items() for n, r in d["rows"].items() if not _rank_ok(r)]
     if over:
         out.append("\nOver the bound: " + "; ".join(f"`{ex}` at {n} ranks ({fmt(w)})" for ex, n, w in over)
                    + ". The ranks sum pair forces in different orders (decision P13), so the runs start apart by "
@@ -619,14 +872,20 @@ def summary_line(fl):
     """One bullet for the page's summary."""
     from .common import fmt
     P, H, M, R = fl["poiseuille"], fl["hydrostatic"], fl["momentum"], fl["ranks"]
-    worst = max(max(r["max_dx"], r["max_dv"], r["max_drho"]) for d in R.values() for r in d["rows"].values())
+    worst = max(_rank_worst(r) for d in R.values() for r in d["rows"].values())
     return (f"* **Fluid** (section 7): Poiseuille profile within {fmt(P['samples'][-1]['err_steady'])} of u_max of "
             f"the steady parabola (effective wall at +-{P['a_eff']:.2f}, assumed +-{P['a']}); hydrostatic pressure "
             f"slope {fmt(H['g_fit'] / H['g'])} rho0 g; momentum drift {fmt(M['default']['rel_drift'])} (default law), "
             f"{fmt(M['conservative yes']['rel_drift'])} (`conservative yes`); official decks at 2 and 4 ranks within "
-            f"{fmt(worst)} of 1 rank after {RANK_STEPS} steps"
+            f"{fmt(worst)} of 1 rank (relative to each field's largest value) after {RANK_STEPS} steps"
             + ("" if "taylor_green" not in fl else
                "; Taylor-Green kinetic-energy error " + ", ".join(fmt(r["err"]) for r in fl["taylor_green"]["runs"])
                + " at L = " + ", ".join(str(r["L"]) for r in fl["taylor_green"]["runs"]) + " (order "
                + ", ".join(f"{o:.2f}" for o in fl["taylor_green"]["orders"]) + ")")
+            + ("" if "dam_break" not in fl else
+               "; dam-break front within a mean " + ", ".join(
+                   f"{max(abs(e['mean_rel']) for e in r['errs'].values()):.3f}" for r in fl["dam_break"])
+               + " (max " + ", ".join(fmt(max(e["max_rel"] for e in r["errs"].values())) for r in fl["dam_break"])
+               + ") of Martin & Moyce's and Koshizuka & Oka's experiments at L = "
+               + ", ".join(f"{r['L_eff']:.0f}" for r in fl["dam_break"]))
             + ".\n")
