@@ -10,7 +10,9 @@ counts: on a shared virtual machine a single run can lose a third of its speed t
 and the best of several is the figure that depends least on them.  With ``--lammps`` the same decks also run in the real LAMMPS
 (``pip install lammps==2025.7.22.4.0 mpich`` in a separate venv, docs/performance.md) on the same
 machine in the same session, so the ratios compare like with like.  The perf decks are LAMMPS's
-``tests/data/lammps_shared/perf/in.perf_rheo`` and ``in.perf_bpm``, unchanged.
+``tests/data/lammps_shared/perf/in.perf_rheo`` and ``in.perf_bpm``, unchanged.  The fluid table
+(``--only fluid`` runs it alone) has LAMMPS's official RHEO fluid decks and ``benchmarks/in.rheo_dam_break_3d``
+(the official dam-break deck's commands in 3D, 100,896 atoms), each with only ``run N`` changed.
 """
 
 import argparse
