@@ -142,7 +142,11 @@ FLUID = [("poiseuille", os.path.join(RHEO, "poiseuille", "in.rheo.poiseuille.sho
          ("taylor-green", os.path.join(RHEO, "taylor-green", "in.rheo.taylor.green.short"), 300),
          ("balloon", os.path.join(RHEO, "balloon", "in.rheo.balloon.short"), 500),
          ("dam-break-3d", os.path.join(HERE, "in.rheo_dam_break_3d"), 50)]
-SECTION = re.compile(r"^(Pair|Bond|Neigh|Comm|Output|Modify|Other)\s*\|(.*)$", re.M)
+SECTION = re.compile(r"^(Pair|Bond|Neigh|Comm|Output|Modify|Other|fluid [a-z]+)\s*\|(.*)$", re.M)
+# the issue's breakdown of a fluid step: (column, parts of pshell's timing tables summed into it)
+FLUID_PARTS = (("kernel", ("fluid kernel",)), ("gradients", ("fluid gradients",)), ("surface", ("fluid surface",)),
+               ("shifting", ("fluid shifting",)), ("pair", ("Pair",)), ("comm", ("Comm", "fluid comm")))
+LOOP_SECTIONS = ("Pair", "Bond", "Neigh", "Comm", "Output", "Modify", "Other")   # they add up to the loop time
 
 
 def breakdown(log):
@@ -197,7 +201,7 @@ def fluid_markdown(rows, args):
     if args.lammps:
         head += " LAMMPS | pshell / LAMMPS |"
         sep += "---|---|"
-    head += " pshell pair / modify / comm / neigh (s) |"
+    head += " pshell " + " / ".join(c for c, _ in FLUID_PARTS) + " / rest (s) |"
     sep += "---|"
     out = ["### RHEO fluid: the official decks and benchmarks/in.rheo_dam_break_3d (only run N changed)", "",
            head, sep]
@@ -210,7 +214,9 @@ def fluid_markdown(rows, args):
         if args.lammps:
             line += f" {r['lammps'] / 1e3:.0f} k | {r['pshell'] / r['lammps']:.2f}x |"
         p = r["parts"]
-        line += " " + " / ".join(f"{p.get(k, 0.0):.2f}" for k in ("Pair", "Modify", "Comm", "Neigh")) + " |"
+        cols = [sum(p.get(k, 0.0) for k in keys) for _, keys in FLUID_PARTS]
+        rest = sum(p.get(k, 0.0) for k in LOOP_SECTIONS) - sum(cols)     # integration, other fixes, lists, output
+        line += " " + " / ".join(f"{c:.2f}" for c in cols + [rest]) + " |"
         out.append(line)
     return "\n".join(out) + "\n"
 
