@@ -14,7 +14,8 @@ K, EC, GAMMA = 0.2, 0.2, 0.1
 
 
 def one_bond(d, dv=(0.0, 0.0, 0.0), r0=1.0, enabled=1, timer=0.0, k=K, ec=EC, gamma=GAMMA, law=0,
-             dt=0.01, tform=1.0, tick=1, cut=-1.0, rsurf=-1.0, phase=(0, 0), rsurface=(0.0, 0.0)):
+             dt=0.01, tform=1.0, tick=1, cut=-1.0, rsurf=-1.0, phase=(0, 0), rsurface=(0.0, 0.0),
+             solid_delete=0):
     """Run the kernel on one bond with x1 - x2 = d, v1 - v2 = dv.  Returns (f, fbond, state, counts)."""
     x = np.zeros((2, 3))
     x[0] = d
@@ -33,7 +34,7 @@ def one_bond(d, dv=(0.0, 0.0, 0.0), r0=1.0, enabled=1, timer=0.0, k=K, ec=EC, ga
     ks.shell_bonds(x, v, f, np.array(phase, dtype=np.int32), np.array(rsurface, dtype=np.float64),
                    i1, i2, btype, r0a, timera, en, fb, 1, np.ones(2, dtype=np.int8),
                    np.array([0.0, k]), np.array([0.0, ec]), np.array([0.0, gamma]), dt, tform, tick, law,
-                   np.array([cut, cut]), np.array([rsurf, rsurf]), events, broken_type, counts)
+                   np.array([cut, cut]), np.array([rsurf, rsurf]), solid_delete, events, broken_type, counts)
     tally = np.zeros(7)
     ks.bond_virial(x, i1, i2, fb, 1, tally)
     return f, fb[0], dict(btype=int(btype[0]), r0=r0a[0], timer=timera[0], enabled=int(en[0]),
@@ -161,6 +162,32 @@ def test_pending_deletion_rules():
     assert st["btype"] == 1 and st["timer"] > 0
     _, _, st, c, _ = one_bond((1.0, 0, 0), enabled=0, cut=1.5, rsurf=1.0, rsurface=(0.0, 1.0))
     assert st["btype"] == 1                      # rsurface == rsurf is still eligible
+
+
+@pytest.mark.parametrize("phase", [(0, 1), (1, 0), (1, 1)])
+def test_solid_pending_delete(phase):
+    """solid/pending delete (LAMMPS): a pending bond with a solid end is deleted, in a timestep and at
+    run set-up (tick 0), whatever its distance and whether or not its type has an oxidation fix; a
+    fluid-fluid pending bond and an enabled bond with a solid end are untouched."""
+    for tick in (1, 0):
+        for cut, rsurf in ((1.5, 1.0), (-1.0, -1.0)):
+            _, _, st, c, _ = one_bond((1.0, 0, 0), enabled=0, cut=cut, rsurf=rsurf, phase=phase, tick=tick,
+                                      solid_delete=1)
+            assert st["btype"] == -1 and c[2] == 1 and c[0] == 0 and st["timer"] == 0.0
+    _, _, st, c, _ = one_bond((1.0, 0, 0), enabled=0, cut=1.5, rsurf=1.0, solid_delete=1)
+    assert st["btype"] == 1 and st["timer"] > 0
+    f, _, st, c, _ = one_bond((1.1, 0, 0), r0=1.0, phase=phase, solid_delete=1)
+    assert st["btype"] == 1 and c[2] == 0 and f.any()
+    # no phase information (an atom style without status): no end is solid
+    x = np.array([[1.0, 0, 0], [0, 0, 0]])
+    btype = np.array([1], dtype=np.int32)
+    counts = np.zeros(5, dtype=np.int64)
+    ks.shell_bonds(x, np.zeros((2, 3)), np.zeros((2, 3)), np.zeros(0, dtype=np.int32), np.zeros(0),
+                   np.array([0]), np.array([1]), btype, np.zeros(1), np.zeros(1), np.zeros(1, dtype=np.int8),
+                   np.zeros(1), 1, np.ones(2, dtype=np.int8), np.array([0.0, K]), np.array([0.0, EC]),
+                   np.array([0.0, GAMMA]), 0.01, 1.0, 1, 0, np.array([-1.0, -1.0]), np.array([-1.0, -1.0]), 1,
+                   np.zeros(4, dtype=np.int64), np.zeros(4, dtype=np.int32), counts)
+    assert btype[0] == 1 and counts[2] == 0
 
 
 def test_setup_pass_changes_no_state():

@@ -5,7 +5,10 @@ owned) and ``b`` (nearest copy of tag2): ``d = x[a] - x[b]``, ``r = |d|``, ``dv 
 
 Pending bond (``enabled == 0``), in a timestep (``tick``): deleted (``btype = -1``) if ``r > cut``
 or a fluid end (RHEO ``status`` phase bits 0) has ``rsurface > rsurf``, where ``cut[type]`` and
-``rsurf[type]`` come from the ``fix rheo/oxidation`` that makes bonds of that type (-1: no such fix, no test); otherwise
+``rsurf[type]`` come from the ``fix rheo/oxidation`` that makes bonds of that type (-1: no such fix, no test),
+or, with ``solid_delete`` (``bond_style rheo/shell ... solid/pending delete``, LAMMPS's behaviour), if an
+end is solid (phase bits not 0) -- then also in the force evaluation at the start of a run, as LAMMPS
+deletes such a bond at every bond compute, set-up included; otherwise
 ``timer += dt`` and, once ``timer >= tform`` (within 1e-6 dt, so ten ticks of 0.1 reach 1.0),
 enabled with ``r0 = r``, its force applied in the same step.
 
@@ -33,13 +36,14 @@ TIMER_TOLERANCE = 1e-6  # fraction of dt by which the timer may fall short of t/
 @kernel("int64(float64[:, ::1], float64[:, ::1], float64[:, ::1], int32[::1], float64[::1], "
         "int64[::1], int64[::1], int32[::1], float64[::1], float64[::1], int8[::1], float64[::1], "
         "int64, int8[::1], float64[::1], float64[::1], float64[::1], float64, float64, int64, int64, float64[::1], "
-        "float64[::1], int64[::1], int32[::1], int64[::1])")
+        "float64[::1], int64, int64[::1], int32[::1], int64[::1])")
 def shell_bonds(x, v, f, status, rsurface, i1, i2, btype, r0, timer, enabled, fbond,
-                nb, owns, k, ecrit, gamma, dt, tform, tick, law, cut, rsurf,
+                nb, owns, k, ecrit, gamma, dt, tform, tick, law, cut, rsurf, solid_delete,
                 events, broken_type, counts):
     """Process the bonds in [0, nb) whose type ``t`` has ``owns[t] == 1`` (the others belong to
     another sub-style of ``bond_style hybrid`` and are left untouched).  Writes ``fbond`` (scalar
-    F) per bond.
+    F) per bond.  ``status`` may be empty (an atom style without phases: no end is solid);
+    ``rsurface`` is read only for types with ``rsurf[t] >= 0``.
 
     ``events`` (>= 2 nb) receives bond indices: broken ones from the front, newly enabled ones from
     the back; ``broken_type[j]`` is the type the j-th broken bond had before it became 0 (the
@@ -54,6 +58,7 @@ def shell_bonds(x, v, f, status, rsurface, i1, i2, btype, r0, timer, enabled, fb
     ncoincident = 0
     first_coincident = -1
     cap = events.shape[0]
+    phases = status.shape[0] > 0
     for n in range(nb):
         t = btype[n]
         if t <= 0:
@@ -71,11 +76,13 @@ def shell_bonds(x, v, f, status, rsurface, i1, i2, btype, r0, timer, enabled, fb
         fbond[n] = 0.0
         rr0 = r0[n]
         if enabled[n] == 0:
-            if tick == 0:
+            solid_end = solid_delete != 0 and phases and (
+                (status[a] & PHASECHECK) != 0 or (status[b] & PHASECHECK) != 0)
+            if tick == 0 and not solid_end:
                 continue
             ct = cut[t]
             rs = rsurf[t]
-            if (ct >= 0.0 and r > ct) or (rs >= 0.0 and (
+            if solid_end or (ct >= 0.0 and r > ct) or (rs >= 0.0 and (
                     ((status[a] & PHASECHECK) == 0 and rsurface[a] > rs)
                     or ((status[b] & PHASECHECK) == 0 and rsurface[b] > rs))):
                 btype[n] = -1

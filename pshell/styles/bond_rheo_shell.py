@@ -2,13 +2,19 @@
 
 Syntax::
 
-    bond_style rheo/shell t/form T [law soften|stiffen] [store/local FIXID N attr ...]
-                          [overlay/pair yes|no] [break yes|no] [log FILE|none]
+    bond_style rheo/shell t/form T [law soften|stiffen] [solid/pending keep|delete]
+                          [store/local FIXID N attr ...] [overlay/pair yes|no] [break yes|no] [log FILE|none]
     bond_coeff T k eps_c gamma            (T a type or a range such as * or 2*)
 
 ``k`` force/length, ``eps_c`` dimensionless (> 0), ``gamma`` force/velocity (>= 0).  The physics of
 one bond is in :func:`pshell.kernels.shell.shell_bonds`; this module holds the settings, calls the
 kernel, and turns its events into broken-bond records, warnings and errors.
+
+``solid/pending`` decides the fate of a pending bond with a solid end (an atom whose RHEO phase is
+solid): ``keep`` (default, SPEC section 4) lets it tick and form like any other; ``delete`` removes
+it at every force evaluation, the start of a run included, without a broken-bond record -- what
+LAMMPS 22Jul2025u4 does (its eligibility test reads ``rsurface``, which is ``h > rsurf`` for every
+solid), so such a pair never bonds there and ``fix rheo/oxidation`` makes it again every step.
 """
 
 import numpy as np
@@ -24,6 +30,7 @@ from .broken_records import RecordOptions
 _NO_STATUS = np.zeros(0, dtype=np.int32)        # stand-ins when the scene has no fix rheo surface fields
 _NO_RSURFACE = np.zeros(0, dtype=np.float64)
 LAWS = ("soften", "stiffen")
+SOLID_PENDING = ("keep", "delete")
 
 
 @register("bond", "rheo/shell")
@@ -36,6 +43,7 @@ class BondRheoShell(BondStyle):
         super().__init__(sim, args, in_hybrid)
         self.tform = None
         self.law = "soften"
+        self.solid_pending = "keep"
         self.overlay_pair = True
         self.breakable = True
         self.record_options = RecordOptions("rheo/shell")
@@ -55,6 +63,11 @@ class BondRheoShell(BondStyle):
                     raise DeckError("bond_style rheo/shell: law expects soften or stiffen")
                 self.law = args[i + 1]
                 i += 2
+            elif kw == "solid/pending":
+                if i + 1 >= len(args) or args[i + 1] not in SOLID_PENDING:
+                    raise DeckError("bond_style rheo/shell: solid/pending expects keep or delete")
+                self.solid_pending = args[i + 1]
+                i += 2
             elif kw == "overlay/pair":
                 self.overlay_pair = yes_no(args[i + 1] if i + 1 < len(args) else None, "overlay/pair")
                 i += 2
@@ -66,7 +79,7 @@ class BondRheoShell(BondStyle):
                                 f"(the pending-bond cutoff comes from fix rheo/oxidation)")
             else:
                 raise DeckError(f"bond_style rheo/shell: unknown keyword '{kw}' (expected t/form, law, "
-                                f"store/local, overlay/pair, break, log)")
+                                f"solid/pending, store/local, overlay/pair, break, log)")
         if self.tform is None:
             raise DeckError("bond_style rheo/shell: t/form is required")
         if not in_hybrid:
@@ -101,8 +114,8 @@ class BondRheoShell(BondStyle):
         return changed
 
     def same_settings(self, other):
-        return isinstance(other, BondRheoShell) and (self.tform, self.law, self.breakable) == \
-            (other.tform, other.law, other.breakable)
+        return isinstance(other, BondRheoShell) and (self.tform, self.law, self.breakable, self.solid_pending) == \
+            (other.tform, other.law, other.breakable, other.solid_pending)
 
     def adopt_coeffs(self, old):
         self.k, self.ecrit, self.gamma, self.setflag = old.k, old.ecrit, old.gamma, old.setflag
@@ -161,11 +174,14 @@ class BondRheoShell(BondStyle):
             self._broken_type = np.zeros(2 * nb + 64, dtype=np.int32)
         ev, cnt = self._events, self._counts
         law = 0 if self.law == "soften" else 1
-        # status and rsurface are read only for types made by fix rheo/oxidation, which needs fix rheo's fields
-        status, rsurface = (p.status, p.rsurface) if p.has("rsurface") else (_NO_STATUS, _NO_RSURFACE)
+        # rsurface is read only for types made by fix rheo/oxidation, which needs fix rheo's fields; the
+        # phase in status by those and by solid/pending delete (an atom style without it has no solids)
+        status = p.status if p.has("status") else _NO_STATUS
+        rsurface = p.rsurface if p.has("rsurface") else _NO_RSURFACE
         kshell.shell_bonds(p.x, p.v, p.f, status, rsurface, b.i1, b.i2, b.btype, b.r0, b.timer, b.enabled,
                            b.fbond, nb, self.owns, self.k, self.ecrit, self.gamma, sim.dt, self.tform,
-                           1 if tick else 0, law, self.cut_t, self.rsurf_t, ev, self._broken_type, cnt)
+                           1 if tick else 0, law, self.cut_t, self.rsurf_t,
+                           1 if self.solid_pending == "delete" else 0, ev, self._broken_type, cnt)
         nbroken, nenabled, ndeleted, ncoincident = cnt[:4].tolist()
         if ncoincident and tick:
             n = int(cnt[4])
