@@ -30,8 +30,11 @@ i1, i2    local row of tag1 (always owned) and of the nearest copy of tag2 (owne
 ========= ========================================================================================
 
 Row order is part of the state: the order in which bond forces are added to a particle decides the
-last bits of the sum, so the table is sorted by (tag1, tag2) at every neighbour rebuild and new bonds
-are appended in the (deterministic) order they are made.  Restarts keep it.
+last bits of the sum, so the table is sorted by (tag1, tag2) at every neighbour rebuild, and bonds made
+between rebuilds (``fix rheo/oxidation``) are inserted at their places in that order
+(:meth:`BondTable.insert_sorted`), so the table is the one a rebuild would have sorted and a scene's
+bond forces do not depend on when the lists are rebuilt.  Commands between runs append (the run's
+set-up rebuild sorts).  Restarts keep the order.
 """
 
 import numpy as np
@@ -109,6 +112,37 @@ class BondTable:
         self.i1[n0:n0 + n] = -1 if i1 is None else i1
         self.i2[n0:n0 + n] = -1 if i2 is None else i2
         self.n = n0 + n
+
+    def insert_sorted(self, rows, i1, i2):
+        """Insert structured ``rows`` (layout as for :meth:`append`) with resolved local indices at their
+        places in the (tag1, tag2) order, each after the rows of the same pair already there: the
+        table a stable :meth:`sort` of ``append(rows)`` gives, in O(n) (the table must be sorted, as
+        it is after every rebuild and stays while rows are only removed by :meth:`keep` or inserted here)."""
+        n0, m = self.n, len(rows)
+        if m == 0:
+            return
+        t1, t2 = rows["tag1"].astype(np.int64), rows["tag2"].astype(np.int64)
+        span = int(max(t2.max(), self.tag2[:n0].max() if n0 else 0)) + 1   # tag1 < tag2 <= span - 1
+        if span > 3_000_000_000:     # tag1 * span + tag2 would pass 2^63: sort the whole table instead
+            self.append(rows, i1, i2)
+            self.sort()
+            return
+        new_key = t1 * span + t2
+        order = np.argsort(new_key, kind="stable")
+        pos = np.searchsorted(self.tag1[:n0] * span + self.tag2[:n0], new_key[order], side="right")
+        dest = pos + np.arange(m)                     # rows of the new bonds in the merged table
+        old = np.ones(n0 + m, dtype=bool)
+        old[dest] = False
+        self.ensure_capacity(n0 + m)
+        given = rows.dtype.names
+        new_cols = {name: (rows[name][order] if name in given else 0) for name in self.persistent}
+        new_cols["i1"] = np.asarray(i1)[order]
+        new_cols["i2"] = np.asarray(i2)[order]
+        for name in self._columns():
+            arr = getattr(self, name)
+            arr[:n0 + m][old] = arr[:n0].copy()
+            arr[dest] = new_cols[name]
+        self.n = n0 + m
 
     def keep(self, keep):
         """Keep rows where boolean ``keep`` (n,) is true, preserving order."""

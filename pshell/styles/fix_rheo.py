@@ -345,7 +345,7 @@ class FixRheoOxidation(Fix):
                 keep = np.sort(first)
                 rows, a, c = rows[keep], a[keep], c[keep]
         rows["btype"] = self.btype
-        b.append(rows, a, c)
+        b.insert_sorted(rows, a, c)    # in the order a rebuild gives, so the forces do not depend on rebuilds
         self.created += len(rows)
         if sim.checks is not None:
             sim.checks.bonds_created(len(rows))
