@@ -157,3 +157,14 @@ def test_bad_value_is_one_line_error(rundir):
     from pshell.errors import DeckError
     with pytest.raises(DeckError, match="solid/pending expects keep or delete"):
         run_deck(DECK, dict(tag="p"), text=deck_text("remove"))
+
+
+def test_delete_mode_as_hybrid_sub_style(rundir):
+    """The keyword belongs to the rheo/shell sub-style of bond_style hybrid (the official oxidation deck's
+    form): the same bonds as LAMMPS at every step."""
+    text = deck_text().replace(LINE, "bond_style     hybrid rheo/shell t/form ${tform} solid/pending delete")
+    text = text.replace("bond_coeff     1 1.0 0.15 0.1", "bond_coeff     1 rheo/shell 1.0 0.15 0.1")
+    run_deck(DECK, dict(tag="p"), text=text)
+    ref, ours = lammps_bonds("ox"), our_bonds("bond_p.dump")
+    for step in range(NSTEP + 1):
+        assert ours[step] == ref[step], f"step {step}"
