@@ -28,6 +28,8 @@ VARIANTS = {   # tag: deck variables, as in make_refs.sh
     "normalize": {"opts": "normalize yes", "k": 0.8},
     "nobreak": {"opts": "break no smooth no", "temp": 0.002, "ecrit": 0.5},
     "periodic": {"bc": "p p p", "lo": 0, "hi": 4, "gam": 0.3},
+    "volume": {"opts": "volume/factor yes", "av": 0.6},
+    "volume_periodic": {"opts": "volume/factor yes", "av": 0.6, "bc": "p p p", "lo": 0, "hi": 4, "gam": 0.3},
 }
 
 
@@ -91,11 +93,12 @@ def one_bond(d, dv, r0, k=1.3, ec=0.2, gamma=0.4, smooth=1, normalize=0, breakab
     f = np.zeros((2, 3))
     btype = np.array([1], dtype=np.int32)
     r0a, fb = np.array([r0]), np.zeros(1)
-    events, broken_type, counts = np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int32), np.zeros(5, dtype=np.int64)
+    events, broken_type, counts = np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int32), np.zeros(3, dtype=np.int64)
+    unused = np.zeros(1)
     kbpm.bpm_spring_bonds(x, v, f, np.array([0]), np.array([1]), btype, r0a, fb, 1,
                           np.array([0, owns], dtype=np.int8), np.array([0.0, k]), np.array([0.0, ec]),
-                          np.array([0.0, gamma]), smooth, normalize, breakable, store_all, events, broken_type,
-                          counts)
+                          np.array([0.0, gamma]), np.zeros(2), unused, unused, unused, smooth, normalize, breakable,
+                          0, 3, store_all, events, broken_type, counts)
     return f, fb[0], int(btype[0]), r0a[0], counts
 
 
@@ -118,9 +121,10 @@ def test_kernel_breaks_beyond_ecrit_and_stores_r0():
     # |e| = 0.25 > 0.2: broken, no force, type 0, event recorded with the old type
     f, fb, t, _, counts = one_bond((1.25, 0, 0), (0, 0, 0), 1.0)
     assert (t, fb, counts[0]) == (0, 0.0, 1) and not f.any()
-    # breaking off: reported, bond kept
+    # breaking off: the bond is kept and acts at any strain (LAMMPS: the strain test needs break yes)
     f, fb, t, _, counts = one_bond((1.25, 0, 0), (0, 0, 0), 1.0, smooth=0, breakable=0)
-    assert (t, counts[0], counts[1], counts[2]) == (1, 0, 1, 0) and not f.any()
+    assert (t, counts[0]) == (1, 0)
+    assert np.allclose(f[0], spring((1.25, 0, 0), (0, 0, 0), 1.0, 1.3, 0.2, 0.4, smooth=False), rtol=0, atol=1e-15)
     # r0 unset (0): set to the current length, so no spring force, only damping
     f, fb, t, r0, counts = one_bond((0.0, 1.7, 0.0), (0.0, 0.1, 0.0), 0.0)
     assert r0 == 1.7 and f[0] == pytest.approx(spring((0, 1.7, 0), (0, 0.1, 0), 1.7, 1.3, 0.2, 0.4), abs=1e-16)
@@ -209,7 +213,10 @@ HYBRID_ERRORS = [
     ("bond_style bpm/spring foo yes", "unknown keyword 'foo'"),
     ("bond_style bpm/spring smooth maybe", "expected yes or no"),
     ("bond_style bpm/spring break no", "break no needs smooth no"),
-    ("bond_style bpm/spring volume/factor yes", "volume/factor yes"),
+    ("bond_style bpm/spring volume/factor yes\nbond_coeff 1 1 0.1 0.1", "expected T k ecrit gamma av"),
+    ("bond_style bpm/spring volume/factor yes\nbond_coeff 1 1 0.1 0.1 x", "av"),
+    ("bond_style bpm/spring\nbond_coeff 1 1 0.1 0.1 0.5", "expected T k ecrit gamma,"),
+    ("bond_style bpm/spring volume/factor", "volume/factor expects yes or no"),
     ("bond_style bpm/spring store/local brk 0 id1", "positive integer"),
     ("bond_style bpm/spring store/local brk 10 nope", "expects attributes"),
     ("bond_style bpm/spring\nbond_coeff 1 1 0.1", "expected T k ecrit gamma"),
@@ -361,3 +368,127 @@ def test_hybrid_restart_continues_bitwise(rundir):
         assert set(log["type"].tolist()) == {1, 2}, "both sub-styles must break bonds"
     assert second.sim.bond_style.style_of_type(1).style == "bpm/spring"
     assert second.sim.bond_style.styles[0].r0_stored
+
+
+VOLUME_DECK = """units lj
+dimension {dim}
+atom_style bond
+boundary {bc}
+newton on off
+comm_modify vel yes
+lattice {lattice} 1.0
+region box block -1 4 -1 4 {zbox}
+region blk block 0 2.5 0 2.5 {zblk}
+create_box 1 box bond/types 1 extra/bond/per/atom 6
+create_atoms 1 region blk
+displace_atoms all random 0.04 0.04 {dz} 8812 units box
+mass 1 1.0
+pair_style zero 1.2 nocoeff
+pair_coeff * *
+special_bonds lj 0 1 1 coul 1 1 1
+create_bonds many all all 1 0.8 1.2
+bond_style bpm/spring volume/factor yes smooth {smooth}
+bond_coeff 1 1.0 {ecrit} 0.0 0.7
+velocity all create 0.01 4321 loop geom
+fix 1 all nve
+{fix2d}
+timestep 0.01
+run 0
+"""
+
+
+def volume_reference(x, bonds, r0, alive, dim, k, ec, av, smooth):
+    """Forces of undamped bpm/spring bonds with the volume term, written from LAMMPS's documentation
+    independently of the kernel: V_i = sum of r^dim over i's bonds now, V0_i = sum of r0^dim over
+    the bonds i still has (a broken bond leaves both sums), F = k (r0 - r) + av ((V/V0)^(1/dim) - 1 - e)
+    with V = V_i + V_j, times (1 - ((r - r0)/(r0 ec))^8) with smoothing; f_i += F d/r."""
+    n = len(x)
+    vol, vol0 = np.zeros(n), np.zeros(n)
+    for (i, j), rr0, ok in zip(bonds, r0, alive):
+        if ok:
+            r = np.linalg.norm(x[i] - x[j])
+            vol[[i, j]] += r ** dim
+            vol0[[i, j]] += rr0 ** dim
+    f = np.zeros((n, 3))
+    for (i, j), rr0, ok in zip(bonds, r0, alive):
+        if not ok:
+            continue
+        d = x[i] - x[j]
+        r = np.linalg.norm(d)
+        e = (r - rr0) / rr0
+        mag = k * (rr0 - r) + av * (((vol[i] + vol[j]) / (vol0[i] + vol0[j])) ** (1.0 / dim) - 1.0 - e)
+        if smooth:
+            mag *= 1.0 - ((r - rr0) / (rr0 * ec)) ** 8
+        f[i] += mag * d / r
+        f[j] -= mag * d / r
+    return f
+
+
+@pytest.mark.parametrize("dim,smooth", [(3, "yes"), (3, "no"), (2, "yes")])
+def test_volume_factor_against_reference(rundir, dim, smooth):
+    """volume/factor yes: the forces after 150 steps of a jittered, heated block in which some bonds
+    break equal the independent reference above evaluated at the final positions, with r0 and V0 from
+    the positions at the first force call (gamma 0, so the forces depend on positions only).  Tolerance
+    1e-12 relative to the largest force: the reference sums V and V0 in another order and forms r^3
+    as a power; both codes otherwise do IEEE operations on the same numbers.  At 2 ranks the
+    volumes of bonds across the rank boundary are folded back and forwarded (three exchanges)."""
+    three = dim == 3
+    text = VOLUME_DECK.format(dim=dim, bc="f f f" if three else "f f p", lattice="sc" if three else "sq",
+                              zbox="-1 4" if three else "-0.5 0.5", zblk="0 2.5" if three else "0 0",
+                              dz=0.04 if three else 0.0, smooth=smooth, ecrit=0.1,
+                              fix2d="" if three else "fix 2 all enforce2d")
+    s = run_deck("vol.in", {}, text=text)
+    sim = s.sim
+
+    def gathered():
+        p = sim.particles
+        mine = np.concatenate([p.tag[:p.nlocal, None], p.x[:p.nlocal], p.f[:p.nlocal]], axis=1)
+        g = sim.par.allgather_rows(mine).reshape(-1, 7)
+        return g[np.argsort(g[:, 0])]
+
+    def table():
+        b = sim.bonds
+        rows = np.stack([b.tag1[:b.n], b.tag2[:b.n], b.btype[:b.n], b.r0[:b.n]], axis=1)
+        g = sim.par.allgather_rows(rows).reshape(-1, 4)
+        return g[np.lexsort((g[:, 1], g[:, 0]))]
+
+    x_store = gathered()[:, 1:4]
+    s.run_text("run 150\n", "vol.in")
+    g, t = gathered(), table()
+    alive = t[:, 2] > 0
+    assert 0 < np.count_nonzero(~alive) < len(t) // 2          # the case covers breaks, but not too many
+    bonds = t[:, :2].astype(np.int64) - 1
+    r0 = np.array([np.linalg.norm(x_store[i] - x_store[j]) for i, j in bonds])
+    # r0 stored at the first force call (numpy's norm may sum the squares in another order: 1 ulp)
+    assert np.allclose(r0[alive], t[alive, 3], rtol=4e-16, atol=0)
+    want = volume_reference(g[:, 1:4], bonds, r0, alive, dim, 1.0, 0.1, 0.7, smooth == "yes")
+    scale = np.abs(want).max()
+    assert np.abs(g[:, 4:7] - want).max() <= 1e-12 * scale
+    # the volume term matters here: without it the forces differ by far more than the tolerance
+    plain = volume_reference(g[:, 1:4], bonds, r0, alive, dim, 1.0, 0.1, 0.0, smooth == "yes")
+    assert np.abs(plain - want).max() > 1e-3 * scale
+
+
+def test_volume_factor_restart_continues_bitwise(rundir):
+    """volume/factor yes: run 150 == run 60, write_restart, read_restart (+ the style again), run 90,
+    bitwise in particles (bpm_vol0 included, the reference volumes after the breaks so far) and bonds."""
+    text = VOLUME_DECK.format(dim=3, bc="f f f", lattice="sc", zbox="-1 4", zblk="0 2.5", dz=0.04, smooth="yes",
+                              ecrit=0.1, fix2d="")
+    styles = "bond_style bpm/spring volume/factor yes smooth yes\nbond_coeff 1 1.0 0.1 0.0 0.7\nfix 1 all nve\n" \
+             "timestep 0.01\n"
+    for d in ("one", "rst"):
+        os.makedirs(d, exist_ok=True)
+    MPI.COMM_WORLD.Barrier()
+    os.chdir("one")
+    one = run_deck("one.in", {}, text=text + "run 150\n")
+    os.chdir("../rst")
+    run_deck("a.in", {}, text=text + "run 60\nwrite_restart r.h5\n")
+    second = run_deck("b.in", {}, text="read_restart r.h5\n" + styles + "run 90\n")
+    os.chdir("..")
+    a, b = tables(one), tables(second)
+    assert "bpm_vol0" in a[0].dtype.names
+    for name in ("tag", "x", "v", "f", "bpm_vol0"):
+        assert np.array_equal(a[0][name], b[0][name]), name
+    for name in a[1].dtype.names:
+        assert np.array_equal(a[1][name], b[1][name]), name
+    assert np.count_nonzero(a[1]["btype"] == 0) > 0

@@ -12,3 +12,5 @@ run smooth_no -var opts "smooth no"
 run normalize -var opts "normalize yes" -var k 0.8
 run nobreak -var opts "break no smooth no" -var temp 0.002 -var ecrit 0.5
 run periodic -var bc "p p p" -var lo 0 -var hi 4 -var gam 0.3
+run volume -var opts "volume/factor yes" -var av 0.6
+run volume_periodic -var opts "volume/factor yes" -var av 0.6 -var bc "p p p" -var lo 0 -var hi 4 -var gam 0.3
