@@ -27,8 +27,14 @@ VARIANTS = {   # tag: deck variables, as in make_refs.sh
     "smooth_no": {"opts": "smooth no"},
     "normalize": {"opts": "normalize yes", "k": 0.8},
     "nobreak": {"opts": "break no smooth no", "temp": 0.002, "ecrit": 0.5},
+    # break no with strains far beyond ecrit (0.02; at ecrit 0.12 a third of the bonds break): LAMMPS
+    # keeps every bond acting
+    "nobreak_over": {"opts": "break no smooth no", "ecrit": 0.02},
     "periodic": {"bc": "p p p", "lo": 0, "hi": 4, "gam": 0.3},
     "volume": {"opts": "volume/factor yes", "av": 0.6},
+    # bonded pairs keep their lj/cut force (all special weights 1, as LAMMPS requires)
+    "overlay": {"opts": "overlay/pair yes", "pair": "lj/cut 1.2", "pcoeff": "* * 0.02 0.9",
+                "special": "lj/coul 1.0 1.0 1.0"},
     "volume_periodic": {"opts": "volume/factor yes", "av": 0.6, "bc": "p p p", "lo": 0, "hi": 4, "gam": 0.3},
 }
 
@@ -69,7 +75,7 @@ def test_matches_lammps(tag, rundir):
     assert local_rows(f"bonds_{tag}.dump") == local_rows(os.path.join(REF, f"bonds_{tag}.dump"))
     broken = local_rows(f"broken_{tag}.dump")
     assert broken == local_rows(os.path.join(REF, f"broken_{tag}.dump"))
-    assert (len(broken) == 0) == (tag == "nobreak")
+    assert (len(broken) == 0) == tag.startswith("nobreak")
 
 
 def spring(d, dv, r0, k, ec, gamma, smooth=True, normalize=False):

@@ -11,6 +11,8 @@ run base
 run smooth_no -var opts "smooth no"
 run normalize -var opts "normalize yes" -var k 0.8
 run nobreak -var opts "break no smooth no" -var temp 0.002 -var ecrit 0.5
+run nobreak_over -var opts "break no smooth no" -var ecrit 0.02
 run periodic -var bc "p p p" -var lo 0 -var hi 4 -var gam 0.3
 run volume -var opts "volume/factor yes" -var av 0.6
 run volume_periodic -var opts "volume/factor yes" -var av 0.6 -var bc "p p p" -var lo 0 -var hi 4 -var gam 0.3
+run overlay -var opts "overlay/pair yes" -var pair "lj/cut 1.2" -var pcoeff "* * 0.02 0.9" -var special "lj/coul 1.0 1.0 1.0"
