@@ -529,3 +529,51 @@ def test_keywords_and_variants(rundir):
     assert [tuple(r) for r in bonds(sim)[["tag1", "tag2", "btype"]].tolist()] == [(1, 2, 1)]
     with pytest.raises(DeckError, match=r"data.var.gz:\d+: unknown section 'Stuff'"):
         run_deck("in.read", {}, text="atom_style hybrid rheo bond\nread_data data.var.gz\n")
+
+
+COEFF_DECK = """units lj
+atom_style bond
+boundary f f f
+newton on off
+comm_modify vel yes
+region box block -3 3 -3 3 -3 3
+create_box 1 box bond/types 2 extra/bond/per/atom 2
+create_atoms 1 single -0.5 0 0
+create_atoms 1 single 0.5 0 0
+create_atoms 1 single 0.5 1 0
+mass 1 1.0
+pair_style zero 1.5
+pair_coeff * *
+special_bonds lj 0 1 1 coul 1 1 1
+{style}
+create_bonds single/bond 1 1 2
+create_bonds single/bond 2 2 3
+write_data data.coeffs
+"""
+
+
+@pytest.mark.parametrize("style,coeffs,header,lines", [
+    ("bond_style rheo/shell t/form 1", ["bond_coeff * 1.0 0.15 0.0"], "rheo/shell",
+     ["1 1.0 0.15 0.0", "2 1.0 0.15 0.0"]),
+    ("bond_style bpm/spring", ["bond_coeff 1 2.0 0.1 0.25", "bond_coeff 2 3.0 0.2 0.5"], "bpm/spring",
+     ["1 2.0 0.1 0.25", "2 3.0 0.2 0.5"]),
+    ("bond_style bpm/spring volume/factor yes", ["bond_coeff * 2.0 0.1 0.25 0.75"], "bpm/spring",
+     ["1 2.0 0.1 0.25 0.75", "2 2.0 0.1 0.25 0.75"]),
+    ("bond_style hybrid bpm/spring rheo/shell t/form 1", ["bond_coeff 1 bpm/spring 2.0 0.1 0.25",
+                                                          "bond_coeff 2 rheo/shell 1.0 0.15 0.0"], "hybrid",
+     ["1 bpm/spring 2.0 0.1 0.25", "2 rheo/shell 1.0 0.15 0.0"]),
+])
+def test_write_data_names_the_bond_style_of_its_coefficients(rundir, style, coeffs, header, lines):
+    """write_data's commented bond coefficients name the deck's bond style (they said rheo/shell for
+    every style) and hold that style's values, which read back as bond_coeff lines of the same style."""
+    run_deck("in.coeffs", {}, text=COEFF_DECK.format(style="\n".join([style] + coeffs)))
+    text = open("data.coeffs").read()
+    assert f"# bond_style {header} coefficients" in text
+    got = [ln[len("# bond_coeff "):] for ln in text.splitlines() if ln.startswith("# bond_coeff ")]
+    assert got == lines
+    # the lines are valid bond_coeff commands for the style they name
+    back = run_deck("in.back", {}, text=COEFF_DECK.format(style="\n".join([style] + ["bond_coeff " + g for g in got]))
+                    .replace("write_data data.coeffs", "run 0"))
+    bs = back.sim.bond_style
+    assert [" ".join(v if isinstance(v, str) else repr(float(v)) for v in bs.coeff_values(t)) for t in (1, 2)] == \
+        [g.split(" ", 1)[1] for g in got]

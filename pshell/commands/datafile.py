@@ -288,10 +288,9 @@ def write_data(deck, args):
             deck.out.warning("write_data: not every atom type has a mass; the Masses section is left out")
         coeffs = None
         bs = sim.bond_style
-        if not nocoeff and bs is not None and hasattr(bs, "ecrit") and sim.nbondtypes:
+        if not nocoeff and bs is not None and sim.nbondtypes:
             if np.all(bs.setflag[1:]):
-                coeffs = [(t, float(bs.k[t]), float(bs.ecrit[t]), float(bs.gamma[t]))
-                          for t in range(1, sim.nbondtypes + 1)]
+                coeffs = (bs.style, [(t, bs.coeff_values(t)) for t in range(1, sim.nbondtypes + 1)])
             else:
                 deck.out.warning("write_data: not every bond type has a bond_coeff; Bond Coeffs left out")
         info = dict(title=f"LAMMPS data file via pshell write_data, timestep = {sim.step}, units = {sim.units.style}",

@@ -585,8 +585,9 @@ def write(path, info, atoms, bonds, bond_coeffs=None, masses=None):
     ``info``: dict with ``title``, ``atom_style`` (pshell name), ``ntypes``, ``nbondtypes``, ``lo``,
     ``hi``, ``dimension``.  ``atoms``: structured array sorted by tag with fields tag, type, x, v,
     image, and the style's status, rho, esph (positions wrapped).  ``bonds``: (m, 3) int array of (type,
-    tag1, tag2) sorted by (tag1, tag2).  ``bond_coeffs``: list of (type, k, eps_c, gamma) or None, written as comment lines
-    ``# bond_coeff T k eps_c gamma``; ``masses``: list of (type, mass) or None.
+    tag1, tag2) sorted by (tag1, tag2).  ``bond_coeffs``: (bond style name, [(type, [values after the type]) ...])
+    or None, written as comment lines ``# bond_coeff T values...`` under the style's name (values are
+    numbers, or words such as a hybrid's sub-style); ``masses``: list of (type, mass) or None.
     """
     style = info["atom_style"]
     out = [info["title"], ""]
@@ -605,9 +606,10 @@ def write(path, info, atoms, bonds, bond_coeffs=None, masses=None):
     if bond_coeffs:
         # as comments, not a Bond Coeffs section: LAMMPS reads that section only with the bond style defined,
         # and bond_style rheo/shell cannot be defined before the box exists (nor can pshell's styles)
-        out += ["", "# bond_style rheo/shell coefficients (comments: give them as bond_coeff after read_data)"]
-        out += [f"# bond_coeff {t} {format_float(k)} {format_float(e)} {format_float(g)}"
-                for t, k, e, g in bond_coeffs]
+        bstyle, rows = bond_coeffs
+        out += ["", f"# bond_style {bstyle} coefficients (comments: give them as bond_coeff after read_data)"]
+        out += [f"# bond_coeff {t} " + " ".join(v if isinstance(v, str) else format_float(v) for v in vals)
+                for t, vals in rows]
     out += ["", f"Atoms # {ATOMS_COMMENT[style]}", ""]
     tag = atoms["tag"].tolist()
     f = format_float

@@ -146,6 +146,11 @@ class BondStyle:
     def adopt_coeffs(self, old):
         """Take the coefficients of ``old``, a definition of the same style."""
 
+    def coeff_values(self, t):
+        """The ``bond_coeff`` arguments of type ``t`` after the type, as numbers or words (write_data;
+        the type must have coefficients)."""
+        return [self.k[t], self.ecrit[t], self.gamma[t]]
+
     def init(self, sim):
         """Before a run (collective): every bond type in use has coefficients, the style's own
         checks (:meth:`init_style`), the broken-bond records' fix and log."""

@@ -63,6 +63,10 @@ class BondHybrid(BondStyle):
         m = int(self.map[t])
         return self.styles[m - 1] if m > 0 else None
 
+    def coeff_values(self, t):
+        sub = self.style_of_type(t)
+        return ["none"] if sub is None else [sub.style] + sub.coeff_values(t)
+
     # ---- settings -----------------------------------------------------------------------------------
     def coeff(self, sim, args):
         if len(args) < 2:
