@@ -142,6 +142,21 @@ def test_kernel_breaks_beyond_ecrit_and_stores_r0():
     assert (t, r0, counts[0]) == (1, 1.0, 0) and not f.any()
 
 
+@pytest.mark.parametrize("r0,ec", [(1.0, 0.2), (0.97, 0.1), (1.3, 0.05)])
+def test_break_decision_at_the_threshold_is_lammps_division(r0, ec):
+    """The kernel skips the division of the break test for bonds surely below ecrit; near the
+    threshold its decision must be exactly LAMMPS's fabs((r - r0)/r0) > ecrit.  Lengths within 40 ulps
+    of r0 (1 +- ecrit), stretched and compressed, each decided as Python's IEEE division decides."""
+    for target in (r0 * (1 + ec), r0 * (1 - ec)):
+        r = target
+        for _ in range(40):
+            r = np.nextafter(r, -np.inf)
+        for _ in range(80):
+            _, _, t, _, counts = one_bond((r, 0.0, 0.0), (0.0, 0.0, 0.0), r0, ec=ec, gamma=0.0)
+            assert (t == 0) == (abs((r - r0) / r0) > ec), r
+            r = np.nextafter(r, np.inf)
+
+
 PAIR_DECK = """
 units lj
 atom_style bond

@@ -29,7 +29,8 @@ Speed (docs/performance.md, "bpm/spring"): the rows are addressed in flat arrays
 indices (no negative-index wrap-around per access), and the force on ``a`` is kept in registers over
 the run of consecutive bonds that share it (the table is sorted by tag1) and stored once; each
 addition is the same as adding to ``f[a]`` directly, in the same order, so the result is bitwise
-that of the plain loop.
+that of the plain loop.  The break test divides only for bonds near their critical strain
+(:data:`SURELY_BELOW`), with the same decision.
 """
 
 import math
@@ -39,6 +40,10 @@ import numpy as np
 from .jit import kernel
 
 R0_UNSET = 1e-10   # r0 below this (or NaN) means "not stored yet" (LAMMPS's EPSILON)
+# |r - r0| <= (ecrit r0) SURELY_BELOW, both products rounded (2^-53 each, far inside the 2^-50 margin),
+# implies |r - r0| / r0 < ecrit exactly, so the rounded quotient is <= ecrit and the bond does not break:
+# the division of the break test is needed only above this bound, and the decision stays bitwise LAMMPS's
+SURELY_BELOW = 1.0 - 2.0 ** -50
 
 
 @kernel("int64(float64[:, ::1], float64[:, ::1], float64[:, ::1], int64[::1], int64[::1], int32[::1], "
@@ -105,8 +110,12 @@ def bpm_spring_bonds(x, v, f, i1, i2, btype, r0, fbond, nb, owns, k, ecrit, gamm
             r0[n] = r
             rr0 = r
         ec = ecrit[t]
-        e = (r - rr0) / rr0
-        if breakable and abs(e) > ec:
+        dr = r - rr0
+        # LAMMPS's test |(r - r0) / r0| > ecrit, without the division for the bonds surely below it
+        broken = False
+        if breakable and abs(dr) > (ec * rr0) * SURELY_BELOW:
+            broken = abs(dr / rr0) > ec
+        if broken:
             fbond[n] = 0.0
             broken_type[nbroken] = t
             btype[n] = 0
@@ -127,11 +136,11 @@ def bpm_spring_bonds(x, v, f, i1, i2, btype, r0, fbond, nb, owns, k, ecrit, gamm
             continue
         rinv = 1.0 / r
         if normalize:
-            fb = -k[t] * e
+            fb = -k[t] * (dr / rr0)
         else:
             fb = k[t] * (rr0 - r)
         if volume:
-            fb += av[t] * (((vol[ia] + vol[ib]) / (vol0[ia] + vol0[ib])) ** invdim - 1.0 - e)
+            fb += av[t] * (((vol[ia] + vol[ib]) / (vol0[ia] + vol0[ib])) ** invdim - 1.0 - dr / rr0)
         delvx = V[a] - V[b]
         delvy = V[a + one] - V[b + one]
         delvz = V[a + two] - V[b + two]
@@ -139,7 +148,7 @@ def bpm_spring_bonds(x, v, f, i1, i2, btype, r0, fbond, nb, owns, k, ecrit, gamm
         fb -= gamma[t] * dot * rinv
         fb *= rinv
         if smooth:
-            s = (r - rr0) / (rr0 * ec)
+            s = dr / (rr0 * ec)
             s *= s
             s *= s
             s *= s
