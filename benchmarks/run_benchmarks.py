@@ -12,7 +12,8 @@ and the best of several is the figure that depends least on them.  With ``--lamm
 machine in the same session, so the ratios compare like with like.  The perf decks are LAMMPS's
 ``tests/data/lammps_shared/perf/in.perf_rheo`` and ``in.perf_bpm``, unchanged.  The fluid table
 (``--only fluid`` runs it alone) has LAMMPS's official RHEO fluid decks and ``benchmarks/in.rheo_dam_break_3d``
-(the official dam-break deck's commands in 3D, 100,896 atoms), each with only ``run N`` changed.
+(the official dam-break deck's commands in 3D, 100,896 atoms), each with only ``run N`` changed; ``--only bpm``
+runs only the bpm/spring table (both codes on ``in.perf_bpm``, alternating).
 """
 
 import argparse
@@ -96,6 +97,76 @@ def perf_table(args):
             rows.append(row)
             print(f"  perf_rheo {atoms} atoms, {n} ranks: {rate / 1e6:.2f} M atom-steps/s", flush=True)
     return rows
+
+
+BPM_SIZES = [(40, 40, 20, 400), (80, 80, 40, 100)]   # 32,000 / 256,000 atoms (issue 13's sizes)
+
+
+CPU = re.compile(r"([\d.]+)% CPU use")
+
+
+def rates(log):
+    """(atom-steps per second of loop time, per second of CPU time) of the last run in a log; the
+    second divides by the CPU use LAMMPS and pshell print, so it leaves out the time the process
+    waited for a core on a shared machine (time spent waiting in MPI still counts)."""
+    sec, steps, atoms, rate = loop_rate(log)
+    cpu = float(CPU.findall(log)[-1]) / 100.0
+    return rate, rate / cpu if cpu > 0 else rate
+
+
+def bpm_table(args):
+    """pshell and LAMMPS on LAMMPS's in.perf_bpm (bond_style bpm/spring), unchanged, at 1 and 2 ranks:
+    best of ``repeat`` runs each, the two codes alternating so both see the same machine load; with
+    pshell's timing table of its best run and the best rates per CPU second of both."""
+    rows = []
+    sizes = BPM_SIZES[:1] if args.quick else BPM_SIZES
+    deck = os.path.join(PERF, "in.perf_bpm")
+    for nx, ny, nz, nstep in sizes:
+        v = dict(nx=nx, ny=ny, nz=nz, nstep=nstep if not args.quick else 100)
+        for n in (1, 2):
+            row = {"ranks": n, "pshell": 0.0, "pshell_cpu": 0.0, "lammps": 0.0, "lammps_cpu": 0.0}
+            for _ in range(args.repeat):
+                d = tempfile.mkdtemp(dir=args.work)
+                run(pshell_cmd(n, deck, v), d)
+                log = open(os.path.join(d, "log.bench")).read()
+                wall, cpu = rates(log)
+                if wall > row["pshell"]:
+                    _, row["steps"], row["atoms"], row["pshell"] = loop_rate(log)
+                    row["parts"] = breakdown(log)
+                row["pshell_cpu"] = max(row["pshell_cpu"], cpu)
+                if args.lammps:
+                    env = {"LD_LIBRARY_PATH": os.path.join(args.lammps, "lib")}
+                    d = tempfile.mkdtemp(dir=args.work)
+                    run(lammps_cmd(args.lammps, n, deck, v), d, env)
+                    wall, cpu = rates(open(os.path.join(d, "log.bench")).read())
+                    row["lammps"] = max(row["lammps"], wall)
+                    row["lammps_cpu"] = max(row["lammps_cpu"], cpu)
+            rows.append(row)
+            print(f"  perf_bpm {row['atoms']} atoms, {n} ranks: {row['pshell'] / 1e6:.2f} M atom-steps/s"
+                  + (f", LAMMPS {row['lammps'] / 1e6:.2f} M" if args.lammps else ""), flush=True)
+    return rows
+
+
+def bpm_markdown(rows, args):
+    head = "| atoms | ranks | steps | pshell atom-steps/s |"
+    sep = "|---|---|---|---|"
+    if args.lammps:
+        head += " LAMMPS bpm/spring | pshell / LAMMPS | the same per CPU second: pshell, LAMMPS, ratio |"
+        sep += "---|---|---|"
+    head += " pshell bond / comm / modify / neigh / other (ms per step) |"
+    sep += "---|"
+    out = ["### perf_bpm lattice (bond_style bpm/spring, LAMMPS's deck unchanged)", "", head, sep]
+    for r in rows:
+        line = f"| {r['atoms']:,} | {r['ranks']} | {r['steps']} | {r['pshell'] / 1e6:.2f} M |"
+        if args.lammps:
+            line += (f" {r['lammps'] / 1e6:.2f} M | {r['pshell'] / r['lammps']:.2f}x |"
+                     f" {r['pshell_cpu'] / 1e6:.2f} M, {r['lammps_cpu'] / 1e6:.2f} M, "
+                     f"{r['pshell_cpu'] / r['lammps_cpu']:.2f}x |")
+        p = r["parts"]
+        line += " " + " / ".join(f"{1e3 * p.get(k, 0.0) / r['steps']:.2f}"
+                                 for k in ("Bond", "Comm", "Modify", "Neigh", "Other")) + " |"
+        out.append(line)
+    return "\n".join(out) + "\n"
 
 
 def lj_table(args):
@@ -277,7 +348,8 @@ def main():
     ap.add_argument("--quick", action="store_true", help="smaller sizes (a check that the script works)")
     ap.add_argument("--repeat", type=int, default=3, help="runs per case; the best counts (default 3)")
     ap.add_argument("--out", help="also write the tables to this file")
-    ap.add_argument("--only", choices=("all", "fluid"), default="all", help="run every table, or only the fluid one")
+    ap.add_argument("--only", choices=("all", "fluid", "bpm"), default="all",
+                    help="run every table, or only the fluid or the bpm/spring one")
     args = ap.parse_args()
     if args.repeat < 1:
         ap.error("--repeat must be at least 1")
@@ -285,14 +357,18 @@ def main():
     args.work = tempfile.mkdtemp(prefix="pshell-bench-")
     try:
         print("pshell benchmarks:", describe(), flush=True)
-        fluid = fluid_markdown(fluid_table(args), args)
-        if args.only == "fluid":
-            text = f"Machine: {describe()}.  Best of {args.repeat} runs per case.\n\n" + fluid
+        head = f"Machine: {describe()}.  Best of {args.repeat} runs per case.\n\n"
+        if args.only == "bpm":
+            text = head + bpm_markdown(bpm_table(args), args)
+        elif args.only == "fluid":
+            text = head + fluid_markdown(fluid_table(args), args)
         else:
+            fluid = fluid_markdown(fluid_table(args), args)
             perf = perf_table(args)
             lj = lj_table(args)
             rst = restart_io(args)
-            text = markdown(perf, lj, rst, args, time.perf_counter() - t0) + "\n" + fluid
+            bpm = bpm_markdown(bpm_table(args), args)
+            text = markdown(perf, lj, rst, args, time.perf_counter() - t0) + "\n" + bpm + "\n" + fluid
     finally:
         shutil.rmtree(args.work, ignore_errors=True)
     print(text)

@@ -123,6 +123,21 @@ def test_a_correct_one_task_step_runs(tmp_path):
 
 
 @conftest.serial_only()
+def test_summary_reports_cpu_use_as_lammps(tmp_path):
+    """After the performance lines, the CPU use of the loop in LAMMPS's words (its CPU time per second
+    of loop time, in percent: at most 100 for one thread, allowing 10 % for MPI's helper threads and
+    timer granularity; below 100 when the machine is shared)."""
+    import re
+    (tmp_path / "in.deck").write_text(DECK)
+    proc = run(["in.deck"], clean_env(), tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    lines = (tmp_path / "log.pshell").read_text().splitlines()
+    k = next(i for i, ln in enumerate(lines) if ln.startswith("  (") and "atom-steps/s on" in ln)
+    m = re.fullmatch(r"([\d.]+)% CPU use with 1 MPI tasks x 1 OpenMP threads", lines[k + 1])
+    assert m and 0.0 < float(m.group(1)) <= 110.0, lines[k + 1]
+
+
+@conftest.serial_only()
 def test_mpi4py_without_its_library(tmp_path):
     """The binary mpi4py wheel without libmpi.so.12: one line naming the fix; --help still works."""
     fake = tmp_path / "fake"

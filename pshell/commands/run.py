@@ -71,15 +71,17 @@ def run_steps(sim, nsteps, post=True):
               f"  Time step     : {sim.dt:g}")
     sim.running = True
     sim.run_wall_start = time.perf_counter()
+    cpu0 = time.process_time()
     try:
         sim.thermo.header()
         sim.passes.run(nsteps)
         loop = time.perf_counter() - sim.run_wall_start
+        cpu = time.process_time() - cpu0
         sim.thermo.footer()
     finally:
         sim.running = False
     if post:
-        summary(sim, nsteps, loop, sim.nbuilds - builds0)
+        summary(sim, nsteps, loop, sim.nbuilds - builds0, cpu)
     out.flush()
 
 
@@ -101,8 +103,12 @@ def _print_parts(sim, loop):
     out.print("")
 
 
-def summary(sim, nsteps, loop, nbuilds):
-    """Loop time, performance and the timing breakdown, as LAMMPS prints them (collective)."""
+def summary(sim, nsteps, loop, nbuilds, cpu):
+    """Loop time, performance, CPU use and the timing breakdown, as LAMMPS prints them (collective).
+
+    ``cpu`` is this rank's CPU time of the loop (s); the CPU use is its average over the ranks per
+    second of loop time, as LAMMPS's: below 100 % the process waited for a core (a shared machine),
+    and time spent waiting in MPI counts as CPU time."""
     par, out = sim.par, sim.out
     natoms = sim.natoms
     out.print(f"Loop time of {loop:g} on {par.size} procs for {nsteps} steps with {natoms} atoms\n")
@@ -113,7 +119,9 @@ def summary(sim, nsteps, loop, nbuilds):
         asps = sps * natoms
         aunit, aval = ("Matom-step/s", asps / 1e6) if asps >= 1e6 else ("katom-step/s", asps / 1e3)
         out.print(f"Performance: {per_day:.3f} {unit}, {sps:.3f} timesteps/s, {aval:.3f} {aunit}")
-        out.print(f"  ({asps:.6g} atom-steps/s on {par.size} MPI ranks)\n")
+        out.print(f"  ({asps:.6g} atom-steps/s on {par.size} MPI ranks)")
+        out.print(f"{100.0 * par.sum(cpu) / par.size / loop:.1f}% CPU use with {par.size} MPI tasks x 1 OpenMP "
+                  f"threads\n")
     times = np.array([sim.timers.total[s] for s in SECTIONS])
     mins, maxs, avgs = par.min(times), par.max(times), par.sum(times) / par.size
     other = max(loop - float(avgs.sum()), 0.0)
