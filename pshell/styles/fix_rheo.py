@@ -3,7 +3,8 @@
 ``fix ID group rheo h kernel zmin [keyword values ...]`` (RHEO_SPEC 2.1, 3.2-3.4, 3.9, 3.10): ``h`` is
 the kernel cutoff (length), ``kernel`` one of quintic, wendland/c4, RK0, RK1, RK2, ``zmin`` the
 coordination below which an atom gets no RK corrections.  Keywords: ``shift [exclude/type TYPES]``,
-``rho/sum [self/mass]``, ``density rho0_1 .. rho0_N``, ``speed/sound c_1 .. c_N``,
+``rho/sum [self/mass]``, ``density rho0_1 .. rho0_N``, ``speed/sound c_1 .. c_N``, ``thermal`` (the
+energy equation of ``fix rheo/thermal``, :mod:`pshell.styles.fix_rheo_thermal`),
 ``surface/detection coordination Zsurf Zsplash`` or ``surface/detection divergence divR Zsplash``.
 
 With ``pair_style rheo`` in the scene the fix runs the SPH solver (:mod:`pshell.styles.rheo_sph`).
@@ -33,7 +34,7 @@ from .base import Fix, register
 from .fix_integrate import VerletFix
 
 SURFACE_FIELDS = ("status", "rsurface")      # what surface detection sends to the ghosts
-SOLVER_KEYWORDS = ("shift", "rho/sum", "density", "speed/sound")
+SOLVER_KEYWORDS = ("shift", "rho/sum", "density", "speed/sound", "thermal")
 
 
 def uses_sph(sim):
@@ -74,6 +75,8 @@ class FixRheo(VerletFix):
         self.rho0 = np.ones(nt + 1)
         self.csq = np.ones(nt + 1)
         self.given = []               # solver keywords present, for the check at init
+        self.thermal = False          # thermal keyword: the energy equation of fix rheo/thermal
+        self.thermal_fix = None       # that fix, set by its init (pair rheo adds its conduction)
         i = 3
         while i < len(args):
             kw = args[i]
@@ -125,8 +128,9 @@ class FixRheo(VerletFix):
                 self.given.append(kw)
                 i += 1 + nt
             elif kw == "thermal":
-                raise NotImplementedInPshell("fix rheo thermal", "fix rheo/thermal and the rheo/thermal solver "
-                                             "are not implemented yet")
+                self.thermal = True
+                self.given.append(kw)
+                i += 1
             elif kw == "interface/reconstruct":
                 raise NotImplementedInPshell("fix rheo interface/reconstruct")
             else:
@@ -147,7 +151,7 @@ class FixRheo(VerletFix):
                                 f"(the divergence is an SPH sum)")
             self.sph = None
             return
-        for style in ("rheo/viscosity", "rheo/pressure"):
+        for style in ("rheo/viscosity", "rheo/pressure") + (("rheo/thermal",) if self.thermal else ()):
             if not sim.fix_by_style(style):
                 raise DeckError(f"fix {self.id} rheo with pair_style rheo needs a fix {style}")
         if self.sph is None:

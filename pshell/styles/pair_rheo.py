@@ -113,6 +113,8 @@ class PairRheo(Pair):
                   rho_damp=self.rho_damp, harmonic_means=self.harmonic_means, conservative=self.conservative,
                   csq_atom=csq_atom, virial=vir)
         keep.restore()
+        if fix.thermal_fix is not None:
+            fix.thermal_fix.conduction(sim, self.harmonic_means)
         sim.tally[1:7] += vir
 
 

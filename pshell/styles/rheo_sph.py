@@ -72,6 +72,8 @@ class RheoSPH:
         # the gradients at the old positions feed only continuity and shifting (RHEO_SPEC 2.1 step 1)
         self.early_gradients = fix.shift or not fix.rho_sum
         self.want_normals = fix.shift
+        self.early_fields = ("v", "rho")   # to the ghosts before the early gradients
+        self.energy_gradient = None        # fix rheo/thermal's grade pass, run with the early gradients
 
     def init(self, sim):
         """Which optional sums this scene reads: the divergence and normals of surface detection feed
@@ -112,10 +114,12 @@ class RheoSPH:
         t.stop(INTEGRATE)
         if self.early_gradients:
             t.start(COMM)
-            sim.exchange.forward(("v", "rho"))
+            sim.exchange.forward(self.early_fields)
             t.stop(COMM)
             t.start(GRADIENTS)
             self._gradients(sim)
+            if self.energy_gradient is not None:
+                self.energy_gradient(sim)
             t.stop(GRADIENTS)
         t.start(INTEGRATE)
         kint.drift(x=p.x, v=p.v, status=p.status, mask=p.mask, groupbit=g, nlocal=n, dtv=sim.dt)

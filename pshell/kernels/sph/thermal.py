@@ -1,0 +1,276 @@
+"""Thermal RHEO kernels (``fix rheo/thermal`` and the ``thermal`` keyword of ``fix rheo``; RHEO_SPEC 3.12,
+decision P2).
+
+Rank-local arrays (package conventions: rows ``[0, nlocal)`` owned, ``[nlocal, nall)`` ghosts).
+``esph`` energy per atom (energy), ``heatflow`` its rate (energy/time; LAMMPS integrates it into the
+energy), ``temperature`` temperature, ``conductivity`` kappa per atom, ``mass`` per atom; per-type
+tables (indexed by type, length ntypes + 1): ``cv`` specific heat (energy/(mass temperature)),
+``tc`` freezing temperature, ``latent`` latent heat per mass, ``has_tc``/``has_l`` (int32 0/1)
+whether the type has Tfreeze / latent/heat.
+
+* Temperature (22Jul2025u4): ``T = e/(m cv)``; with Tc and L and ``T > Tc``:
+  ``T = max(Tc, (e/m - L)/cv)``.
+* Conduction (pair rheo, every pair within h, fluid or solid): ``alpha = kappa/(rho0[type] cv)``,
+  ``alpha_ave`` the mean (or harmonic mean), ``q = 2 alpha_ave (T_i - T_j)/r^2``,
+  ``heatflow_i += (dx.dW_ij) q V_j`` and ``heatflow_j += (dx.dW_ji) q V_i``.
+* Energy gradient (compute rheo/grad's ``grade``): ``grade_i -= (e_i - e_j) V_j dW_ij`` (j end:
+  ``+=`` with V_i and dW_ji).
+* Integration: ``e += dt vshift.grade`` (initial_integrate, not NO_SHIFT), ``e += dtf heatflow``
+  (post_integrate and final_integrate, not NO_INTEGRATION; dtf = dt/2 times ftm2v).
+* Phase change (post_integrate, types with Tc): ``T > Tc`` melts a solid (phase cleared, MELTING),
+  ``T < Tc`` freezes a fluid (SOLID | FREEZING); ``T == Tc`` changes nothing.
+
+Pair passes run over the half list (both ends updated; a ghost end collects a partial sum nothing
+reads) and its owned-ghost complement (owned end only), in the order of the other kernels of this
+package, so every owned row's sum is complete without reverse communication.
+"""
+
+import math
+
+import numpy as np
+
+from ..jit import kernel
+from .binder import by_name
+from .rk import pair_dw
+from .smoothing import prefactors
+
+SOLID = 1
+PHASECHECK = 3
+PHASEMASK = -4            # 0xFFFFFFFC as int32
+NO_SHIFT = 64
+NO_INTEGRATION = 128
+FREEZING = 256
+MELTING = 512
+
+_TABLES = "float64[::1], float64[::1], float64[::1], int32[::1], int32[::1]"
+
+
+@kernel("void(float64[::1], float64[::1], int32[::1], int64, " + _TABLES + ", float64[::1])")
+def _temperature(esph, mass, atype, n, cv, tc, latent, has_tc, has_l, temperature):
+    for i in range(n):
+        t = atype[i]
+        cvi = cv[t]
+        ti = esph[i] / (mass[i] * cvi)
+        if has_tc[t] and has_l[t] and ti > tc[t]:
+            lo = (esph[i] / mass[i] - latent[t]) / cvi
+            ti = tc[t] if tc[t] > lo else lo
+        temperature[i] = ti
+
+
+@kernel("int64(float64[::1], float64[::1], float64[::1], int32[::1], int32[::1], int64, float64, "
+        + _TABLES + ", float64[::1], int64[::1])")
+def _integrate_phase(esph, heatflow, mass, atype, status, n, dtf, cv, tc, latent, has_tc, has_l, temperature,
+                     counts):
+    counts[0] = 0
+    counts[1] = 0
+    for i in range(n):
+        s = status[i]
+        if s & NO_INTEGRATION:
+            continue
+        t = atype[i]
+        cvi = cv[t]
+        esph[i] += dtf * heatflow[i]
+        ti = esph[i] / (mass[i] * cvi)
+        if has_tc[t]:
+            if has_l[t] and ti > tc[t]:
+                lo = (esph[i] / mass[i] - latent[t]) / cvi
+                ti = tc[t] if tc[t] > lo else lo
+            if ti > tc[t]:
+                if s & SOLID:
+                    status[i] = (s & PHASEMASK) | MELTING
+                    counts[0] += 1
+            elif ti < tc[t]:
+                if not (s & SOLID):
+                    status[i] = (s & PHASEMASK) | SOLID | FREEZING
+                    counts[1] += 1
+        temperature[i] = ti
+    return counts[0] + counts[1]
+
+
+@kernel("void(float64[::1], float64[::1], int32[::1], int64, float64)")
+def _half_step(esph, heatflow, status, n, dtf):
+    for i in range(n):
+        if not (status[i] & NO_INTEGRATION):
+            esph[i] += dtf * heatflow[i]
+
+
+@kernel("void(float64[::1], float64[:, ::1], float64[:, ::1], int32[::1], int64, int64, float64)")
+def _shift_energy(esph, vshift, grade, status, n, dim, dt):
+    for i in range(n):
+        if status[i] & NO_SHIFT:
+            continue
+        for a in range(dim):
+            esph[i] += dt * vshift[i, a] * grade[i, a]
+
+
+@kernel("void(int64, float64[:, ::1], float64[::1], float64[::1], float64[::1], int64, int64, "
+        "int64[::1], int32[::1], int64[::1], int32[::1], float64, float64, float64, int64, "
+        "float64[:, :, ::1], float64[::1], int32[::1], float64[:, ::1])")
+def _energy_gradient(kernel_id, x, esph, rho, mass, nlocal, nall, start, nbr, start2, nbr2, h, pre_w, pre_wp, dim,
+                     cmat, c0, corrected, grade):
+    hsq = h * h
+    hb = np.zeros(10)
+    for i in range(nall):
+        for a in range(dim):
+            grade[i, a] = 0.0
+    for i in range(nlocal):
+        voli = mass[i] / rho[i]
+        for pas in range(2):
+            if pas == 0:
+                k0 = start[i]
+                k1 = start[i + 1]
+            else:
+                k0 = start2[i]
+                k1 = start2[i + 1]
+            for kk in range(k0, k1):
+                j = nbr[kk] if pas == 0 else nbr2[kk]
+                d0 = x[i, 0] - x[j, 0]
+                d1 = x[i, 1] - x[j, 1]
+                d2 = x[i, 2] - x[j, 2]
+                rsq = d0 * d0 + d1 * d1 + d2 * d2
+                if rsq >= hsq:
+                    continue
+                r = math.sqrt(rsq)
+                volj = mass[j] / rho[j]
+                wp, wi0, wi1, wi2, wj0, wj1, wj2 = pair_dw(kernel_id, i, j, d0, d1, d2, r, h, pre_w, pre_wp, dim,
+                                                           cmat, c0, corrected, hb)
+                de = esph[i] - esph[j]
+                se = de * volj
+                grade[i, 0] -= se * wi0
+                grade[i, 1] -= se * wi1
+                if dim == 3:
+                    grade[i, 2] -= se * wi2
+                if pas == 1:
+                    continue
+                te = de * voli
+                grade[j, 0] += te * wj0
+                grade[j, 1] += te * wj1
+                if dim == 3:
+                    grade[j, 2] += te * wj2
+
+
+@kernel("void(int64, float64[:, ::1], float64[::1], float64[::1], float64[::1], float64[::1], int32[::1], "
+        "float64[::1], float64[::1], int64, int64[::1], int32[::1], int64[::1], int32[::1], float64, float64, "
+        "float64, int64, float64[:, :, ::1], float64[::1], int32[::1], boolean, float64[::1])")
+def _conduction(kernel_id, x, rho, mass, temperature, conductivity, atype, rho0, cv, nlocal, start, nbr, start2, nbr2,
+                h, pre_w, pre_wp, dim, cmat, c0, corrected, harmonic, heatflow):
+    hsq = h * h
+    hb = np.zeros(10)
+    for i in range(nlocal):
+        ti = atype[i]
+        voli = mass[i] / rho[i]
+        ai = conductivity[i] / (rho0[ti] * cv[ti])
+        for pas in range(2):
+            if pas == 0:
+                k0 = start[i]
+                k1 = start[i + 1]
+            else:
+                k0 = start2[i]
+                k1 = start2[i + 1]
+            for kk in range(k0, k1):
+                j = nbr[kk] if pas == 0 else nbr2[kk]
+                d0 = x[i, 0] - x[j, 0]
+                d1 = x[i, 1] - x[j, 1]
+                d2 = x[i, 2] - x[j, 2]
+                rsq = d0 * d0 + d1 * d1 + d2 * d2
+                if rsq >= hsq:
+                    continue
+                r = math.sqrt(rsq)
+                rinv = 1.0 / r
+                tj = atype[j]
+                volj = mass[j] / rho[j]
+                wp, wi0, wi1, wi2, wj0, wj1, wj2 = pair_dw(kernel_id, i, j, d0, d1, d2, r, h, pre_w, pre_wp, dim,
+                                                           cmat, c0, corrected, hb)
+                dotij = d0 * wi0 + d1 * wi1 + d2 * wi2
+                aj = conductivity[j] / (rho0[tj] * cv[tj])
+                if harmonic:
+                    aave = 2.0 * ai * aj / (ai + aj)
+                else:
+                    aave = 0.5 * (ai + aj)
+                q = 2.0 * aave * (temperature[i] - temperature[j]) * rinv * rinv
+                heatflow[i] += dotij * q * volj
+                if pas == 0:
+                    dotji = d0 * wj0 + d1 * wj1 + d2 * wj2
+                    heatflow[j] += dotji * q * voli
+
+
+@kernel("int64(float64[:, ::1], int64[::1], int32[::1], int64, int64[::1], int32[::1], int64[::1], int32[::1], "
+        "float64, int64[::1], int64[::1])")
+def _freeze_pairs(x, tag, status, nlocal, start, nbr, start2, nbr2, cutsq, a_out, b_out):
+    m = 0
+    cap = a_out.shape[0]
+    for i in range(nlocal):
+        si = status[i]
+        if not (si & SOLID):
+            continue
+        for pas in range(2):
+            if pas == 0:
+                k0 = start[i]
+                k1 = start[i + 1]
+            else:
+                k0 = start2[i]
+                k1 = start2[i + 1]
+            for kk in range(k0, k1):
+                j = nbr[kk] if pas == 0 else nbr2[kk]
+                sj = status[j]
+                if not (sj & SOLID):
+                    continue
+                if not ((si | sj) & FREEZING):
+                    continue
+                lower_i = tag[i] < tag[j]
+                # an owned-ghost pair is made by the owner of its lower tag; an owned pair once
+                if not (lower_i or (pas == 0 and j < nlocal)):
+                    continue
+                lo = i if lower_i else j
+                hi = j if lower_i else i
+                d0 = x[lo, 0] - x[hi, 0]
+                d1 = x[lo, 1] - x[hi, 1]
+                d2 = x[lo, 2] - x[hi, 2]
+                if d0 * d0 + d1 * d1 + d2 * d2 > cutsq:
+                    continue
+                if m < cap:
+                    a_out[m] = lo
+                    b_out[m] = hi
+                m += 1
+    return m
+
+
+temperature = by_name(_temperature)
+temperature.__doc__ = """temperature(*, esph, mass, atype, n, cv, tc, latent, has_tc, has_l, temperature): T of rows
+[0, n) (module doc)."""
+integrate_phase = by_name(_integrate_phase)
+integrate_phase.__doc__ = """integrate_phase(*, esph, heatflow, mass, atype, status, n, dtf, cv, tc, latent, has_tc,
+has_l, temperature, counts): post_integrate of rows [0, n): e += dtf heatflow, T, phase change;
+counts[0] = atoms melted, counts[1] = frozen (int64 (2,)); returns their sum."""
+half_step = by_name(_half_step)
+half_step.__doc__ = """half_step(*, esph, heatflow, status, n, dtf): e += dtf heatflow (not NO_INTEGRATION)."""
+shift_energy = by_name(_shift_energy)
+shift_energy.__doc__ = """shift_energy(*, esph, vshift, grade, status, n, dim, dt): e += dt vshift.grade (not NO_SHIFT)."""
+
+
+def energy_gradient(*, corrections, x, esph, rho, mass, nlocal, start, nbr, start2, nbr2, h, dim, grade):
+    """grade (nall, dim) of the owned rows (energy/length); ``corrections`` a
+    :class:`pshell.kernels.sph.rk.KernelCorrections` (ghost rows current), h the kernel cutoff."""
+    k = corrections.kernel_id
+    pre_w, pre_wp = prefactors(k, h, dim)
+    _energy_gradient(k, x, esph, rho, mass, nlocal, x.shape[0], start, nbr, start2, nbr2, float(h), pre_w, pre_wp,
+                     dim, corrections.cmat, corrections.c0, corrections.corrected, grade)
+
+
+def conduction(*, corrections, x, rho, mass, temperature, conductivity, atype, rho0, cv, nlocal, start, nbr, start2,
+               nbr2, h, dim, harmonic_means, heatflow):
+    """Add the conduction of every pair within h to ``heatflow`` (nall,), complete for the owned rows.
+    ``rho0``, ``cv`` per type; every other array (nall,) with current ghost rows."""
+    k = corrections.kernel_id
+    pre_w, pre_wp = prefactors(k, h, dim)
+    _conduction(k, x, rho, mass, temperature, conductivity, atype, np.asarray(rho0, dtype=np.float64), cv, nlocal,
+                start, nbr, start2, nbr2, float(h), pre_w, pre_wp, dim, corrections.cmat, corrections.c0,
+                corrections.corrected, bool(harmonic_means), heatflow)
+
+
+def freeze_pairs(*, x, tag, status, nlocal, start, nbr, start2, nbr2, cut, a, b):
+    """Pairs to bond on freezing: both SOLID, at least one FREEZING, distance (lower tag minus higher)
+    ``<= cut``; each pair once over all ranks (the rank owning the lower tag).  Fills ``a`` (lower tag's
+    row, owned) and ``b`` (the partner's row) up to their length; returns the number of pairs (call
+    again with larger arrays when it exceeds it)."""
+    return _freeze_pairs(x, tag, status, nlocal, start, nbr, start2, nbr2, float(cut) * float(cut), a, b)
