@@ -546,3 +546,35 @@ def test_ice_cubes_deck_matches_lammps_after_1_10_100_steps():
         cols, rows = ref[step]
         compare_with_lammps(sim, cols, rows, step, "ice-cubes", dict(REF_NAMES, layer_as_bulk=True))
     assert sim.engine.fix_by_id("4").frozen == 100     # the deposited cube froze, no liquid atom did
+
+
+# ---- a scene without thermal pays nothing for it --------------------------------------------------------------
+@pytest.mark.skipif(COMM.size > 1, reason="runs its own interpreter; serial suite")
+def test_fluid_scene_without_thermal_does_not_import_the_thermal_kernels(rundir):
+    """The thermal kernels are imported (and compiled) only when a fix rheo/thermal is set up."""
+    import subprocess
+    import sys
+    deck = bar(style="rheo") + SOLVER.replace(" thermal", "") + "run 1\n"
+    with open("in.plain", "w") as fh:
+        fh.write(deck)
+    code = ("import sys; from pshell import Simulation; Simulation.from_file('in.plain', log='none', screen=False); "
+            "print('pshell.kernels.sph.thermal' in sys.modules, 'pshell.kernels.sph.pair_rheo' in sys.modules)")
+    env = dict(os.environ, PYTHONPATH=os.path.dirname(HERE))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split()[-2:] == ["False", "True"]
+
+
+def test_compute_cv_and_thermal_properties(rundir):
+    """compute rheo/property/atom cv gives the type's specific heat, temperature e/(m cv)."""
+    text = (bar(4, 10.0) + "set group all rheo/status 1\nset group all sph/e 0.9\n" + SOLVER
+            + "fix 4 all rheo/thermal conductivity * constant 0.1 specific/heat 1 constant 1.5 specific/heat 2 "
+              "constant 0.5\ncompute p all rheo/property/atom cv temperature energy\nrun 0\n")
+    s = run_deck("in.cv", {}, text=text)
+    vals = s.sim.computes["p"].peratom(s.sim)
+    types = s.sim.particles.type[:s.sim.particles.nlocal]
+    mass = np.where(types == 1, 1.0, 2.0)
+    cv = np.where(types == 1, 1.5, 0.5)
+    assert np.array_equal(vals[:, 0], cv)
+    assert np.array_equal(vals[:, 1], 0.9 / (mass * cv))
+    assert np.array_equal(vals[:, 2], np.full(len(types), 0.9))

@@ -109,6 +109,7 @@ RHEO_PROPS = {
     "heatflow": ("heatflow", _column("heatflow")),
     "conductivity": ("conductivity", _column("conductivity")),
     "pressure": ("rho", None),
+    "cv": ("temperature", None),
 }
 for _a, _c in enumerate("xyz"):
     RHEO_PROPS[f"surface/n/{_c}"] = ("nsurface", _column("nsurface", _a))
@@ -119,7 +120,7 @@ for _a, _c in enumerate("xyz"):
 RHEO_NEEDS = {"rsurface": "fix rheo", "coord": "fix rheo", "divr": "fix rheo ... surface/detection with pair rheo",
               "nsurface": "fix rheo ... surface/detection with pair rheo", "vshift": "fix rheo ... shift with pair rheo",
               "gradv": "fix rheo with pair rheo", "viscosity": "atom_style rheo or rheo/thermal"}
-RHEO_NOT_IMPLEMENTED = ("cv", "chi", "kernel/order")
+RHEO_NOT_IMPLEMENTED = ("chi", "kernel/order")
 
 
 @register("compute", "rheo/property/atom")
@@ -150,6 +151,13 @@ class ComputeRheoPropertyAtom(Compute):
         fixes[0].pressure_of(sim, sim.particles.rho, n, out)
         return out
 
+    def _cv(self, sim, n):
+        """The specific heat of the owned rows' types (fix rheo/thermal's table, energy/(mass temperature))."""
+        fixes = sim.fix_by_style("rheo/thermal")
+        if not fixes:
+            raise DeckError(f"compute {self.id} rheo/property/atom cv needs fix rheo/thermal")
+        return fixes[0].tables["cv"][sim.particles.type[:n]].astype(np.float64)
+
     def peratom(self, sim):
         p = sim.particles
         n = p.nlocal
@@ -167,6 +175,8 @@ class ComputeRheoPropertyAtom(Compute):
                                     + RHEO_NEEDS.get(field, "atom_style rheo or rheo/thermal"))
                 if a == "pressure":
                     cols.append(self._pressure(sim, n))
+                elif a == "cv":
+                    cols.append(self._cv(sim, n))
                 elif field == "gradv":
                     ai, bi = value
                     dim = sim.box.dimension
