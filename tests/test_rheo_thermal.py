@@ -181,7 +181,9 @@ def reference_post_integrate(e, hf, m, t, st, dtf, cv, tc, lat, has_tc, has_l):
 
 def test_temperature_and_phase_change_follow_the_formulas():
     """Type 1 has Tc = 1 and L = 0.5, type 2 only Tc = 2, type 3 no phase change; cases below, at and
-    above Tc, inside the latent band (T pinned at Tc), NO_INTEGRATION (untouched), with m cv != 1."""
+    above Tc, inside the latent band (T pinned at Tc), NO_INTEGRATION (untouched), with m cv != 1.
+    T == Tc changes nothing: measured on LAMMPS 22Jul2025u4 (a fluid atom with e/(m cv) = Tc, and one
+    inside the latent band, stay fluid for 2 steps; a solid with T above Tc melts at step 1)."""
     from pshell.kernels.sph import thermal as kt
     cv = np.array([0.0, 1.5, 2.0, 1.0])
     tc = np.array([0.0, 1.0, 2.0, 0.0])
@@ -578,3 +580,17 @@ def test_compute_cv_and_thermal_properties(rundir):
     assert np.array_equal(vals[:, 0], cv)
     assert np.array_equal(vals[:, 1], 0.9 / (mass * cv))
     assert np.array_equal(vals[:, 2], np.full(len(types), 0.9))
+
+
+def test_oxidation_deck_step_order_is_lammps_order():
+    """RHEO_SPEC 2.1 for the oxidation deck: rheo/thermal after fix rheo in initial_integrate,
+    post_integrate (after the dynamic group's fix, before oxidation), pre_force (after the pressure)
+    and final_integrate; the two add/heat fixes in post_force in deck order."""
+    sim = Simulation.from_text(official("oxidation", "in.rheo.oxidation.short") + "\nrun 0\n", log="none",
+                               screen=False)
+    passes = {line.split()[1]: line for line in sim.engine.passes.describe()}
+    assert passes["initial_integrate"].endswith("fix 1 rheo, fix 4 rheo/thermal")
+    assert passes["post_integrate"].endswith("fix GROUP_surf GROUP, fix 4 rheo/thermal, fix 5 rheo/oxidation")
+    assert passes["pre_force"].endswith("fix 1 rheo, fix 2 rheo/viscosity, fix 3 rheo/pressure, fix 4 rheo/thermal")
+    assert "fix 8 setforce, fix 9 add/heat, fix 10 add/heat, fix 11 enforce2d" in passes["post_force"]
+    assert passes["final_integrate"].endswith("fix 1 rheo, fix 4 rheo/thermal")
