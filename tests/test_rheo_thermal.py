@@ -56,8 +56,8 @@ fix 3 all rheo/pressure * linear
 THERMAL = "fix 4 all rheo/thermal conductivity 1 constant 0.3 conductivity 2 constant 0.1 specific/heat * constant 1.5\n"
 
 
-def session():
-    return Session(Parallel(COMM), logfile="none", echo="none", screen=False)
+def session(check=False):
+    return Session(Parallel(COMM), logfile="none", echo="none", screen=False, check=check)
 
 
 def deck_error(text, rundir):
@@ -401,8 +401,8 @@ def test_freezing_bonds_solid_pairs_and_melting_removes_them(rundir):
     freeze at step 1: bonds of type 1 join every pair within 1.5 (nearest and diagonal neighbours), except
     the pair already bonded by create_bonds (both ends hold a type-1 bond, so neither is FREEZING any
     more).  Raising one atom's energy above Tc melts it on the next step and deletes its bonds; a
-    neighbour rebuild follows each change."""
-    s = session()
+    neighbour rebuild follows each change.  Under --check (the bond bookkeeping of every step)."""
+    s = session(check=True)
     s.run_text(REACT.format(prebond="create_bonds single/bond 1 1 2"), "in.react")
     sim = s.sim
     xy = {int(t): xx[:2] for t, xx in zip(np.concatenate(COMM.allgather(sim.particles.tag[:sim.particles.nlocal])),

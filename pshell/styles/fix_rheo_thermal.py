@@ -235,7 +235,10 @@ class FixRheoThermal(Fix):
         melting = (p.status[i1] & MELTING) != 0
         ok = i2 >= 0
         melting[ok] |= (p.status[i2[ok]] & MELTING) != 0
-        b.keep(~((b.btype[:n] == self.btype) & melting))
+        gone = (b.btype[:n] == self.btype) & melting
+        b.keep(~gone)
+        if sim.checks is not None:
+            sim.checks.bonds_deleted(int(np.count_nonzero(gone)))
 
     def pre_force(self, sim):
         p = sim.particles
