@@ -224,8 +224,8 @@ def test_temperature_and_phase_change_follow_the_formulas():
 # ---- conduction of a bar ------------------------------------------------------------------------------------
 def reference_bar(x, types, mass, e0, kappa, cv, rho0, h, dt, nsteps):
     """The energy equation of RHEO_SPEC 3.12 on atoms at rest with rho = rho0 = 1: heatflow from the
-    conduction sum over all pairs within h (quintic W'), e += dt/2 heatflow in post_integrate and
-    final_integrate, T = e/(m cv) before each force evaluation."""
+    conduction sum over all pairs within h (quintic W'), times m_i cv_i (decision P2: de = m cv dT),
+    e += dt/2 heatflow in post_integrate and final_integrate, T = e/(m cv) before each force evaluation."""
     n = len(x)
     e = e0.copy()
 
@@ -242,7 +242,7 @@ def reference_bar(x, types, mass, e0, kappa, cv, rho0, h, dt, nsteps):
                 _, wp = w_wp(QUINTIC, r, h, 2)
                 dw = d * (wp / r)
                 q = 2.0 * 0.5 * (alpha[i] + alpha[j]) * (T[i] - T[j]) / (r * r)
-                hf[i] += (d @ dw) * q * (mass[j] / 1.0)
+                hf[i] += (d @ dw) * q * (mass[j] / 1.0) * (mass[i] * cv[types[i]])
         return hf
 
     hf = heatflow()
@@ -255,7 +255,8 @@ def reference_bar(x, types, mass, e0, kappa, cv, rho0, h, dt, nsteps):
 
 def test_bar_conduction_matches_the_formula(rundir):
     """12 solid atoms in a row (spacing 1, h = 3: neighbours at 1 and 2), two types with different
-    mass, kappa and cv, a hot left half: energies after 5 steps against the reference sum.
+    mass, kappa and cv, a hot left half: energies after 5 steps against the reference sum.  m cv is
+    1.5 and 3 here, so the fix warns that LAMMPS's energies would differ (decision P2).
     Tolerance 1e-13 relative: the sums are the same terms in another order (round-off ~1e-16 per
     step)."""
     n = 12
@@ -277,6 +278,7 @@ def test_bar_conduction_matches_the_formula(rundir):
     assert np.max(np.abs(got_e - ref_e)) <= 1e-13 * np.max(np.abs(ref_e))
     assert np.max(np.abs(got_hf - ref_hf)) <= 1e-13 * np.max(np.abs(ref_hf))
     assert np.max(np.abs(got_e - e0)) > 1e-3           # heat did flow
+    assert any("decision P2" in w for w in s.out.warnings)
 
 
 # ---- add/heat ------------------------------------------------------------------------------------------------
@@ -366,7 +368,7 @@ comm_modify vel yes
 newton off
 special_bonds lj 0 1 1 coul 1 1 1
 region box block -3 7 -3 7 -0.01 0.01 units box
-create_box 1 box bond/types 1 extra/bond/per/atom 12
+create_box 1 box bond/types 1 extra/bond/per/atom 12 extra/special/per/atom 50
 lattice sq 1.0
 region block block -0.5 3.5 -0.5 3.5 EDGE EDGE units box
 create_atoms 1 region block
@@ -385,6 +387,11 @@ timestep 0.1
 """
 
 
+# compute nbond/atom of LAMMPS 22Jul2025u4 after the melt of atom 6 (the test's deck, run 1, set, run 1)
+LAMMPS_NBOND = {1: 2, 2: 4, 3: 4, 4: 3, 5: 4, 6: 0, 7: 7, 8: 5, 9: 4, 10: 7, 11: 7, 12: 5, 13: 3, 14: 5, 15: 5,
+                16: 3}
+
+
 def sq_pairs(coords, cut):
     return {(a + 1, b + 1) for a in range(len(coords)) for b in range(a + 1, len(coords))
             if np.linalg.norm(coords[a] - coords[b]) <= cut}
@@ -401,7 +408,9 @@ def test_freezing_bonds_solid_pairs_and_melting_removes_them(rundir):
     freeze at step 1: bonds of type 1 join every pair within 1.5 (nearest and diagonal neighbours), except
     the pair already bonded by create_bonds (both ends hold a type-1 bond, so neither is FREEZING any
     more).  Raising one atom's energy above Tc melts it on the next step and deletes its bonds; a
-    neighbour rebuild follows each change.  Under --check (the bond bookkeeping of every step)."""
+    neighbour rebuild follows each change.  Under --check (the bond bookkeeping of every step).
+    LAMMPS 22Jul2025u4 on the same deck (measured): 42 bonds after step 1, 34 after the melt, with the
+    bonds per atom of LAMMPS_NBOND."""
     s = session(check=True)
     s.run_text(REACT.format(prebond="create_bonds single/bond 1 1 2"), "in.react")
     sim = s.sim
@@ -421,6 +430,8 @@ def test_freezing_bonds_solid_pairs_and_melting_removes_them(rundir):
     # melt atom 6 (interior: 8 neighbours within 1.5)
     s.run_text("set atom 6 sph/e 5.0\nrun 1", "in.react")
     assert bond_set(sim) == {pr for pr in expected if 6 not in pr}
+    counts = bonds_per_atom(sim)
+    assert {t: int(counts[t]) for t in LAMMPS_NBOND} == LAMMPS_NBOND
     fix = sim.fix_by_id("4")
     assert (fix.melted, fix.frozen) == (1, 16)
     s.close()

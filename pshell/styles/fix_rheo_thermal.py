@@ -131,6 +131,12 @@ class FixRheoThermal(Fix):
                 raise DeckError(f"fix {self.id} rheo/thermal react makes bonds of type {self.btype}, which has no "
                                 f"bond_coeff")
             sim.max_bond_created = max(sim.max_bond_created, self.cut)
+        mcv = sim.type_mass[1:] * self.tables["cv"][1:]
+        if np.any(mcv != 1.0):
+            t = int(np.flatnonzero(mcv != 1.0)[0]) + 1
+            sim.warn_once("rheo/thermal units", f"fix {self.id} rheo/thermal: mass * specific/heat of atom type {t} "
+                          f"is {mcv[t - 1]:g}, not 1: pshell adds m cv times the conduction rate of T to the energy "
+                          f"(de = m cv dT, decision P2), LAMMPS adds the rate itself, so the energies differ")
         from ..kernels.sph import thermal as kt
         self.kt = kt
         self.rheo = rheo

@@ -11,8 +11,9 @@ whether the type has Tfreeze / latent/heat.
 * Temperature (22Jul2025u4): ``T = e/(m cv)``; with Tc and L and ``T > Tc``:
   ``T = max(Tc, (e/m - L)/cv)``.
 * Conduction (pair rheo, every pair within h, fluid or solid): ``alpha = kappa/(rho0[type] cv)``,
-  ``alpha_ave`` the mean (or harmonic mean), ``q = 2 alpha_ave (T_i - T_j)/r^2``,
-  ``heatflow_i += (dx.dW_ij) q V_j`` and ``heatflow_j += (dx.dW_ji) q V_i``.
+  ``alpha_ave`` the mean (or harmonic mean), ``q = 2 alpha_ave (T_i - T_j)/r^2``, a rate of T;
+  ``heatflow_i += m_i cv_i (dx.dW_ij) q V_j`` and ``heatflow_j += m_j cv_j (dx.dW_ji) q V_i``, so that
+  ``de = m cv dT`` (decision P2; LAMMPS adds the rate of T itself, the same where ``m cv = 1``).
 * Energy gradient (compute rheo/grad's ``grade``): ``grade_i -= (e_i - e_j) V_j dW_ij`` (j end:
   ``+=`` with V_i and dW_ji).
 * Integration: ``e += dt vshift.grade`` (initial_integrate, not NO_SHIFT), ``e += dtf heatflow``
@@ -159,6 +160,7 @@ def _conduction(kernel_id, x, rho, mass, temperature, conductivity, atype, rho0,
     for i in range(nlocal):
         ti = atype[i]
         voli = mass[i] / rho[i]
+        mcvi = mass[i] * cv[ti]
         ai = conductivity[i] / (rho0[ti] * cv[ti])
         for pas in range(2):
             if pas == 0:
@@ -188,10 +190,10 @@ def _conduction(kernel_id, x, rho, mass, temperature, conductivity, atype, rho0,
                 else:
                     aave = 0.5 * (ai + aj)
                 q = 2.0 * aave * (temperature[i] - temperature[j]) * rinv * rinv
-                heatflow[i] += dotij * q * volj
+                heatflow[i] += dotij * q * volj * mcvi
                 if pas == 0:
                     dotji = d0 * wj0 + d1 * wj1 + d2 * wj2
-                    heatflow[j] += dotji * q * voli
+                    heatflow[j] += dotji * q * voli * (mass[j] * cv[tj])
 
 
 @kernel("int64(float64[:, ::1], int64[::1], int32[::1], int64, int64[::1], int32[::1], int64[::1], int32[::1], "
