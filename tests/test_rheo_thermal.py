@@ -605,3 +605,32 @@ def test_oxidation_deck_step_order_is_lammps_order():
     assert passes["pre_force"].endswith("fix 1 rheo, fix 2 rheo/viscosity, fix 3 rheo/pressure, fix 4 rheo/thermal")
     assert "fix 8 setforce, fix 9 add/heat, fix 10 add/heat, fix 11 enforce2d" in passes["post_force"]
     assert passes["final_integrate"].endswith("fix 1 rheo, fix 4 rheo/thermal")
+
+
+def test_melting_scene_agrees_on_one_rank_and_on_all(rundir):
+    """The melting square (react bonds, add/heat, conduction, gravity) on every rank of the run and on
+    rank 0 alone: the same melted atoms, statuses and bonds; x, v and energy to 1e-12 of their
+    largest value (the pair sums are the same terms in an order that depends on the decomposition,
+    decision P13: round-off).  Serially the two runs are the same computation, bitwise."""
+    world = run_deck("w.in", {}, text=MELT + "run 30\n")
+    a = melt_state(world)
+    bonds_world = bond_set(world.sim)
+    if COMM.rank != 0:
+        return
+    alone = Session(Parallel(MPI.COMM_SELF), logfile="none", echo="none", screen=False)
+    alone.run_text(MELT + "run 30\n", "alone.in")
+    p = alone.sim.particles
+    b = p.pack(np.arange(p.nlocal))
+    b = b[np.argsort(b["tag"])]
+    bt = alone.sim.bonds
+    bonds_alone = {(int(t1), int(t2)) for t1, t2, ty in zip(bt.tag1[:bt.n], bt.tag2[:bt.n], bt.btype[:bt.n])
+                   if ty == 1}
+    alone.close()
+    assert np.array_equal(a["status"], b["status"]) and bonds_alone == bonds_world
+    assert 0 < world.sim.fix_by_id("4").melted < 16
+    for name in ("x", "v", "esph"):
+        scale = np.max(np.abs(b[name]))
+        assert np.max(np.abs(a[name] - b[name])) <= 1e-12 * scale, name
+    if COMM.size == 1:
+        for name in MELT_FIELDS:
+            assert np.array_equal(a[name], b[name]), name
