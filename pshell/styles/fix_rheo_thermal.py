@@ -25,7 +25,7 @@ from ..deck.args import bounds, to_float, to_int
 from ..errors import DeckError
 from ..state.bonds import BOND_DTYPE
 from ..state.fields import has_bonds, has_thermal
-from ..state.status import FREEZING, MELTING
+from ..state.status import FREEZING, MELTING, NO_SHIFT
 from .base import Fix, register
 
 KEYWORDS = {"conductivity": "kappa", "specific/heat": "cv", "Tfreeze": "tc", "latent/heat": "latent"}
@@ -98,6 +98,7 @@ class FixRheoThermal(Fix):
                 raise DeckError(f"fix rheo/thermal: latent/heat of atom type {t} needs a Tfreeze for that type")
         self.phase_change = bool(self.given["tc"][1:].any())
         self._counts = np.zeros(2, dtype=np.int64)
+        self._need = np.zeros(0, dtype=np.uint8)
         self._a = np.zeros(64, dtype=np.int64)
         self._b = np.zeros(64, dtype=np.int64)
         self.rheo = None
@@ -155,13 +156,20 @@ class FixRheoThermal(Fix):
 
     # ---- passes --------------------------------------------------------------------------------------------
     def energy_gradient(self, sim):
-        """grade of the owned rows at fix rheo's early gradient pass (old x, half-kicked v, current e)."""
+        """grade at fix rheo's early gradient pass (old x, half-kicked v, current e), for the owned rows
+        the shifting term reads (a shift velocity, no NO_SHIFT); 0 elsewhere, which adds nothing."""
         p, sph = sim.particles, self.rheo.sph
+        n, nall = p.nlocal, p.nall
+        if len(self._need) < nall:
+            self._need = np.zeros(p.capacity, dtype=np.uint8)
+        need = self._need[:nall]
+        need[n:] = 0
+        np.logical_and(np.any(p.vshift[:n] != 0.0, axis=1), (p.status[:n] & NO_SHIFT) == 0, out=need[:n].view(bool))
         start, nbr = sim.neighbor_pairs()
         start2, nbr2 = sim.ghost_pairs()
         self.kt.energy_gradient(corrections=sph.corrections(p), x=p.x, esph=p.esph, rho=p.rho, mass=p.mass,
-                                nlocal=p.nlocal, start=start, nbr=nbr, start2=start2, nbr2=nbr2, h=self.rheo.h,
-                                dim=sim.box.dimension, grade=p.grade)
+                                nlocal=n, start=start, nbr=nbr, start2=start2, nbr2=nbr2, h=self.rheo.h,
+                                dim=sim.box.dimension, need=self._need, grade=p.grade)
 
     def initial_integrate(self, sim):
         p = sim.particles

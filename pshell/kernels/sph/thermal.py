@@ -106,9 +106,9 @@ def _shift_energy(esph, vshift, grade, status, n, dim, dt):
 
 @kernel("void(int64, float64[:, ::1], float64[::1], float64[::1], float64[::1], int64, int64, "
         "int64[::1], int32[::1], int64[::1], int32[::1], float64, float64, float64, int64, "
-        "float64[:, :, ::1], float64[::1], int32[::1], float64[:, ::1])")
+        "float64[:, :, ::1], float64[::1], int32[::1], uint8[::1], float64[:, ::1])")
 def _energy_gradient(kernel_id, x, esph, rho, mass, nlocal, nall, start, nbr, start2, nbr2, h, pre_w, pre_wp, dim,
-                     cmat, c0, corrected, grade):
+                     cmat, c0, corrected, need, grade):
     hsq = h * h
     hb = np.zeros(10)
     for i in range(nall):
@@ -125,6 +125,9 @@ def _energy_gradient(kernel_id, x, esph, rho, mass, nlocal, nall, start, nbr, st
                 k1 = start2[i + 1]
             for kk in range(k0, k1):
                 j = nbr[kk] if pas == 0 else nbr2[kk]
+                # a pair adds nothing to rows nobody reads, nor where the energies are equal
+                if not (need[i] or (pas == 0 and need[j])) or esph[i] == esph[j]:
+                    continue
                 d0 = x[i, 0] - x[j, 0]
                 d1 = x[i, 1] - x[j, 1]
                 d2 = x[i, 2] - x[j, 2]
@@ -171,6 +174,8 @@ def _conduction(kernel_id, x, rho, mass, temperature, conductivity, atype, rho0,
                 k1 = start2[i + 1]
             for kk in range(k0, k1):
                 j = nbr[kk] if pas == 0 else nbr2[kk]
+                if temperature[i] == temperature[j]:      # q = 0: both ends gain exactly nothing
+                    continue
                 d0 = x[i, 0] - x[j, 0]
                 d1 = x[i, 1] - x[j, 1]
                 d2 = x[i, 2] - x[j, 2]
@@ -250,13 +255,14 @@ shift_energy = by_name(_shift_energy)
 shift_energy.__doc__ = """shift_energy(*, esph, vshift, grade, status, n, dim, dt): e += dt vshift.grade (not NO_SHIFT)."""
 
 
-def energy_gradient(*, corrections, x, esph, rho, mass, nlocal, start, nbr, start2, nbr2, h, dim, grade):
-    """grade (nall, dim) of the owned rows (energy/length); ``corrections`` a
-    :class:`pshell.kernels.sph.rk.KernelCorrections` (ghost rows current), h the kernel cutoff."""
+def energy_gradient(*, corrections, x, esph, rho, mass, nlocal, start, nbr, start2, nbr2, h, dim, need, grade):
+    """grade (nall, dim) of the owned rows with ``need`` (uint8 (nall,), ghost rows 0), zero elsewhere
+    (energy/length); ``corrections`` a :class:`pshell.kernels.sph.rk.KernelCorrections` (ghost rows
+    current), h the kernel cutoff.  A needed row's sum is that of all its pairs, in the same order."""
     k = corrections.kernel_id
     pre_w, pre_wp = prefactors(k, h, dim)
     _energy_gradient(k, x, esph, rho, mass, nlocal, x.shape[0], start, nbr, start2, nbr2, float(h), pre_w, pre_wp,
-                     dim, corrections.cmat, corrections.c0, corrections.corrected, grade)
+                     dim, corrections.cmat, corrections.c0, corrections.corrected, need, grade)
 
 
 def conduction(*, corrections, x, rho, mass, temperature, conductivity, atype, rho0, cv, nlocal, start, nbr, start2,
