@@ -9,6 +9,7 @@ step-69 oxidation dump made for this file).
 
 import math
 import os
+import shutil
 
 import numpy as np
 import pytest
@@ -512,7 +513,7 @@ def bonds_per_atom(sim):
     return np.bincount(ends, minlength=sim.maxtag + 1)
 
 
-def test_oxidation_deck_matches_lammps_until_the_first_solid_ended_shell_bond():
+def test_oxidation_deck_matches_lammps_until_the_first_solid_ended_shell_bond(rundir):
     """The official oxidation deck, unchanged (run line dropped), against LAMMPS's 1-rank dumps at steps
     1 and 10 (tests/data/lammps_shared) and 69 (tests/data/rheo_thermal): x, v, rho, energy, T, status
     and (step 69) the bonds of every atom.  Measured: <= 3e-16 relative through step 69, where the first
@@ -535,22 +536,21 @@ def test_oxidation_deck_matches_lammps_until_the_first_solid_ended_shell_bond():
         compare_with_lammps(sim, cols, rows, step, "oxidation", REF_NAMES)
     counts = bonds_per_atom(sim.engine)
     assert sim.engine.fix_by_id("4").melted == 2
+    sim.close()
     if COMM.rank == 0:
         rows = rows[np.argsort(rows[:, 0])]
         assert np.array_equal(counts[rows[:, 0].astype(int)], rows[:, cols.index("nbond")].astype(int))
 
 
-def test_ice_cubes_deck_matches_lammps_after_1_10_100_steps():
+def test_ice_cubes_deck_matches_lammps_after_1_10_100_steps(rundir):
     """ice-cubes (rheo/thermal with react, a deposited frozen cube whose molecule bonds keep it from
     making react bonds): LAMMPS's dumps at steps 1, 10 and 100 (the first deposit is at step 1).
     Measured: x 3e-21, v 3e-17 relative, energy exact; the status word identical once LAYER is read as
     BULK (LAMMPS's binary marks LAYER from one side of each pair only, see test_rheo_styles.py)."""
-    cwd = os.getcwd()
-    os.chdir(os.path.join(RHEO_REF, "ice-cubes"))      # the deck reads square.mol beside it
-    try:
-        sim = Simulation.from_text(official("ice-cubes", "in.rheo.ice.cubes.short"), log="none", screen=False)
-    finally:
-        os.chdir(cwd)
+    if COMM.rank == 0:                                 # the deck reads square.mol beside it
+        shutil.copy(os.path.join(RHEO_REF, "ice-cubes", "square.mol"), ".")
+    COMM.Barrier()
+    sim = Simulation.from_text(official("ice-cubes", "in.rheo.ice.cubes.short"), log="none", screen=False)
     ref = {step: (cols, rows) for step, cols, rows in read_dump(os.path.join(RHEO_REF, "ice-cubes", "ref.np1.dump.gz"))}
     done = 0
     for step in (1, 10, 100):
@@ -559,6 +559,7 @@ def test_ice_cubes_deck_matches_lammps_after_1_10_100_steps():
         cols, rows = ref[step]
         compare_with_lammps(sim, cols, rows, step, "ice-cubes", dict(REF_NAMES, layer_as_bulk=True))
     assert sim.engine.fix_by_id("4").frozen == 100     # the deposited cube froze, no liquid atom did
+    sim.close()
 
 
 # ---- a scene without thermal pays nothing for it --------------------------------------------------------------
@@ -593,13 +594,14 @@ def test_compute_cv_and_thermal_properties(rundir):
     assert np.array_equal(vals[:, 2], np.full(len(types), 0.9))
 
 
-def test_oxidation_deck_step_order_is_lammps_order():
+def test_oxidation_deck_step_order_is_lammps_order(rundir):
     """RHEO_SPEC 2.1 for the oxidation deck: rheo/thermal after fix rheo in initial_integrate,
     post_integrate (after the dynamic group's fix, before oxidation), pre_force (after the pressure)
     and final_integrate; the two add/heat fixes in post_force in deck order."""
     sim = Simulation.from_text(official("oxidation", "in.rheo.oxidation.short") + "\nrun 0\n", log="none",
                                screen=False)
     passes = {line.split()[1]: line for line in sim.engine.passes.describe()}
+    sim.close()
     assert passes["initial_integrate"].endswith("fix 1 rheo, fix 4 rheo/thermal")
     assert passes["post_integrate"].endswith("fix GROUP_surf GROUP, fix 4 rheo/thermal, fix 5 rheo/oxidation")
     assert passes["pre_force"].endswith("fix 1 rheo, fix 2 rheo/viscosity, fix 3 rheo/pressure, fix 4 rheo/thermal")
@@ -650,6 +652,7 @@ def test_thermal_fluid_with_shifting_matches_lammps(rundir):
     sim = Simulation.from_text(text, log="none", screen=False)
     (_, cols, rows), = read_dump(os.path.join(THERMAL_REF, "thermal2d.step40.dump.gz"))
     got = {name: sim.gather(name) for name in ("id", "x", "v", "rho", "esph", "temperature", "status")}
+    sim.close()
     if COMM.rank != 0:
         return
     assert np.array_equal(got["id"], rows[:, 0].astype(np.int64))
