@@ -21,16 +21,19 @@ whether the type has Tfreeze / latent/heat.
 * Phase change (post_integrate, types with Tc): ``T > Tc`` melts a solid (phase cleared, MELTING),
   ``T < Tc`` freezes a fluid (SOLID | FREEZING); ``T == Tc`` changes nothing.
 
-Pair passes run over the half list (both ends updated; a ghost end collects a partial sum nothing
-reads) and its owned-ghost complement (owned end only), in the order of the other kernels of this
-package, so every owned row's sum is complete without reverse communication.
+The two pair passes compile one variant per kernel id and dimension (and conduction's mean), as the
+other pair kernels of this package (:func:`pshell.kernels.jit.variants`).  They run over the half list
+(both ends updated; a ghost end collects a partial sum nothing reads) and its owned-ghost complement
+(owned end only), in the order of the other kernels of this package, so every owned row's sum is
+complete without reverse communication.
 """
 
 import math
 
+import numba
 import numpy as np
 
-from ..jit import kernel
+from ..jit import kernel, lazy_kernel, variants
 from .binder import by_name
 from .rk import pair_dw
 from .smoothing import prefactors
@@ -104,11 +107,9 @@ def _shift_energy(esph, vshift, grade, status, n, dim, dt):
             esph[i] += dt * vshift[i, a] * grade[i, a]
 
 
-@kernel("void(int64, float64[:, ::1], float64[::1], float64[::1], float64[::1], int64, int64, "
-        "int64[::1], int32[::1], int64[::1], int32[::1], float64, float64, float64, int64, "
-        "float64[:, :, ::1], float64[::1], int32[::1], uint8[::1], float64[:, ::1])")
-def _energy_gradient(kernel_id, x, esph, rho, mass, nlocal, nall, start, nbr, start2, nbr2, h, pre_w, pre_wp, dim,
-                     cmat, c0, corrected, need, grade):
+@numba.njit(inline="always", fastmath=False)
+def _energy_gradient_body(kernel_id, dim, x, esph, rho, mass, nlocal, nall, start, nbr, start2, nbr2, h, pre_w, pre_wp,
+                          cmat, c0, corrected, need, grade):
     hsq = h * h
     hb = np.zeros(10)
     for i in range(nall):
@@ -153,11 +154,9 @@ def _energy_gradient(kernel_id, x, esph, rho, mass, nlocal, nall, start, nbr, st
                     grade[j, 2] += te * wj2
 
 
-@kernel("void(int64, float64[:, ::1], float64[::1], float64[::1], float64[::1], float64[::1], int32[::1], "
-        "float64[::1], float64[::1], int64, int64[::1], int32[::1], int64[::1], int32[::1], float64, float64, "
-        "float64, int64, float64[:, :, ::1], float64[::1], int32[::1], boolean, float64[::1])")
-def _conduction(kernel_id, x, rho, mass, temperature, conductivity, atype, rho0, cv, nlocal, start, nbr, start2, nbr2,
-                h, pre_w, pre_wp, dim, cmat, c0, corrected, harmonic, heatflow):
+@numba.njit(inline="always", fastmath=False)
+def _conduction_body(kernel_id, dim, harmonic, x, rho, mass, temperature, conductivity, atype, rho0, cv, nlocal, start,
+                     nbr, start2, nbr2, h, pre_w, pre_wp, cmat, c0, corrected, heatflow):
     hsq = h * h
     hb = np.zeros(10)
     for i in range(nlocal):
@@ -199,6 +198,26 @@ def _conduction(kernel_id, x, rho, mass, temperature, conductivity, atype, rho0,
                 if pas == 0:
                     dotji = d0 * wj0 + d1 * wj1 + d2 * wj2
                     heatflow[j] += dotji * q * voli * (mass[j] * cv[tj])
+
+
+@variants
+def _energy_gradient_for(kernel_id, dim):
+    @lazy_kernel
+    def run(x, esph, rho, mass, nlocal, nall, start, nbr, start2, nbr2, h, pre_w, pre_wp, cmat, c0, corrected, need,
+            grade):
+        _energy_gradient_body(kernel_id, dim, x, esph, rho, mass, nlocal, nall, start, nbr, start2, nbr2, h, pre_w,
+                              pre_wp, cmat, c0, corrected, need, grade)
+    return run
+
+
+@variants
+def _conduction_for(kernel_id, dim, harmonic):
+    @lazy_kernel
+    def run(x, rho, mass, temperature, conductivity, atype, rho0, cv, nlocal, start, nbr, start2, nbr2, h, pre_w, pre_wp,
+            cmat, c0, corrected, heatflow):
+        _conduction_body(kernel_id, dim, harmonic, x, rho, mass, temperature, conductivity, atype, rho0, cv, nlocal,
+                         start, nbr, start2, nbr2, h, pre_w, pre_wp, cmat, c0, corrected, heatflow)
+    return run
 
 
 @kernel("int64(float64[:, ::1], int64[::1], int32[::1], int64, int64[::1], int32[::1], int64[::1], int32[::1], "
@@ -261,8 +280,8 @@ def energy_gradient(*, corrections, x, esph, rho, mass, nlocal, start, nbr, star
     current), h the kernel cutoff.  A needed row's sum is that of all its pairs, in the same order."""
     k = corrections.kernel_id
     pre_w, pre_wp = prefactors(k, h, dim)
-    _energy_gradient(k, x, esph, rho, mass, nlocal, x.shape[0], start, nbr, start2, nbr2, float(h), pre_w, pre_wp,
-                     dim, corrections.cmat, corrections.c0, corrections.corrected, need, grade)
+    _energy_gradient_for(k, dim)(x, esph, rho, mass, nlocal, x.shape[0], start, nbr, start2, nbr2, float(h), pre_w,
+                                 pre_wp, corrections.cmat, corrections.c0, corrections.corrected, need, grade)
 
 
 def conduction(*, corrections, x, rho, mass, temperature, conductivity, atype, rho0, cv, nlocal, start, nbr, start2,
@@ -271,9 +290,10 @@ def conduction(*, corrections, x, rho, mass, temperature, conductivity, atype, r
     ``rho0``, ``cv`` per type; every other array (nall,) with current ghost rows."""
     k = corrections.kernel_id
     pre_w, pre_wp = prefactors(k, h, dim)
-    _conduction(k, x, rho, mass, temperature, conductivity, atype, np.asarray(rho0, dtype=np.float64), cv, nlocal,
-                start, nbr, start2, nbr2, float(h), pre_w, pre_wp, dim, corrections.cmat, corrections.c0,
-                corrections.corrected, bool(harmonic_means), heatflow)
+    _conduction_for(k, dim, bool(harmonic_means))(x, rho, mass, temperature, conductivity, atype,
+                                                  np.asarray(rho0, dtype=np.float64), cv, nlocal, start, nbr, start2,
+                                                  nbr2, float(h), pre_w, pre_wp, corrections.cmat, corrections.c0,
+                                                  corrections.corrected, heatflow)
 
 
 def freeze_pairs(*, x, tag, status, nlocal, start, nbr, start2, nbr2, cut, a, b):
