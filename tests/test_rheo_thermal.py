@@ -54,7 +54,8 @@ fix 1 all rheo 3.0 quintic 0 thermal
 fix 2 all rheo/viscosity * constant 0.1
 fix 3 all rheo/pressure * linear
 """
-THERMAL = "fix 4 all rheo/thermal conductivity 1 constant 0.3 conductivity 2 constant 0.1 specific/heat * constant 1.5\n"
+THERMAL = ("fix 4 all rheo/thermal conductivity 1 constant 0.3 conductivity 2 constant 0.1 "
+           "specific/heat * constant 1.5\n")
 
 
 def session(check=False):
@@ -102,12 +103,14 @@ CONSTRUCTION_ERRORS = {
                             "out of range 1..0"),
     "react missing btype": ("fix 4 all rheo/thermal conductivity * constant 1 specific/heat * constant 1 react 1.5",
                             "expected react cut btype"),
-    "unknown keyword": ("fix 4 all rheo/thermal conductivity * constant 1 specific/heat * constant 1 Tmelt * constant 1",
+    "unknown keyword": ("fix 4 all rheo/thermal conductivity * constant 1 specific/heat * constant 1 "
+                        "Tmelt * constant 1",
                         "unknown keyword 'Tmelt'"),
     "group not all": ("group some id 1 2\nfix 4 some rheo/thermal conductivity * constant 1 specific/heat * constant 1",
                       "the group must be all"),
     "add/heat style": ("fix 5 all add/heat square 1.0", "expected constant Q | linear Ttarget prefactor"),
-    "add/heat missing prefactor": ("fix 5 all add/heat linear 1.1", "linear expects Ttarget prefactor (got 1 value(s))"),
+    "add/heat missing prefactor": ("fix 5 all add/heat linear 1.1",
+                                   "linear expects Ttarget prefactor (got 1 value(s))"),
     "add/heat overwrite value": ("fix 5 all add/heat constant 1.0 overwrite maybe", "expected yes or no"),
     "add/heat overwrite missing": ("fix 5 all add/heat constant 1.0 overwrite", "overwrite expects yes or no"),
     "add/heat unknown keyword": ("fix 5 all add/heat constant 1.0 every 2", "unknown keyword 'every'"),
@@ -439,7 +442,8 @@ def test_freezing_bonds_solid_pairs_and_melting_removes_them(rundir):
 
 
 # ---- restart in the middle of melting -------------------------------------------------------------------------
-MELT = REACT.format(prebond="").replace("conductivity * constant 0.01", "conductivity * constant 1.0") + """region hot block EDGE 0.5 EDGE EDGE EDGE EDGE units box
+MELT = REACT.format(prebond="").replace("conductivity * constant 0.01", "conductivity * constant 1.0") + """\
+region hot block EDGE 0.5 EDGE EDGE EDGE EDGE units box
 group hot region hot
 fix 5 hot add/heat constant 2.0
 fix 6 all gravity 1e-3 vector 0 -1 0

@@ -213,8 +213,8 @@ def _energy_gradient_for(kernel_id, dim):
 @variants
 def _conduction_for(kernel_id, dim, harmonic):
     @lazy_kernel
-    def run(x, rho, mass, temperature, conductivity, atype, rho0, cv, nlocal, start, nbr, start2, nbr2, h, pre_w, pre_wp,
-            cmat, c0, corrected, heatflow):
+    def run(x, rho, mass, temperature, conductivity, atype, rho0, cv, nlocal, start, nbr, start2, nbr2, h, pre_w,
+            pre_wp, cmat, c0, corrected, heatflow):
         _conduction_body(kernel_id, dim, harmonic, x, rho, mass, temperature, conductivity, atype, rho0, cv, nlocal,
                          start, nbr, start2, nbr2, h, pre_w, pre_wp, cmat, c0, corrected, heatflow)
     return run
@@ -271,7 +271,8 @@ counts[0] = atoms melted, counts[1] = frozen (int64 (2,)); returns their sum."""
 half_step = by_name(_half_step)
 half_step.__doc__ = """half_step(*, esph, heatflow, status, n, dtf): e += dtf heatflow (not NO_INTEGRATION)."""
 shift_energy = by_name(_shift_energy)
-shift_energy.__doc__ = """shift_energy(*, esph, vshift, grade, status, n, dim, dt): e += dt vshift.grade (not NO_SHIFT)."""
+shift_energy.__doc__ = """shift_energy(*, esph, vshift, grade, status, n, dim, dt): e += dt vshift.grade
+(not NO_SHIFT)."""
 
 
 def energy_gradient(*, corrections, x, esph, rho, mass, nlocal, start, nbr, start2, nbr2, h, dim, need, grade):
