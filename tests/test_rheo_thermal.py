@@ -546,6 +546,27 @@ def test_oxidation_deck_matches_lammps_until_the_first_solid_ended_shell_bond(ru
         assert np.array_equal(counts[rows[:, 0].astype(int)], rows[:, cols.index("nbond")].astype(int))
 
 
+def test_oxidation_deck_in_lammps_mode_matches_lammps_at_step_100(rundir):
+    """The same deck with one word added, ``solid/pending delete`` on the rheo/shell sub-style (LAMMPS's
+    deletion of pending bonds with a solid end, issue 13 Deliver 5): it then agrees with LAMMPS's dump
+    at step 100 as well, past the step-70 divergence of pshell's default, with the same bonds per atom
+    wherever LAMMPS's dump gives them (tolerances of compare_with_lammps)."""
+    deck = official("oxidation", "in.rheo.oxidation.short")
+    assert "rheo/shell t/form 100" in deck
+    deck = deck.replace("rheo/shell t/form 100", "rheo/shell t/form 100 solid/pending delete")
+    ref = {step: (cols, rows) for step, cols, rows in
+           read_dump(os.path.join(RHEO_REF, "oxidation", "ref.np1.dump.gz"))}
+    sim = Simulation.from_text(deck, log="none", screen=False)
+    sim.run(100)
+    cols, rows = ref[100]
+    compare_with_lammps(sim, cols, rows, 100, "oxidation (solid/pending delete)", REF_NAMES)
+    counts = bonds_per_atom(sim.engine)
+    sim.close()
+    if COMM.rank == 0 and "nbond" in cols:
+        rows = rows[np.argsort(rows[:, 0])]
+        assert np.array_equal(counts[rows[:, 0].astype(int)], rows[:, cols.index("nbond")].astype(int))
+
+
 def test_ice_cubes_deck_matches_lammps_after_1_10_100_steps(rundir):
     """ice-cubes (rheo/thermal with react, a deposited frozen cube whose molecule bonds keep it from
     making react bonds): LAMMPS's dumps at steps 1, 10 and 100 (the first deposit is at step 1).
