@@ -113,6 +113,25 @@ class BondTable:
         self.i2[n0:n0 + n] = -1 if i2 is None else i2
         self.n = n0 + n
 
+    def add_pairs(self, tag, a, c, btype):
+        """New bonds of type ``btype`` between the local rows ``a`` and ``c`` (equal-length index arrays,
+        ``tag`` the per-row ids), inserted at their sorted places (:meth:`insert_sorted`); two periodic
+        images of one partner give one bond.  Returns the number of bonds added (rank-local)."""
+        m = len(a)
+        if m == 0:
+            return 0
+        rows = np.zeros(m, dtype=BOND_DTYPE)
+        rows["tag1"] = tag[a]
+        rows["tag2"] = tag[c]
+        if m > 1:
+            _, first = np.unique(rows[["tag1", "tag2"]], return_index=True)
+            if len(first) < m:
+                keep = np.sort(first)
+                rows, a, c = rows[keep], a[keep], c[keep]
+        rows["btype"] = btype
+        self.insert_sorted(rows, a, c)
+        return len(rows)
+
     def insert_sorted(self, rows, i1, i2):
         """Insert structured ``rows`` (layout as for :meth:`append`) with resolved local indices at their
         places in the (tag1, tag2) order, each after the rows of the same pair already there: the

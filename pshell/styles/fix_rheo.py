@@ -28,7 +28,6 @@ from ..kernels import shell as kshell
 from ..kernels import surface as ksurf
 from ..kernels.sph.smoothing import KERNEL_IDS
 from ..state.fields import RHEO_SURFACE, has_rheo
-from ..state.bonds import BOND_DTYPE
 from ..state.status import NO_SHIFT
 from .base import Fix, register
 from .fix_integrate import VerletFix
@@ -339,20 +338,11 @@ class FixRheoOxidation(Fix):
             self._b = np.zeros(2 * m, dtype=np.int64)
         if m == 0:
             return
-        a, c = self._a[:m], self._b[:m]
-        rows = np.zeros(m, dtype=BOND_DTYPE)
-        rows["tag1"] = p.tag[a]
-        rows["tag2"] = p.tag[c]
-        if m > 1:  # two periodic images of one partner: keep one bond
-            _, first = np.unique(rows[["tag1", "tag2"]], return_index=True)
-            if len(first) < m:
-                keep = np.sort(first)
-                rows, a, c = rows[keep], a[keep], c[keep]
-        rows["btype"] = self.btype
-        b.insert_sorted(rows, a, c)    # in the order a rebuild gives, so the forces do not depend on rebuilds
-        self.created += len(rows)
+        # in the order a rebuild gives, so the forces do not depend on rebuilds
+        added = b.add_pairs(p.tag, self._a[:m], self._b[:m], self.btype)
+        self.created += added
         if sim.checks is not None:
-            sim.checks.bonds_created(len(rows))
+            sim.checks.bonds_created(added)
 
     def state(self):
         return {"created": self.created}

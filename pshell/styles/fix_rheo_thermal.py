@@ -23,7 +23,6 @@ import numpy as np
 
 from ..deck.args import bounds, to_float, to_int
 from ..errors import DeckError
-from ..state.bonds import BOND_DTYPE
 from ..state.fields import has_bonds, has_thermal
 from ..state.status import FREEZING, MELTING, NO_SHIFT
 from .base import Fix, register
@@ -227,19 +226,9 @@ class FixRheoThermal(Fix):
             self._b = np.zeros(2 * m, dtype=np.int64)
         if m == 0:
             return
-        a, c = self._a[:m], self._b[:m]
-        rows = np.zeros(m, dtype=BOND_DTYPE)
-        rows["tag1"] = p.tag[a]
-        rows["tag2"] = p.tag[c]
-        if m > 1:  # two periodic images of one partner: keep one bond
-            _, first = np.unique(rows[["tag1", "tag2"]], return_index=True)
-            if len(first) < m:
-                keep = np.sort(first)
-                rows, a, c = rows[keep], a[keep], c[keep]
-        rows["btype"] = self.btype
-        b.append(rows, a, c)
+        added = b.add_pairs(p.tag, self._a[:m], self._b[:m], self.btype)
         if sim.checks is not None:
-            sim.checks.bonds_created(len(rows))
+            sim.checks.bonds_created(added)
 
     def _break_bonds(self, sim):
         """Delete every ``btype`` bond with a melting end (the ghost ends' status is current)."""
