@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 
+from ..kernels import wall_region as kwall
 from .lattice import Lattice, _number
 
 _AXES = {"x": 0, "y": 1, "z": 2}
@@ -239,7 +240,6 @@ class _Block(Region):
     has_surface = True
     # face k = 2*dim + (0 lo, 1 hi); outward normals and corners in LAMMPS's order (its constructor)
     _NORMALS = np.array([[-1.0, 0, 0], [1.0, 0, 0], [0, -1.0, 0], [0, 1.0, 0], [0, 0, -1.0], [0, 0, 1.0]])
-    _EDGES = ((0, 1), (1, 2), (2, 3), (3, 0))
 
     def _bounds_big(self):
         """lo, hi with INF bounds as LAMMPS's +-1e20."""
@@ -253,73 +253,17 @@ class _Block(Region):
         return np.array([f0, f1, [f0[0], f1[0], f1[1], f0[1]], [f0[3], f0[2], f1[2], f1[3]],
                          [f0[0], f0[3], f1[3], f1[0]], [f0[1], f1[1], f1[2], f0[2]]])
 
-    def _surface_interior(self, x, cutoff):
-        lo, hi = self._bounds_big()
-        inside = np.all((x >= lo) & (x <= hi), axis=1)
-        out = []
-        for face in range(6):
-            d, upper = divmod(face, 2)
-            delta = hi[d] - x[:, d] if upper else x[:, d] - lo[d]
-            if face + 1 in self.open_faces:
-                continue
-            idx = np.flatnonzero(inside & (delta < cutoff))
-            dl = np.zeros((len(idx), 3))
-            dl[:, d] = -delta[idx] if upper else delta[idx]
-            out.append((idx, delta[idx], dl))
-        return out
-
-    def _surface_exterior(self, x, cutoff):
-        lo, hi = self._bounds_big()
-        far = np.any((x <= lo - cutoff) | (x >= hi + cutoff), axis=1)
-        strictly_inside = np.all((x > lo) & (x < hi), axis=1)
-        idx = np.flatnonzero(~far & ~strictly_inside)
-        if len(idx) == 0:       # every point well inside (a container's usual state): no face to visit
-            return [(idx, np.zeros(0), np.zeros((0, 3)))]
-        xs = x[idx]
-        if self.open_faces:
-            near, found = self._closest_on_closed_faces(xs)
-            idx, xs, near = idx[found], xs[found], near[found]
-        else:
-            near = np.minimum(np.maximum(xs, lo), hi)
-        dl = xs - near
-        r = np.sqrt(dl[:, 0] * dl[:, 0] + dl[:, 1] * dl[:, 1] + dl[:, 2] * dl[:, 2])
-        keep = r < cutoff
-        return [(idx[keep], r[keep], dl[keep])]
-
-    def _closest_on_closed_faces(self, xs):
-        """The nearest point of the faces that are not open (RegBlock::find_closest_point over the
-        faces, first strictly nearer wins), and whether one was found nearer than BIG (squared)."""
-        corners = self._corners()
-        best = np.full(len(xs), BIG)
-        near = np.zeros_like(xs)
-        for face in range(6):
-            if face + 1 in self.open_faces:
-                continue
-            d2, point = self._closest_point(face, xs, corners[face])
-            better = d2 < best
-            near[better] = point[better]
-            best[better] = d2[better]
-        return near, best < BIG
-
-    def _closest_point(self, face, xs, corners):
-        n = self._NORMALS[face]
-        xr = xs - corners[0]
-        dot = n[0] * xr[:, 0] + n[1] * xr[:, 1] + n[2] * xr[:, 2]
-        xproj = xr - dot[:, None] * n
-        lo, hi = self._bounds_big()
-        a, b = [(1, 2), (0, 2), (0, 1)][face // 2]
-        inface = ((xproj[:, a] > 0) & (xproj[:, a] < hi[a] - lo[a])
-                  & (xproj[:, b] > 0) & (xproj[:, b] < hi[b] - lo[b]))
-        d2 = np.where(inface, dot * dot, BIG)
-        point = xproj + corners[0]
-        for e0, e1 in self._EDGES:
-            p = _point_on_segment(corners[e0], corners[e1], xs)
-            dp = p - xs
-            q2 = dp[:, 0] * dp[:, 0] + dp[:, 1] * dp[:, 1] + dp[:, 2] * dp[:, 2]
-            better = ~inface & (q2 < d2)
-            point[better] = p[better]
-            d2[better] = q2[better]
-        return d2, point
+    def surface(self, x, cutoff):
+        """One contact list for all faces (:func:`pshell.kernels.wall_region.block_contacts`, which
+        follows RegBlock's surface_interior, surface_exterior and find_closest_point): a point's
+        contacts are consecutive, in LAMMPS's face order."""
+        if getattr(self, "_faces", None) is None:      # open_faces is set after construction
+            lo, hi = self._bounds_big()
+            closed = np.array([face + 1 not in self.open_faces for face in range(6)])
+            self._faces = (lo, hi, closed, self._corners(), self._NORMALS)
+        lo, hi, closed, corners, normals = self._faces
+        return [kwall.block_contacts(np.ascontiguousarray(x, dtype=np.float64), lo, hi, float(cutoff), closed,
+                                     bool(self.interior), bool(self.open_faces), corners, normals)]
 
 
 class _Sphere(Region):
@@ -436,16 +380,6 @@ class _Cylinder(Region):
             lo[d] = self.center[n] - self.radius
             hi[d] = self.center[n] + self.radius
         return lo, hi
-
-
-def _point_on_segment(a, b, c):
-    """The point of segment a-b nearest to each row of c (LAMMPS's Region::point_on_line_segment)."""
-    ba = b - a
-    ca = c - a
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = (ca[:, 0] * ba[0] + ca[:, 1] * ba[1] + ca[:, 2] * ba[2]) / (ba[0] * ba[0] + ba[1] * ba[1] + ba[2] * ba[2])
-    inner = a + t[:, None] * ba
-    return np.where((t <= 0.0)[:, None], a, np.where((t >= 1.0)[:, None], b, inner))
 
 
 _STYLE_CLASSES = {cls.style: cls for cls in (_Block, _Sphere, _Cylinder)}

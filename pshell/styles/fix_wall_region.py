@@ -40,6 +40,8 @@ import numpy as np
 
 from ..deck.args import to_float
 from ..errors import DeckError, NotImplementedInPshell
+from ..kernels import wall_region as kwall
+from ..kernels.wall_region import powint
 from .base import Fix, register
 
 LAMMPS_STYLES = ("colloid", "morse", "tjatjopoulos")
@@ -48,72 +50,37 @@ MY_2PI = 6.28318530717958647692     # LAMMPS's math_const.h
 MY_SQRT2 = 1.41421356237309504880
 
 
-def powint(x, n):
-    """x^n for an integer n != 0 by repeated squaring, as LAMMPS's MathSpecial::powint (the same
-    products in the same order; x a float or an array; x = 0 gives 0)."""
-    nn, ww, yy = abs(n), x, 1.0
-    while nn:
-        if nn & 1:
-            yy = yy * ww
-        nn >>= 1
-        ww = ww * ww
-    out = yy if n > 0 else 1.0 / yy
-    return np.where(x == 0.0, 0.0, out) if isinstance(x, np.ndarray) else (0.0 if x == 0.0 else out)
-
-
 class _Law:
-    """One wall law of fix_wall_region.cpp: ``(fwall, eng) = law(r)`` for contact distances r (arrays)."""
+    """One wall law of fix_wall_region.cpp: its style id, coefficients and energy offset, as
+    :func:`pshell.kernels.wall_region.law` reads them."""
 
     def __init__(self, style, epsilon, sigma, cutoff):
-        self.style, self.epsilon, self.cutoff = style, epsilon, cutoff
+        self.epsilon, self.cutoff = epsilon, cutoff
+        self.style_id = {"harmonic": kwall.HARMONIC, "lj93": kwall.LJ93, "lj126": kwall.LJ126,
+                         "lj1043": kwall.LJ1043}[style]
+        c = np.zeros(7)
+        self.offset = 0.0
         if style == "lj93":
-            self.c = (6.0 / 5.0 * epsilon * powint(sigma, 9), 3.0 * epsilon * powint(sigma, 3),
-                      2.0 / 15.0 * epsilon * powint(sigma, 9), epsilon * powint(sigma, 3))
-            self.offset = self._lj93(np.array([cutoff]))[1][0]
+            c[:4] = (6.0 / 5.0 * epsilon * powint(sigma, 9), 3.0 * epsilon * powint(sigma, 3),
+                     2.0 / 15.0 * epsilon * powint(sigma, 9), epsilon * powint(sigma, 3))
+            self.offset = kwall.law(self.style_id, c, cutoff, epsilon, 0.0, cutoff)[1]
         elif style == "lj126":
-            self.c = (48.0 * epsilon * powint(sigma, 12), 24.0 * epsilon * powint(sigma, 6),
-                      4.0 * epsilon * powint(sigma, 12), 4.0 * epsilon * powint(sigma, 6))
+            c[:4] = (48.0 * epsilon * powint(sigma, 12), 24.0 * epsilon * powint(sigma, 6),
+                     4.0 * epsilon * powint(sigma, 12), 4.0 * epsilon * powint(sigma, 6))
             r2inv = 1.0 / (cutoff * cutoff)
             r6inv = r2inv * r2inv * r2inv
-            self.offset = r6inv * (self.c[2] * r6inv - self.c[3])
+            self.offset = r6inv * (c[2] * r6inv - c[3])
         elif style == "lj1043":
             c1 = MY_2PI * 2.0 / 5.0 * epsilon * powint(sigma, 10)
             c2 = MY_2PI * epsilon * powint(sigma, 4)
             c3 = MY_2PI * MY_SQRT2 / 3.0 * epsilon * powint(sigma, 3)
             c4 = 0.61 / MY_SQRT2 * sigma
-            self.c = (c1, c2, c3, c4, c1 * 10.0, c2 * 4.0, c3 * 3.0)
+            c[:] = (c1, c2, c3, c4, c1 * 10.0, c2 * 4.0, c3 * 3.0)
             rinv = 1.0 / cutoff
             r2inv = rinv * rinv
             r4inv = r2inv * r2inv
             self.offset = c1 * r4inv * r4inv * r2inv - c2 * r4inv - c3 * powint(cutoff + c4, -3)
-        else:
-            self.offset = 0.0
-
-    def _lj93(self, r, offset=0.0):
-        c1, c2, c3, c4 = self.c
-        rinv = 1.0 / r
-        r2inv = rinv * rinv
-        r4inv = r2inv * r2inv
-        r10inv = r4inv * r4inv * r2inv
-        return c1 * r10inv - c2 * r4inv, c3 * r4inv * r4inv * rinv - c4 * r2inv * rinv - offset
-
-    def __call__(self, r):
-        if self.style == "harmonic":
-            dr = self.cutoff - r
-            return 2.0 * self.epsilon * dr, self.epsilon * dr * dr
-        if self.style == "lj93":
-            return self._lj93(r, self.offset)
-        rinv = 1.0 / r
-        r2inv = rinv * rinv
-        if self.style == "lj126":
-            c1, c2, c3, c4 = self.c
-            r6inv = r2inv * r2inv * r2inv
-            return r6inv * (c1 * r6inv - c2) * rinv, r6inv * (c3 * r6inv - c4) - self.offset
-        c1, c2, c3, c4, c5, c6, c7 = self.c
-        r4inv = r2inv * r2inv
-        r10inv = r4inv * r4inv * r2inv
-        return (c5 * r10inv * rinv - c6 * r4inv * rinv - c7 * powint(r + c4, -4),
-                c1 * r10inv - c2 * r4inv - c3 * powint(r + c4, -3) - self.offset)
+        self.c = c
 
 
 @register("fix", "wall/region")
@@ -170,22 +137,14 @@ class FixWallRegion(Fix):
             outside = ~region.contains(x)
             if np.any(outside):
                 message = self._outside(sim, sel[np.flatnonzero(outside)[0]])
-        f = p.f
+        law = self.law
         for idx, r, dl in region.surface(x, self.cutoff):
             if len(idx) == 0:           # a face nobody is near (most faces, most steps)
                 continue
-            on = r <= 0.0
-            if message is None and np.any(on):
-                message = self._outside(sim, sel[idx[np.flatnonzero(on)[0]]])
-            act = ~on
-            rows, r, dl = sel[idx[act]], r[act], dl[act]
-            fwall, eng = self.law(r)
-            rinv = 1.0 / r
-            for d in range(3):
-                fd = fwall * dl[:, d] * rinv
-                f[rows, d] += fd
-                self.tally[1 + d] -= float(np.sum(fd))
-            self.tally[0] += float(np.sum(eng))
+            bad = kwall.apply_law(sel, idx, r, dl, p.f, law.style_id, law.c, law.cutoff, law.epsilon, law.offset,
+                                  self.tally)
+            if message is None and bad >= 0:
+                message = self._outside(sim, sel[idx[bad]])
         if message is not None and sim.local_error is None:
             sim.local_error = message   # raised on every rank with the step's flags: no extra collective
 
