@@ -168,6 +168,25 @@ def test_surface_normals_are_computed_only_when_a_compute_asking_them_is_read(ru
     sim.close()
 
 
+@pytest.mark.parametrize("reader, read", [
+    ("", False),
+    ("compute gv all rheo/property/atom grad/v/xx", False),              # defined, never read
+    ("compute gv all rheo/property/atom grad/v/xy\nvariable g atom c_gv>0\ngroup gg dynamic all var g every 1", True),
+    ("compute gv all rheo/property/atom rho\nvariable g atom c_gv>0\ngroup gg dynamic all var g every 1", False),
+])
+def test_early_gradients_complete_every_row_only_when_a_gradient_can_be_read(rundir, reader, read):
+    """The gradients at the old positions (initial_integrate) are read by continuity and shifting on
+    the group's fluid rows only, so pshell completes only those; a ``grad/v`` compute that is read
+    (e.g. by a dynamic group at post_integrate, before pre_force recomputes every row) turns on all
+    rows, so it sees LAMMPS's values."""
+    with open(DAM_BREAK) as fh:
+        lines = [line for line in fh.read().splitlines() if not line.strip().startswith("run")]
+    sim = Simulation.from_text("\n".join(lines + [reader, "run 0"]), log="none", screen=False)
+    fix = next(f for f in sim.engine.fixes if f.style == "rheo")
+    assert fix.sph.early_all_rows is read
+    sim.close()
+
+
 def test_timing_table_lists_the_fluid_parts_inside_modify(rundir):
     """After a fluid run the log breaks fix rheo's share of Modify into its parts (the issue's
     breakdown: kernel, gradients, surface, integration, messages); they run inside fix rheo's hooks,

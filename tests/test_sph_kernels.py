@@ -260,6 +260,34 @@ def test_gradients_match_reference(dim, kern):
 
 
 @pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("kern", [ref.QUINTIC, ref.RK1])
+def test_gradients_of_needed_rows_only_are_those_of_all_rows(dim, kern):
+    """The early gradients complete only the fluid rows of the group (fix rheo's continuity and
+    shifting read nothing else before pre_force recomputes all rows): those rows must be bit for bit
+    the rows of the full pass, whichever of their partners are needed."""
+    x, v, rho, mass, lists, corr = setup_cloud(dim, kern, zmin=4)
+    n = len(x)
+    status = np.where(np.random.default_rng(11).random(n) < 0.6, 1, 0).astype(np.int32)    # 60% solid
+    status[::7] |= 16                          # surface bits do not matter
+    mask = np.ones(n, np.int64)
+    mask[::5] = 2                              # outside the group
+    need = np.zeros(n, np.uint8)
+    gradients.fluid_rows(status, mask, 1, n, n, need)
+    assert np.array_equal(need == 1, ((status & 3) == 0) & ((mask & 1) != 0))
+    assert 0 < need.sum() < n
+    tab = table(x, lists, corr, dim)
+    full = np.zeros((n, dim * dim)), np.zeros((n, dim))
+    part = np.full((n, dim * dim), np.nan), np.full((n, dim), np.nan)
+    gradients.gradients(pairs=tab, x=x, v=v, rho=rho, mass=mass, nlocal=n, dim=dim, gradv=full[0], gradr=full[1])
+    gradients.gradients(pairs=tab, x=x, v=v, rho=rho, mass=mass, nlocal=n, dim=dim, gradv=part[0], gradr=part[1],
+                        need=need)
+    rows = need == 1
+    for f, p in zip(full, part):
+        assert np.array_equal(f[rows], p[rows])          # the same terms in the same order: bitwise
+        assert not np.array_equal(f[~rows], p[~rows])   # and the skipped rows were really skipped
+
+
+@pytest.mark.parametrize("dim", [2, 3])
 @pytest.mark.parametrize("kern", [ref.QUINTIC, ref.WENDLAND, ref.RK1])
 @pytest.mark.parametrize("self_mass", [False, True])
 def test_rho_sum_matches_reference(dim, kern, self_mass):

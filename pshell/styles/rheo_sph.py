@@ -75,6 +75,8 @@ class RheoSPH:
         self.want_normals = fix.shift
         self.early_fields = ("v", "rho")   # to the ghosts before the early gradients
         self.energy_gradient = None        # fix rheo/thermal's grade pass, run with the early gradients
+        self.early_all_rows = True         # set by init
+        self._early_need = np.zeros(0, dtype=np.uint8)
 
     def init(self, sim):
         """Which optional sums this scene reads: the divergence and normals of surface detection feed
@@ -86,6 +88,9 @@ class RheoSPH:
                     any(a == "surface/divr" or a.startswith("surface/n/") for a in c.props) and
                     sim.compute_is_read(c.id) for c in sim.computes.values())
         self.want_normals = fix.shift or asked or fix.detect == "divergence"
+        self.early_all_rows = any(getattr(c, "style", None) == "rheo/property/atom" and
+                                  any(a.startswith("grad/v") for a in c.props) and
+                                  sim.compute_is_read(c.id) for c in sim.computes.values())
 
     # ---- helpers ---------------------------------------------------------------------------------------
     def corrections(self, p):
@@ -115,10 +120,22 @@ class RheoSPH:
             self.pairs.correct(x=p.x, corrections=self.corrections(p))
         return self.pairs
 
-    def _gradients(self, sim):
+    def _gradients(self, sim, need=None):
         p = sim.particles
         kgrad.gradients(pairs=self.current_pairs(sim), x=p.x, v=p.v, rho=p.rho, mass=p.mass, nlocal=p.nlocal,
-                        dim=self.dim, gradv=p.gradv, gradr=p.gradr)
+                        dim=self.dim, gradv=p.gradv, gradr=p.gradr, need=need)
+
+    def _early_rows(self, sim):
+        """The rows the early gradients must complete: all, if a gradient is read in mid-step (a
+        ``grad/v`` property of compute rheo/property/atom that something reads); else the group's
+        fluid rows, which continuity and shifting read before pre_force recomputes every row."""
+        if self.early_all_rows:
+            return None
+        p = sim.particles
+        if len(self._early_need) < p.nall:
+            self._early_need = np.zeros(p.capacity, dtype=np.uint8)
+        kgrad.fluid_rows(p.status, p.mask, self.fix.groupbit, p.nlocal, p.nall, self._early_need)
+        return self._early_need
 
     # ---- passes ----------------------------------------------------------------------------------------
     def initial_integrate(self, sim):
@@ -133,7 +150,7 @@ class RheoSPH:
             sim.exchange.forward(self.early_fields)
             t.stop(COMM)
             t.start(GRADIENTS)
-            self._gradients(sim)
+            self._gradients(sim, self._early_rows(sim))
             if self.energy_gradient is not None:
                 self.energy_gradient(sim)
             t.stop(GRADIENTS)

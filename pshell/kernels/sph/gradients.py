@@ -13,13 +13,15 @@ handled here.
 """
 
 import numba
+import numpy as np
 
-from ..jit import lazy_kernel, variants
+from ...state.status import PHASECHECK
+from ..jit import kernel, lazy_kernel, variants
 from .pairs import pair_gradient
 
 
 @numba.njit(inline="always", fastmath=False)
-def _gradients_body(kernel_id, dim, x, v, rho, mass, nlocal, nall, pairs, gradv, gradr):
+def _gradients_body(kernel_id, dim, masked, x, v, rho, mass, nlocal, nall, pairs, need, gradv, gradr):
     tstart, tmid, tj, tr, tw, twp, twpr, dwi, dwj = pairs
     for i in range(nall):
         for k in range(dim * dim):
@@ -32,8 +34,11 @@ def _gradients_body(kernel_id, dim, x, v, rho, mass, nlocal, nall, pairs, gradv,
         g00 = g01 = g02 = g10 = g11 = g12 = g20 = g21 = g22 = 0.0
         r0 = r1 = r2 = 0.0
         mid = tmid[i]
+        need_i = need[i] != 0 if masked else True
         for kk in range(tstart[i], tstart[i + 1]):
             j = tj[kk]
+            if masked and not (need_i or (kk < mid and need[j] != 0)):
+                continue        # a pair adds only to rows nobody reads
             d0, d1, d2, wi0, wi1, wi2, wj0, wj1, wj2 = pair_gradient(kernel_id, x, i, j, kk, twpr, dwi, dwj)
             volj = mass[j] / rho[j]
             dv0 = v[i, 0] - v[j, 0]
@@ -57,7 +62,7 @@ def _gradients_body(kernel_id, dim, x, v, rho, mass, nlocal, nall, pairs, gradv,
                 g21 -= s2 * wi1
                 g22 -= s2 * wi2
                 r2 -= sr * wi2
-            if kk >= mid:
+            if kk >= mid or (masked and need[j] == 0):
                 continue
             t0 = dv0 * voli
             t1 = dv1 * voli
@@ -82,6 +87,8 @@ def _gradients_body(kernel_id, dim, x, v, rho, mass, nlocal, nall, pairs, gradv,
             gradr[j, 1] += tr_ * wj1
             if dim == 3:
                 gradr[j, 2] += tr_ * wj2
+        if not need_i:
+            continue
         if dim == 2:
             gradv[i, 0] += g00
             gradv[i, 1] += g01
@@ -104,15 +111,32 @@ def _gradients_body(kernel_id, dim, x, v, rho, mass, nlocal, nall, pairs, gradv,
 
 
 @variants
-def _gradients_for(kernel_id, dim):
+def _gradients_for(kernel_id, dim, masked):
     @lazy_kernel
-    def run(x, v, rho, mass, nlocal, nall, pairs, gradv, gradr):
-        _gradients_body(kernel_id, dim, x, v, rho, mass, nlocal, nall, pairs, gradv, gradr)
+    def run(x, v, rho, mass, nlocal, nall, pairs, need, gradv, gradr):
+        _gradients_body(kernel_id, dim, masked, x, v, rho, mass, nlocal, nall, pairs, need, gradv, gradr)
     return run
 
 
-def gradients(*, pairs, x, v, rho, mass, nlocal, dim, gradv, gradr):
+_ALL_ROWS = np.zeros(0, dtype=np.uint8)
+
+
+def gradients(*, pairs, x, v, rho, mass, nlocal, dim, gradv, gradr, need=None):
     """Fill ``gradv`` and ``gradr`` for the owned rows over the pair table ``pairs``
     (:class:`pshell.kernels.sph.pairs.PairTable`, filled at these positions and corrected);
-    ``dim`` 2 or 3.  Shapes as in the module doc."""
-    _gradients_for(pairs.kernel_id, dim)(x, v, rho, mass, nlocal, x.shape[0], pairs.arrays(), gradv, gradr)
+    ``dim`` 2 or 3.  Shapes as in the module doc.  With ``need`` (uint8 (nall,), ghost rows 0) only
+    the owned rows with ``need`` are complete (each the same sum, in the same order, as without it)
+    and the others are left partial: pairs between two unneeded rows are skipped."""
+    masked = need is not None
+    _gradients_for(pairs.kernel_id, dim, masked)(x, v, rho, mass, nlocal, x.shape[0], pairs.arrays(),
+                                                 need if masked else _ALL_ROWS, gradv, gradr)
+
+
+@kernel("void(int32[::1], int64[::1], int64, int64, int64, uint8[::1])")
+def fluid_rows(status, mask, groupbit, nlocal, nall, need):
+    """need[i] = 1 for the owned rows of the group that are not solid (``status & PHASECHECK`` 0),
+    0 for the others and the ghosts: the rows continuity and shifting read."""
+    for i in range(nlocal):
+        need[i] = 1 if (mask[i] & groupbit) and not (status[i] & PHASECHECK) else 0
+    for i in range(nlocal, nall):
+        need[i] = 0
