@@ -53,3 +53,30 @@ def add_force(f, x, image, prd, mask, groupbit, n, values, original):
             f[i, 0] += v0
             f[i, 1] += v1
             f[i, 2] += v2
+
+
+@kernel("int64(float64[:, ::1], float64[:, ::1], int64[::1], int64, int64, int64, float64, float64, float64, float64, "
+        "float64[::1], int64)")
+def harmonic_wall(f, x, mask, groupbit, n, dim, side, coord, epsilon, cutoff, tally, k):
+    """One flat wall of ``fix wall/harmonic`` (FixWallHarmonic::wall_particle) on owned rows [0, n) in
+    the group: ``delta`` = x - coord (``side`` -1, a lo wall) or coord - x (+1); where 0 < delta <
+    cutoff, ``f[:, dim] -= side 2 epsilon (cutoff - delta)``, ``tally[0] += epsilon dr^2`` and
+    ``tally[k] += fwall`` in row order, as LAMMPS sums them.  Returns the first row on or behind the
+    wall (delta <= 0), or -1."""
+    bad = -1
+    for i in range(n):
+        if not (mask[i] & groupbit):
+            continue
+        delta = x[i, dim] - coord if side < 0 else coord - x[i, dim]
+        if delta >= cutoff:
+            continue
+        if delta <= 0.0:
+            if bad < 0:
+                bad = i
+            continue
+        dr = cutoff - delta
+        fwall = side * 2.0 * epsilon * dr
+        f[i, dim] -= fwall
+        tally[0] += epsilon * dr * dr
+        tally[k] += fwall
+    return bad

@@ -287,3 +287,25 @@ def pairs_in_shell(x, tag, mask, nlocal, start, nbr, bit1, bit2, rmin, rmax, out
                     out_b[m] = i
             m += 1
     return m
+
+
+@kernel("void(float64[::1], int64[::1], int64[::1], int32[::1], int64, int32)")
+def bond_ends(held, i1, i2, btype, n, only_type):
+    """held[row] = 1 for both ends (owned or ghost rows) of the live bonds [0, n) of type
+    ``only_type`` (0: every type), 0 for the other rows of ``held`` (rank-local)."""
+    held[:] = 0.0
+    for k in range(n):
+        t = btype[k]
+        if t <= 0 or (only_type and t != only_type):
+            continue
+        held[i1[k]] = 1.0
+        if i2[k] >= 0:
+            held[i2[k]] = 1.0
+
+
+@kernel("void(int32[::1], float64[::1], int64, int32)")
+def set_bits_where(status, flag, n, bits):
+    """status[i] |= bits for rows [0, n) with flag[i] > 0."""
+    for i in range(n):
+        if flag[i] > 0.0:
+            status[i] |= bits

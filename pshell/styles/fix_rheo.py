@@ -310,14 +310,10 @@ class FixRheoOxidation(Fix):
         so the next step's shifting leaves bonded atoms in place.  The ends held by another rank's
         bonds are folded back with one reverse message."""
         p, b = sim.particles, sim.bonds
-        held = np.zeros(p.nall)
-        live = b.btype[:b.n] > 0
-        held[b.i1[:b.n][live]] = 1.0
-        i2 = b.i2[:b.n][live]
-        held[i2[i2 >= 0]] = 1.0
+        held = np.empty(p.nall)
+        kshell.bond_ends(held, b.i1, b.i2, b.btype, b.n, 0)
         sim.exchange.reverse(held, "max")
-        st = p.status[:p.nlocal]
-        st[held[:p.nlocal] > 0.0] |= NO_SHIFT
+        kshell.set_bits_where(p.status, held, p.nlocal, NO_SHIFT)
 
     def post_integrate(self, sim):
         """Phase 2: create pending bonds from the previous step's classification (rank-local)."""

@@ -23,6 +23,7 @@ import numpy as np
 
 from ..deck.args import bounds, to_float, to_int
 from ..errors import DeckError
+from ..kernels import shell as kshell
 from ..state.fields import has_bonds, has_thermal
 from ..state.status import FREEZING, MELTING, NO_SHIFT
 from .base import Fix, register
@@ -201,11 +202,8 @@ class FixRheoThermal(Fix):
         makes no new bonds: its FREEZING bit is cleared (bonds held by other ranks counted with one
         reverse message)."""
         p, b = sim.particles, sim.bonds
-        held = np.zeros(p.nall)
-        live = b.btype[:b.n] == self.btype
-        held[b.i1[:b.n][live]] = 1.0
-        i2 = b.i2[:b.n][live]
-        held[i2[i2 >= 0]] = 1.0
+        held = np.empty(p.nall)
+        kshell.bond_ends(held, b.i1, b.i2, b.btype, b.n, self.btype)
         sim.exchange.reverse(held, "max")
         st = p.status[:p.nlocal]
         st[(held[:p.nlocal] > 0.0) & ((st & FREEZING) != 0)] &= ~FREEZING

@@ -28,6 +28,7 @@ from ..deck.args import to_float, yes_no
 from ..deck.context import SimContext
 from ..deck.variables import evaluate_variable, variable_style
 from ..errors import DeckError, NotImplementedInPshell
+from ..kernels import external as kext
 from .base import Fix, register
 
 FACES = ("xlo", "xhi", "ylo", "yhi", "zlo", "zhi")
@@ -124,28 +125,17 @@ class FixWallHarmonic(Fix):
 
     def post_force(self, sim):
         p = sim.particles
-        n = p.nlocal
-        sel = np.flatnonzero((p.mask[:n] & self.groupbit) != 0)
         self.tally[:] = 0.0
         message = None
         ctx = SimContext(sim) if self.has_variables else None
         for k, (dim, side, coord, epsilon, cutoff) in enumerate(self.walls):
             if ctx is not None:
                 coord, epsilon = self._current(sim, k, ctx)
-            x = p.x[sel, dim]
-            delta = x - coord if side < 0 else coord - x
-            near = delta < cutoff
-            inside = near & (delta <= 0.0)
-            if message is None and np.any(inside):
-                i = sel[np.flatnonzero(inside)[0]]
-                message = (f"fix {self.id} wall/harmonic: particle {int(p.tag[i])} is on or inside the "
+            bad = kext.harmonic_wall(p.f, p.x, p.mask, self.groupbit, p.nlocal, dim, side, float(coord),
+                                     float(epsilon), float(cutoff), self.tally, k + 1)
+            if message is None and bad >= 0:
+                message = (f"fix {self.id} wall/harmonic: particle {int(p.tag[bad])} is on or inside the "
                            f"{FACES[2 * dim + (side > 0)]} wall surface at step {sim.step}")
-            act = near & (delta > 0.0)
-            dr = cutoff - delta[act]
-            fwall = side * 2.0 * epsilon * dr
-            p.f[sel[act], dim] -= fwall
-            self.tally[0] += float(np.sum(epsilon * dr * dr))
-            self.tally[k + 1] += float(np.sum(fwall))
         if message is not None and sim.local_error is None:
             sim.local_error = message   # raised on every rank with the step's flags: no extra collective
 
