@@ -3,7 +3,8 @@
 Styles (RHEO_SPEC 3.5, :mod:`pshell.kernels.sph.eos`): ``linear``, ``tait/water``, ``tait/general
 gamma``, ``cubic c3``, ``ideal/gas gamma`` (needs rheo/thermal's esph) and ``background p_b`` added to
 a type's law; every type needs a law.  In pre_force (after fix rheo's density update) the pressure of
-the owned atoms is computed from rho and sent to the ghosts.  Units: pressure (force/length^(dim-1)).
+the owned and the ghost atoms is computed from their rho (LAMMPS computes the owned atoms' and forwards
+it: the same numbers).  Units: pressure (force/length^(dim-1)).
 
 Without ``pair_style rheo`` nothing reads the pressure; the fix then checks its arguments and runs
 nothing (one note says so).  ``compute rheo/property/atom pressure`` recomputes p(rho) from the law as
@@ -18,7 +19,7 @@ from .fix_rheo import RheoSolverFix
 
 @register("fix", "rheo/pressure")
 class FixRheoPressure(RheoSolverFix):
-    """Pressure from density, per type range (rank-local, forwarded to the ghosts)."""
+    """Pressure from density, per type range (rank-local, owned and ghost rows)."""
 
     field = "pressure"
 
@@ -40,6 +41,8 @@ class FixRheoPressure(RheoSolverFix):
                      csq=rheo.csq, out=out)
 
     def pre_force(self, sim):
+        """p(rho) of the owned and the ghost rows: a ghost's rho (and type, mass, esph) is its
+        owner's at this point (forwarded with the positions, and again after rho/sum), so it gets the
+        value a forward of the owner's pressure would bring, bit for bit, without the message."""
         p = sim.particles
-        self.pressure_of(sim, p.rho, p.nlocal, p.pressure)
-        sim.exchange.forward("pressure")
+        self.pressure_of(sim, p.rho, p.nall, p.pressure)

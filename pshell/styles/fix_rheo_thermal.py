@@ -103,6 +103,7 @@ class FixRheoThermal(Fix):
         self._b = np.zeros(64, dtype=np.int64)
         self.rheo = None
         self.kt = None
+        self._forward_esph = True     # set by init
         self.melted = 0          # atoms melted / frozen since the fix was defined (global)
         self.frozen = 0
 
@@ -142,6 +143,10 @@ class FixRheoThermal(Fix):
         self.kt = kt
         self.rheo = rheo
         rheo.thermal_fix = self
+        # fix rheo (before this fix, checked above) sends the ghosts' esph with its gradients
+        self._forward_esph = rheo.sph is None
+        if rheo.sph is not None and "esph" not in rheo.sph.gradient_fields:
+            rheo.sph.gradient_fields += ("esph",)
         if rheo.shift:
             # the energy gradient of the shifting term, taken in fix rheo's early gradient pass
             sim.particles.add_field("grade", np.float64, (sim.box.dimension,), migrate=False, restart=False)
@@ -239,8 +244,12 @@ class FixRheoThermal(Fix):
             sim.checks.bonds_deleted(int(np.count_nonzero(gone)))
 
     def pre_force(self, sim):
+        """Temperature of the owned and ghost rows from esph, and the conductivity of each row's
+        type.  The ghosts' esph changed at post_integrate, after the positions' forward: it travels
+        with fix rheo's gradients in its pre_force, which runs first (:meth:`init`), else here."""
         p = sim.particles
-        sim.exchange.forward("esph")
+        if self._forward_esph:
+            sim.exchange.forward("esph")
         self.kt.temperature(esph=p.esph, mass=p.mass, atype=p.type, n=p.nall, temperature=p.temperature,
                             **self._table_args())
         p.conductivity[:p.nall] = self.tables["kappa"][p.type[:p.nall]]

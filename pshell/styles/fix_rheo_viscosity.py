@@ -2,8 +2,8 @@
 
 Laws (RHEO_SPEC 3.6, :mod:`pshell.kernels.sph.viscosity`): ``constant eta`` and ``power eta gd0 K n``,
 per type range; every type needs a law.  ``constant`` writes eta[type] into owned and ghost rows (no
-message); ``power`` updates the owned rows from fix rheo's velocity gradient and sends them to the
-ghosts.  Both run in pre_force, after fix rheo's gradients (LAMMPS sets the constant law at
+message); ``power`` updates the owned and ghost rows from fix rheo's velocity gradient (the
+ghosts' gradient was just sent by fix rheo: the values LAMMPS's forward of the owners' would bring).  Both run in pre_force, after fix rheo's gradients (LAMMPS sets the constant law at
 post_neighbor; the value is the same).  Units: viscosity (mass/(length^(dim-2) time)).
 
 Without ``pair_style rheo`` nothing reads the viscosity; the fix then checks its arguments and runs
@@ -17,7 +17,7 @@ from .fix_rheo import RheoSolverFix
 
 @register("fix", "rheo/viscosity")
 class FixRheoViscosity(RheoSolverFix):
-    """Viscosity per type range (rank-local; ghost rows set or forwarded)."""
+    """Viscosity per type range (rank-local, owned and ghost rows)."""
 
     field = "viscosity"
 
@@ -35,6 +35,7 @@ class FixRheoViscosity(RheoSolverFix):
         if self.table.constant:
             viscosity.set_constant(atype=p.type, nall=p.nall, table=self.table, viscosity=p.viscosity)
         if self.table.evolve:
-            viscosity.power_update(gradv=p.gradv, atype=p.type, n=p.nlocal, dim=sim.box.dimension,
+            # ghost rows too: fix rheo (before this fix) has just sent the ghosts their gradv, so they
+            # get the owner's value without a message
+            viscosity.power_update(gradv=p.gradv, atype=p.type, n=p.nall, dim=sim.box.dimension,
                                    table=self.table, viscosity=p.viscosity)
-            sim.exchange.forward("viscosity")

@@ -74,6 +74,7 @@ class RheoSPH:
         self.early_gradients = fix.shift or not fix.rho_sum
         self.want_normals = fix.shift
         self.early_fields = ("v", "rho")   # to the ghosts before the early gradients
+        self.gradient_fields = ("gradv", "gradr")   # to the ghosts after pre_force's gradients (+ esph, thermal)
         self.energy_gradient = None        # fix rheo/thermal's grade pass, run with the early gradients
         self.early_all_rows = True         # set by init
         self._early_need = np.zeros(0, dtype=np.uint8)
@@ -198,7 +199,7 @@ class RheoSPH:
         self._gradients(sim)
         t.stop(GRADIENTS)
         t.start(COMM)
-        ex.forward(("gradv", "gradr"))
+        ex.forward(self.gradient_fields)
         t.stop(COMM)
         if fix.shift:
             t.start(SHIFT)
