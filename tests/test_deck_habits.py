@@ -436,3 +436,22 @@ run 5
 """
     for step, ck, fa, fb in thermo_rows(run_deck(text)):
         assert ck > 0 and fa == ck and fb == pytest.approx(ck * 64, rel=1e-14)
+
+
+def test_thermo_style_restores_every_thermo_modify_setting(rundir):
+    """LAMMPS (thermo_modify doc): a thermo_style command restores all thermodynamic settings to their
+    defaults, including those a thermo_modify set; so norm, format, flush and lost must be undone."""
+    s = Session(Parallel(COMM), logfile="none", echo="none", screen=False)
+    try:
+        s.run_text("units lj\nthermo_modify norm no flush yes lost ignore lost/bond warn format float %.3f "
+                   "format int %8d format line \"%d %g\" format 1 %5d\n", "in.habits")
+        th, sim = s.sim.thermo, s.sim
+        assert (th.norm, th.flush, sim.lost, sim.lost_bond, th.format_float) == (False, True, "ignore", "warn", "%.3f")
+        s.run_text("thermo_style custom step pe\n", "in.habits")
+        assert th.norm is True and not th.norm_set                  # lj units: norm yes by default
+        assert th.flush is False and (sim.lost, sim.lost_bond) == ("error", "error")
+        assert (th.format_line, th.format_int, th.format_float, th.format_col) == (None, None, None, {})
+        s.run_text("units si\n", "in.habits")
+        assert th.norm is False                                      # the default follows the units again
+    finally:
+        s.close()

@@ -38,16 +38,22 @@ class Thermo:
         self.sim = sim
         self.every = 0
         self.keywords = list(STYLE_ONE)
+        self._modify_defaults()
+        self.last_row = None        # (wall time, step, time) of the previous row, for tpcpu/spcpu
+        self.last_values = {}       # {column header: value} of the last row printed (Python API)
+
+    def _modify_defaults(self):
+        """thermo_modify's settings as LAMMPS's new Thermo object has them (a thermo_style command
+        replaces that object, so it restores every one of them)."""
         self.line = "one"
-        self.norm = sim.units.style == "lj"
+        self.norm = self.sim.units.style == "lj"
         self.norm_set = False
         self.format_line = None
         self.format_int = None
         self.format_float = None
         self.format_col = {}
         self.flush = False
-        self.last_row = None        # (wall time, step, time) of the previous row, for tpcpu/spcpu
-        self.last_values = {}       # {column header: value} of the last row printed (Python API)
+        self.sim.lost = self.sim.lost_bond = "error"
 
     def set_style(self, args):
         if not args:
@@ -67,9 +73,8 @@ class Thermo:
             raise NotImplementedInPshell("thermo_style multi", "use one, yaml or custom")
         else:
             raise DeckError(f"thermo_style: expected one, yaml or custom, got '{args[0]}'")
+        self._modify_defaults()
         self.line = "yaml" if args[0] == "yaml" else "one"
-        self.format_col = {}
-        self.sim.lost = self.sim.lost_bond = "error"    # LAMMPS's new Thermo resets thermo_modify lost
 
     def modify(self, args):
         i = 0
