@@ -19,8 +19,8 @@ after it, ranks, steps and neighbour-list builds as each code prints them.
 
 ``python -m pshell.verify.oxidation`` makes the plot and the page section from the stored CSVs (a few
 seconds); ``--run`` first re-runs the three (one after the other; on this project's shared 2-core machine
-on 2026-12-20: LAMMPS 13 min, pshell 46 min in delete mode and 18 min for 20,000 steps in keep mode, at
-load averages of 3 to 8), ``--only`` picks some of them, ``--steps N`` shortens them, ``--lmp PATH`` names LAMMPS's binary (default
+on 2026-12-20 22:12-22:49 UTC: LAMMPS 11 min at 1 rank, pshell at 2 ranks 2.6 min in keep mode and
+6 min in delete mode, at load averages of 0.7 to 4), ``--only`` picks some of them, ``--steps N`` shortens them, ``--lmp PATH`` names LAMMPS's binary (default
 ``/work/lmp/bin/lmp``, with its ``lib`` beside it on LD_LIBRARY_PATH).  Not part of ``python -m
 pshell.verify``, which only copies the stored section into the page (:func:`section`).
 """
@@ -333,10 +333,12 @@ def section(folder=VERIFY_DIR, analysis=None):
 RUN_NOTE = """\
 Loop times as each code prints them, on the 2-core machine shared with other engineers' jobs (the load
 average is the 1-minute one before and after each run; a load above 2 means the runs waited for a core).
-They are not a speed comparison (docs/performance.md is); the 2026-12-20 pshell runs also shared the
-cores with the 1-rank diagnostic runs of the investigation below (19:43-20:07 UTC, during the delete run)
-and with a serial test suite (during the keep run). pshell was main at 01034e8 (2026-12-20 19:12 UTC)
-with this section's deck and output added, before later speed-ups of the SPH kernels."""
+They are not a speed comparison at equal rank count (docs/performance.md has those); they say how long
+the full example takes. The runs of 2026-12-20 22:12-22:49 UTC: the keep run with main at 58aa3d1, the
+delete run at cb08029 (the same trajectory: the changes between are bitwise; it shared the cores with
+two other engineers' test runs from 22:45 on), LAMMPS while tests and profiling ran beside it. At 1 rank
+and load 1-2 the delete mode costs about 14% more per step than the keep mode early in the run (3,000
+steps: 14.2 s against 12.4 s), for re-making the pending bonds it deletes every step."""
 
 ANALYSIS = """\
 **The 5% criterion (LAMMPS's mode).** The table above is computed from the CSVs at every 200th step.
@@ -385,6 +387,9 @@ skin is tied to the solid bar from about step 1,070 on. The tied skin then gains
 (280 to 284 between steps 2,000 and 8,000, while LAMMPS's mode grows from 100 to 349), and the bar melts
 more slowly (8% fewer melted atoms than LAMMPS at step 8,800, 1.7% fewer at step 20,000, with correspondingly more
 solid bonds); by step 20,000 the keep run has fewer shell bonds than LAMMPS's mode (368 against 389).
+In the second half the kept skin grows faster than LAMMPS's (shell bonds 464 against 432 at step 30,000,
+531 against 489 at step 40,000, of them 515 formed against 469) while the melt catches up (1,376 melted
+atoms against 1,394 at step 30,000, 1,432 against 1,410 at the end).
 Which of the kept bonds' effects (their forces on the skin, or their atoms' NO_SHIFT status, which stops
 shifting there) slows the melting has not been separated here. Before the first melting (step 69) the
 two modes are the same run; their solid bonds and melted atoms stay identical through step 3,000
