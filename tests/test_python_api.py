@@ -160,6 +160,7 @@ def test_thermo_on_demand_and_last_row():
     with quiet() as sim:
         sim.commands_string(LATTICE)
         sim.command("thermo_style custom step atoms ke pe")
+        sim.command("thermo_modify norm no")        # thermo_style restored the default (LAMMPS)
         sim.run(10)
         v, m = sim.gather("v"), sim.gather("mass")
         ke = sim.thermo("ke")
