@@ -139,11 +139,11 @@ def test_cross_type_against_reference(dim):
     cmin = float(np.median(ct_ref))
     ref, _, _ = _ref_cross(x, rho, mass, atype, full, dim, 0.3, cmin, wmin)
     xl, rhol, massl, tl = _local(rows, x, rho, mass, atype)
-    pre_w, pre_wp = smoothing.prefactors(smoothing.QUINTIC, H, dim)
+    tab = sph_pairs.from_lists(kernel_id=smoothing.QUINTIC, x=xl, nlocal=nlocal, start=s1, nbr=n1, start2=s2,
+                               nbr2=n2, h=H, dim=dim)
     ct, ws, cg = np.zeros(n), np.zeros(n), np.zeros((n, 3))
-    shift.cross_type(x=xl, rho=rhol, mass=massl, atype=tl, nlocal=nlocal, nall=n, start=s1, nbr=n1, start2=s2,
-                     nbr2=n2, h=H, kernel_id=smoothing.QUINTIC, pre_w=pre_w, pre_wp=pre_wp, dim=dim, scale=0.3,
-                     cmin=cmin, wmin=wmin, ct=ct, cgradt=cg, wsame=ws, vshift=out)
+    shift.cross_type(pairs=tab, x=xl, rho=rhol, mass=massl, atype=tl, nlocal=nlocal, dim=dim, scale=0.3, cmin=cmin,
+                     wmin=wmin, ct=ct, cgradt=cg, wsame=ws, vshift=out)
     lo = rows[:nlocal]
     np.testing.assert_allclose(ct[:nlocal], ct_ref[lo], rtol=RTOL)
     np.testing.assert_allclose(ws[:nlocal], ws_ref[lo], rtol=RTOL)

@@ -2,10 +2,11 @@
 
 ``fix ID group rheo h kernel zmin [keyword values ...]`` (RHEO_SPEC 2.1, 3.2-3.4, 3.9, 3.10): ``h`` is
 the kernel cutoff (length), ``kernel`` one of quintic, wendland/c4, RK0, RK1, RK2, ``zmin`` the
-coordination below which an atom gets no RK corrections.  Keywords: ``shift [exclude/type TYPES]``,
-``rho/sum [self/mass]``, ``density rho0_1 .. rho0_N``, ``speed/sound c_1 .. c_N``, ``thermal`` (the
-energy equation of ``fix rheo/thermal``, :mod:`pshell.styles.fix_rheo_thermal`),
-``surface/detection coordination Zsurf Zsplash`` or ``surface/detection divergence divR Zsplash``.
+coordination below which an atom gets no RK corrections.  Keywords: ``shift [exclude/type TYPES]
+[scale/cross/type SCALE CMIN WMIN]`` (the sub-keywords in any order), ``rho/sum [self/mass]``,
+``density rho0_1 .. rho0_N``, ``speed/sound c_1 .. c_N``, ``thermal`` (the energy equation of ``fix
+rheo/thermal``, :mod:`pshell.styles.fix_rheo_thermal`), ``surface/detection coordination Zsurf
+Zsplash`` or ``surface/detection divergence divR Zsplash``.
 
 With ``pair_style rheo`` in the scene the fix runs the SPH solver (:mod:`pshell.styles.rheo_sph`).
 Without it (a scene of shell bonds on particles that feel no fluid forces) the fix integrates its
@@ -68,7 +69,7 @@ class FixRheo(VerletFix):
         self.detect = None            # None, "coordination" or "divergence"
         self.shift = False
         self.shift_exclude = []
-        self.cross_type = None
+        self.cross_type = None        # (scale, cmin, wmin) of shift scale/cross/type
         self.rho_sum = False
         self.self_mass = False
         self.rho0 = np.ones(nt + 1)
@@ -100,12 +101,18 @@ class FixRheo(VerletFix):
                 i += 1
                 while i < len(args) and args[i] in ("exclude/type", "scale/cross/type"):
                     if args[i] == "scale/cross/type":
-                        raise NotImplementedInPshell("fix rheo shift scale/cross/type")
-                    if i + 1 >= len(args):
-                        raise DeckError("fix rheo: expected shift exclude/type TYPES")
-                    lo, hi = bounds(args[i + 1], nt, "shift exclude/type")
-                    self.shift_exclude.extend(range(lo, hi + 1))
-                    i += 2
+                        # LAMMPS's checks: three numbers, any values (fix_rheo.cpp L123-129)
+                        if i + 3 >= len(args):
+                            raise DeckError("fix rheo: expected shift scale/cross/type SCALE CMIN WMIN (3 numbers)")
+                        self.cross_type = tuple(to_float(args[i + k], f"fix rheo shift scale/cross/type {name}")
+                                                for k, name in ((1, "scale"), (2, "cmin"), (3, "wmin")))
+                        i += 4
+                    else:
+                        if i + 1 >= len(args):
+                            raise DeckError("fix rheo: expected shift exclude/type TYPES")
+                        lo, hi = bounds(args[i + 1], nt, "shift exclude/type")
+                        self.shift_exclude.extend(range(lo, hi + 1))
+                        i += 2
             elif kw == "rho/sum":
                 self.rho_sum = True
                 self.given.append(kw)

@@ -6,8 +6,8 @@
   positions with the half-kicked v and the previous step's kernel corrections, drift, continuity
   (unless rho/sum), shifting with the previous step's vshift;
 * ``pre_force``: coordination, rho/sum, kernel corrections (RK), gradients at the new positions (to
-  the ghosts), vshift, clearing the temporary status bits, surface detection and the surface
-  correction of vshift;
+  the ghosts), vshift (with ``scale/cross/type`` its correction at interfaces between atom types),
+  clearing the temporary status bits, surface detection and the surface correction of vshift;
 * ``final_integrate``: half kick and continuity with the pre_force gradients and the new drho.
 
 Per-atom state that lives from one step to the next (kernel corrections ``rk_c``/``rk_c0``/``rk_ok``,
@@ -60,6 +60,11 @@ class RheoSPH:
             p.add_field("rk_ok", np.int32, border=True)
         if fix.shift:
             p.add_field("vshift", np.float64, (3,))
+        if fix.cross_type is not None:
+            # scratch sums of scale/cross/type, complete on owned rows (nothing sent, nothing kept)
+            p.add_field("ct", np.float64, migrate=False, restart=False)
+            p.add_field("cgradt", np.float64, (3,), migrate=False, restart=False)
+            p.add_field("wsame", np.float64, migrate=False, restart=False)
         if fix.detect:
             p.add_field("divr", np.float64)
             p.add_field("gradc", np.float64, (3,), migrate=False, restart=False)
@@ -206,9 +211,12 @@ class RheoSPH:
             kshift.vshift(pairs=self.pairs, x=p.x, v=p.v, rho=p.rho, mass=p.mass, atype=p.type, status=p.status,
                           mask=p.mask, groupbit=fix.groupbit, nlocal=n, dim=dim, shift_type=self._shift_type,
                           vshift=p.vshift)
-            t.stop(SHIFT)
             if fix.cross_type is not None:
-                raise AssertionError("scale/cross/type is refused at the fix command")
+                scale, cmin, wmin = fix.cross_type
+                kshift.cross_type(pairs=self.pairs, x=p.x, rho=p.rho, mass=p.mass, atype=p.type, nlocal=n, dim=dim,
+                                  scale=scale, cmin=cmin, wmin=wmin, ct=p.ct, cgradt=p.cgradt, wsame=p.wsame,
+                                  vshift=p.vshift)
+            t.stop(SHIFT)
         st = p.status[:nall]
         st &= OPTIONSMASK
         if fix.detect:

@@ -10,12 +10,16 @@ Three passes, in LAMMPS's order:
    ``vshift_j -= |v_j| V_i dr dx`` for ends in the group that are fluid; ``V = m/rho``.  Then rows of
    types excluded by ``exclude/type`` are zeroed.  ``|v|`` is taken over the first ``dim`` components
    (LAMMPS copies dim components into a zeroed 3-vector).
-2. :func:`cross_type` (``scale/cross/type scale cmin wmin``): the colour function
+2. :func:`cross_type` (``scale/cross/type scale cmin wmin``, after the exclusions, before the surface
+   correction): over every pair of the table (any status or group), the colour function
    ``c_i = sum_{t_j != t_i} V_j W``, its gradient ``cgradt_i = -sum_{t_j != t_i} V_j dW_ij`` and
    ``wsame_i = sum_{t_j = t_i} W r`` (W times r, as LAMMPS writes it); then per owned row:
    ``wsame < wmin`` -> vshift = 0, else if ``c >= cmin`` the part of vshift along
-   ``n = cgradt/|cgradt|`` is scaled by ``scale``.  pshell uses the pair's own uncorrected
-   ``dW = dx W'/r``; LAMMPS reads a kernel member that ``calc_w`` does not refresh (a stale gradient).
+   ``n = cgradt/|cgradt|`` is scaled by ``scale`` (``vshift -= (1 - scale) (n . vshift) n``; no
+   change where cgradt is 0).  ``dW_ij`` is the pair's own kernel gradient (corrected for the RK
+   kernels, :func:`pshell.kernels.sph.pairs.pair_gradient`), as LAMMPS develop since its PR 4861;
+   LAMMPS 22Jul2025u4 never calls calc_dw there and reads the gradient its vshift loop left for its
+   last pair (issue 4770), so its n is one direction for every atom of a rank.
 3. :func:`correct_surfaces` (after surface detection): fluid SURFACE rows in the group lose the
    outward normal part of vshift (``n . vshift >= 0``; ``n`` from :mod:`.surface`), SPLASH rows lose
    all of it.
@@ -30,15 +34,14 @@ import numba
 
 from ..jit import kernel, lazy_kernel, variants
 from .binder import by_name
-from .smoothing import w_of, wp_of
+from .pairs import pair_gradient
+from .smoothing import w_of
 
 SOLID = 1
 PHASECHECK = 3
 SURFACE = 16
 SPLASH = 32
 NO_SHIFT = 64
-
-_PAIRS = "int64[::1], int32[::1], int64[::1], int32[::1]"
 
 
 @numba.njit(inline="always", fastmath=False)
@@ -117,12 +120,10 @@ def vshift(*, pairs, x, v, rho, mass, atype, status, mask, groupbit, nlocal, dim
                                       pairs.arrays(), pairs.h, pairs.pre_w, shift_type, vshift)
 
 
-@kernel("void(float64[:, ::1], float64[::1], float64[::1], int32[::1], int64, int64, " + _PAIRS +
-        ", float64, int64, float64, float64, int64, float64, float64, float64, float64[::1], float64[:, ::1], "
-        "float64[::1], float64[:, ::1])")
-def _cross_type(x, rho, mass, atype, nlocal, nall, start, nbr, start2, nbr2, h, kernel_id, pre_w, pre_wp, dim,
-                scale, cmin, wmin, ct, cgradt, wsame, vshift):
-    hsq = h * h
+@numba.njit(inline="always", fastmath=False)
+def _cross_type_body(kernel_id, dim, x, rho, mass, atype, nlocal, nall, pairs, scale, cmin, wmin, ct, cgradt, wsame,
+                     vshift):
+    tstart, tmid, pj, tr, tw, twp, twpr, dwi, dwj = pairs
     for i in range(nall):
         ct[i] = 0.0
         wsame[i] = 0.0
@@ -132,35 +133,28 @@ def _cross_type(x, rho, mass, atype, nlocal, nall, start, nbr, start2, nbr2, h, 
     for i in range(nlocal):
         ti = atype[i]
         voli = mass[i] / rho[i]
-        for half in range(2):
-            lo = start[i] if half == 0 else start2[i]
-            hi = start[i + 1] if half == 0 else start2[i + 1]
-            for kk in range(lo, hi):
-                j = nbr[kk] if half == 0 else nbr2[kk]
-                d0 = x[i, 0] - x[j, 0]
-                d1 = x[i, 1] - x[j, 1]
-                d2 = x[i, 2] - x[j, 2]
-                rsq = d0 * d0 + d1 * d1 + d2 * d2
-                if rsq >= hsq:
-                    continue
-                r = math.sqrt(rsq)
-                w = w_of(kernel_id, r, h, pre_w)
+        mid = tmid[i]
+        for kk in range(tstart[i], tstart[i + 1]):
+            j = pj[kk]
+            w = tw[kk]
+            if atype[j] != ti:
                 volj = mass[j] / rho[j]
-                if atype[j] != ti:
-                    g = wp_of(kernel_id, r, h, pre_wp) / r
-                    ct[i] += volj * w
-                    cgradt[i, 0] -= volj * d0 * g
-                    cgradt[i, 1] -= volj * d1 * g
-                    cgradt[i, 2] -= volj * d2 * g
-                    if half == 0:
-                        ct[j] += voli * w
-                        cgradt[j, 0] += voli * d0 * g
-                        cgradt[j, 1] += voli * d1 * g
-                        cgradt[j, 2] += voli * d2 * g
-                else:
-                    wsame[i] += w * r
-                    if half == 0:
-                        wsame[j] += w * r
+                d0, d1, d2, wi0, wi1, wi2, wj0, wj1, wj2 = pair_gradient(kernel_id, x, i, j, kk, twpr, dwi, dwj)
+                ct[i] += volj * w
+                cgradt[i, 0] -= volj * wi0
+                cgradt[i, 1] -= volj * wi1
+                if dim == 3:
+                    cgradt[i, 2] -= volj * wi2
+                if kk < mid:
+                    ct[j] += voli * w
+                    cgradt[j, 0] -= voli * wj0
+                    cgradt[j, 1] -= voli * wj1
+                    if dim == 3:
+                        cgradt[j, 2] -= voli * wj2
+            else:
+                wsame[i] += w * tr[kk]
+                if kk < mid:
+                    wsame[j] += w * tr[kk]
     for i in range(nlocal):
         if wsame[i] < wmin:
             for a in range(dim):
@@ -178,6 +172,30 @@ def _cross_type(x, rho, mass, atype, nlocal, nall, start, nbr, start2, nbr2, h, 
             dot += cgradt[i, a] * minv * vshift[i, a]
         for a in range(dim):
             vshift[i, a] -= (1.0 - scale) * (cgradt[i, a] * minv) * dot
+
+
+@variants
+def _cross_type_for(kernel_id, dim):
+    @lazy_kernel
+    def run(x, rho, mass, atype, nlocal, nall, pairs, scale, cmin, wmin, ct, cgradt, wsame, vshift):
+        _cross_type_body(kernel_id, dim, x, rho, mass, atype, nlocal, nall, pairs, scale, cmin, wmin, ct, cgradt,
+                         wsame, vshift)
+    return run
+
+
+def cross_type(*, pairs, x, rho, mass, atype, nlocal, dim, scale, cmin, wmin, ct, cgradt, wsame, vshift):
+    """Pass 2 of the module docstring (``scale/cross/type scale cmin wmin``), after :func:`vshift`, over
+    the pair table ``pairs`` (:class:`pshell.kernels.sph.pairs.PairTable` with W stored; every pair
+    within h, whatever its status or group, as LAMMPS).
+
+    x (nall, 3) length; rho (nall,) mass/length^dim; mass (nall,) per row; atype int32 (nall,); scale,
+    cmin (dimensionless) and wmin (length^(1-dim), compared with wsame) the keyword's values.  Scratch
+    outputs, complete on owned rows (ghost rows hold partial sums nothing reads, so nothing is sent):
+    ct (nall,) dimensionless, cgradt (nall, 3) 1/length, wsame (nall,) length^(1-dim).  vshift (nall, 3)
+    length/time is corrected in place on owned rows."""
+    pairs.require_w("cross_type")
+    _cross_type_for(pairs.kernel_id, dim)(x, rho, mass, atype, nlocal, x.shape[0], pairs.arrays(), float(scale),
+                                          float(cmin), float(wmin), ct, cgradt, wsame, vshift)
 
 
 @kernel("void(float64[:, ::1], int32[::1], int64[::1], int64, int64, int64, float64[:, ::1])")
@@ -216,11 +234,6 @@ def _correct_surfaces(nsurface, status, mask, groupbit, nlocal, dim, vshift):
             vshift[i, 2] = 0.0
 
 
-cross_type = by_name(_cross_type)
-cross_type.__doc__ = """cross_type(*, x, rho, mass, atype, nlocal, nall, start, nbr, start2, nbr2, h, kernel_id, pre_w,
-pre_wp, dim, scale, cmin, wmin, ct, cgradt, wsame, vshift) -- pass 2 (``scale/cross/type``), after
-:func:`vshift`.  Scratch outputs ct (nall,) dimensionless, cgradt (nall, 3) 1/length, wsame (nall,)
-length^(1-dim); vshift (nall, 3) corrected in place on owned rows."""
 correct_surfaces = by_name(_correct_surfaces)
 correct_surfaces.__doc__ = """correct_surfaces(*, nsurface, status, mask, groupbit, nlocal, dim, vshift) -- pass 3, after
 surface detection: nsurface (nall or nlocal, 3) unit outward normals; vshift corrected on owned rows."""
