@@ -19,7 +19,7 @@ Three passes, in LAMMPS's order:
    change where cgradt is 0).  ``dW_ij`` is the pair's own kernel gradient (corrected for the RK
    kernels, :func:`pshell.kernels.sph.pairs.pair_gradient`), as LAMMPS develop since its PR 4861;
    LAMMPS 22Jul2025u4 never calls calc_dw there and reads the gradient its vshift loop left for its
-   last pair (issue 4770), so its n is one direction for every atom of a rank.
+   last pair (issue 4770), so its n is not the atom's own.
 3. :func:`correct_surfaces` (after surface detection): fluid SURFACE rows in the group lose the
    outward normal part of vshift (``n . vshift >= 0``; ``n`` from :mod:`.surface`), SPLASH rows lose
    all of it.
