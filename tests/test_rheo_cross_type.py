@@ -9,7 +9,8 @@ of two).  Here:
   ``in.cross_row`` (a row of atoms: both the normal correction and the isolation act, and LAMMPS's
   stale colour-gradient direction of issue 4770 is the true one there), ``in.cross_slab`` (a slab
   with free surfaces: the isolation acts next to surface detection, the normal correction never);
-* the 2-rank run of the slab with the normal correction acting against the 1-rank run;
+* the 2-rank run of the slab with the normal correction acting against the 1-rank run, and its
+  restart continuation (bitwise);
 * the keyword changes the result (scale 1 leaves vshift as without the keyword, bitwise; scale 0
   does not), and a deck without it pays nothing (no scratch fields);
 * bad values stop at the fix command with one line naming file, line, command and what was expected.
@@ -161,6 +162,25 @@ def test_scale_one_is_no_correction_and_scale_zero_changes_the_run():
         assert np.array_equal(one[k], plain[k]), k
     assert np.max(np.abs(zero["x"] - plain["x"])) > 1e-6
     assert np.max(np.abs(zero["vshift"] - plain["vshift"])) > 1e-2 * np.max(np.abs(plain["vshift"]))
+
+
+def test_restart_continues_bitwise(rundir):
+    """The slab with the normal correction: run 20 == run 10, write_restart, read_restart with the
+    fixes redefined, run 10 -- bitwise (the cross-type sums are rebuilt every pre_force; the shift
+    velocity they correct is in the file)."""
+    from lammps_refs import run_deck
+    body = deck_text("slab", SLAB_NORMAL)
+    one = run_deck("one.in", {}, text=body + "run 20\n")
+    first = run_deck("a.in", {}, text=body + "run 10\nwrite_restart cross.h5\n")
+    fixes = "\n".join(f"fix {f.id} {f.group} {f.style} {' '.join(f.args)}" for f in first.sim.fixes)
+    two = run_deck("b.in", {}, text=f"read_restart cross.h5\ntimestep {first.sim.dt!r}\n{fixes}\nrun 10\n")
+    rows = []
+    for session in (one, two):
+        p = session.sim.particles
+        got = session.sim.par.allgather_rows(p.pack(np.arange(p.nlocal)))
+        rows.append(got[np.argsort(got["tag"])])
+    for name in ("tag", "x", "v", "rho", "status", "vshift"):
+        assert np.array_equal(rows[0][name], rows[1][name]), f"{name} differs after the restart"
 
 
 def test_a_deck_without_the_keyword_allocates_nothing_for_it():
