@@ -54,6 +54,8 @@ ERRORS = {
                                  "expected"),
     "error_inside_if_branch": (['if "1 > 0" then "frobnicate2"'], 1, "frobnicate2", "unknown command"),
     "comm_modify_balance_value": (["comm_modify balance maybe"], 1, "comm_modify", "balance"),
+    "dump_every_variable": (["dump d all custom 10 d.txt id x", "dump_modify d every v_n"], 2, "dump_modify",
+                            "pshell does not implement 'dump_modify every v_name"),
 }
 
 # Substitution errors in an ordinary command: the message still names the command

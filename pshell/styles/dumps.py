@@ -108,6 +108,9 @@ class Dump:
                 setattr(self, f"{kw}_header", yes_no(val, f"dump_modify {kw}"))
                 i += 2
             elif kw == "every":
+                if val.startswith("v_"):
+                    raise NotImplementedInPshell("dump_modify every v_name (a variable interval)",
+                                                 "give the interval as a number")
                 self.every = to_int(val, "every")
                 if self.every < 1:
                     raise DeckError("dump_modify every must be >= 1")
