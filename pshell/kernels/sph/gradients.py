@@ -5,8 +5,8 @@ all rows zeroed then summed, complete for ``[0, nlocal)`` (ghost rows hold parti
 ``gradv`` (nall, dim*dim) row-major ``gradv[i, a*dim + b] = d v_a / d x_b`` (1/time), ``gradr``
 (nall, dim) (mass/length^(dim+1)).  The pairs and their kernel gradients come from the step's
 :class:`pshell.kernels.sph.pairs.PairTable` (uncorrected sides plain, P3); fix rheo/thermal's energy
-gradient is :func:`pshell.kernels.sph.thermal.energy_gradient`.  Interface reconstruction (3.11) is not
-handled here.
+gradient is :func:`pshell.kernels.sph.thermal.energy_gradient`.  With ``interface/reconstruct`` (3.11)
+the velocity and density of a solid end are corrected (:mod:`.interface`).
 
     gradv_i[a*dim+b] -= (v_i - v_j)_a V_j dWij_b     gradr_i[a] -= (rho_i - rho_j) V_j dWij_a
     (and the j end with +=, V_i and dWji)
@@ -17,12 +17,15 @@ import numpy as np
 
 from ...state.status import PHASECHECK
 from ..jit import kernel, lazy_kernel, variants
+from .interface import NO_INTERFACE, pair_rho, pair_v
 from .pairs import pair_gradient
 
 
 @numba.njit(inline="always", fastmath=False)
-def _gradients_body(kernel_id, dim, masked, x, v, rho, mass, nlocal, nall, pairs, need, gradv, gradr):
+def _gradients_body(kernel_id, dim, masked, interface, x, v, rho, mass, nlocal, nall, pairs, need, gradv, gradr,
+                    iface):
     tstart, tmid, tj, tr, tw, twp, twpr, dwi, dwj = pairs
+    status, type_, chi, rho0, h, wall_max = iface
     for i in range(nall):
         for k in range(dim * dim):
             gradv[i, k] = 0.0
@@ -40,11 +43,24 @@ def _gradients_body(kernel_id, dim, masked, x, v, rho, mass, nlocal, nall, pairs
             if masked and not (need_i or (kk < mid and need[j] != 0)):
                 continue        # a pair adds only to rows nobody reads
             d0, d1, d2, wi0, wi1, wi2, wj0, wj1, wj2 = pair_gradient(kernel_id, x, i, j, kk, twpr, dwi, dwj)
-            volj = mass[j] / rho[j]
-            dv0 = v[i, 0] - v[j, 0]
-            dv1 = v[i, 1] - v[j, 1]
-            dv2 = v[i, 2] - v[j, 2]
-            drho = rho[i] - rho[j]
+            if interface:
+                fluid_i = (status[i] & PHASECHECK) == 0
+                fluid_j = (status[j] & PHASECHECK) == 0
+                vi0, vi1, vi2, vj0, vj1, vj2 = pair_v(i, j, fluid_i, fluid_j, v, chi, h, wall_max)
+                rhoi, rhoj = pair_rho(i, j, fluid_i, fluid_j, rho, type_, rho0)
+                volp = mass[i] / rhoi
+                volj = mass[j] / rhoj
+                dv0 = vi0 - vj0
+                dv1 = vi1 - vj1
+                dv2 = vi2 - vj2
+                drho = rhoi - rhoj
+            else:
+                volp = voli
+                volj = mass[j] / rho[j]
+                dv0 = v[i, 0] - v[j, 0]
+                dv1 = v[i, 1] - v[j, 1]
+                dv2 = v[i, 2] - v[j, 2]
+                drho = rho[i] - rho[j]
             s0 = dv0 * volj
             s1 = dv1 * volj
             g00 -= s0 * wi0
@@ -64,15 +80,15 @@ def _gradients_body(kernel_id, dim, masked, x, v, rho, mass, nlocal, nall, pairs
                 r2 -= sr * wi2
             if kk >= mid or (masked and need[j] == 0):
                 continue
-            t0 = dv0 * voli
-            t1 = dv1 * voli
+            t0 = dv0 * volp
+            t1 = dv1 * volp
             if dim == 2:
                 gradv[j, 0] += t0 * wj0
                 gradv[j, 1] += t0 * wj1
                 gradv[j, 2] += t1 * wj0
                 gradv[j, 3] += t1 * wj1
             else:
-                t2 = dv2 * voli
+                t2 = dv2 * volp
                 gradv[j, 0] += t0 * wj0
                 gradv[j, 1] += t0 * wj1
                 gradv[j, 2] += t0 * wj2
@@ -82,7 +98,7 @@ def _gradients_body(kernel_id, dim, masked, x, v, rho, mass, nlocal, nall, pairs
                 gradv[j, 6] += t2 * wj0
                 gradv[j, 7] += t2 * wj1
                 gradv[j, 8] += t2 * wj2
-            tr_ = drho * voli
+            tr_ = drho * volp
             gradr[j, 0] += tr_ * wj0
             gradr[j, 1] += tr_ * wj1
             if dim == 3:
@@ -111,25 +127,29 @@ def _gradients_body(kernel_id, dim, masked, x, v, rho, mass, nlocal, nall, pairs
 
 
 @variants
-def _gradients_for(kernel_id, dim, masked):
+def _gradients_for(kernel_id, dim, masked, interface):
     @lazy_kernel
-    def run(x, v, rho, mass, nlocal, nall, pairs, need, gradv, gradr):
-        _gradients_body(kernel_id, dim, masked, x, v, rho, mass, nlocal, nall, pairs, need, gradv, gradr)
+    def run(x, v, rho, mass, nlocal, nall, pairs, need, gradv, gradr, iface):
+        _gradients_body(kernel_id, dim, masked, interface, x, v, rho, mass, nlocal, nall, pairs, need, gradv, gradr,
+                        iface)
     return run
 
 
 _ALL_ROWS = np.zeros(0, dtype=np.uint8)
 
 
-def gradients(*, pairs, x, v, rho, mass, nlocal, dim, gradv, gradr, need=None):
+def gradients(*, pairs, x, v, rho, mass, nlocal, dim, gradv, gradr, need=None, interface=None):
     """Fill ``gradv`` and ``gradr`` for the owned rows over the pair table ``pairs``
     (:class:`pshell.kernels.sph.pairs.PairTable`, filled at these positions and corrected);
     ``dim`` 2 or 3.  Shapes as in the module doc.  With ``need`` (uint8 (nall,), ghost rows 0) only
     the owned rows with ``need`` are complete (each the same sum, in the same order, as without it)
-    and the others are left partial: pairs between two unneeded rows are skipped."""
+    and the others are left partial: pairs between two unneeded rows are skipped.  ``interface``:
+    None, or the :meth:`pshell.styles.rheo_sph.RheoSPH.interface_args` tuple (status, type, chi, rho0,
+    h, wall_max) to apply the corrections of ``interface/reconstruct`` (:mod:`.interface`)."""
     masked = need is not None
-    _gradients_for(pairs.kernel_id, dim, masked)(x, v, rho, mass, nlocal, x.shape[0], pairs.arrays(),
-                                                 need if masked else _ALL_ROWS, gradv, gradr)
+    run = _gradients_for(pairs.kernel_id, dim, masked, interface is not None)
+    run(x, v, rho, mass, nlocal, x.shape[0], pairs.arrays(), need if masked else _ALL_ROWS, gradv, gradr,
+        interface or NO_INTERFACE)
 
 
 @kernel("void(int32[::1], int64[::1], int64, int64, int64, uint8[::1])")

@@ -37,7 +37,12 @@ Virial (6 components xx, yy, zz, xy, xz, yz; energy units), two forms, both chea
   ``thermo press`` only when the half list is oriented as LAMMPS's (1 rank, its atom order; measured
   exact on tests/data/sph_lammps); it is 0 with ``conservative yes``.
 
-Interface reconstruction (3.11) is not handled here.
+With ``interface/reconstruct`` (3.7 step 4, 3.11): for a fluid-solid pair the solid end's velocity,
+density and pressure are corrected (:mod:`.interface`; the pressure from the corrected density), there
+is no artificial viscosity, both ends get the wall repulsion ``fmag dx`` with
+``fmag = (chi_s - 0.9)(h/2 - r) rho0_s cs_ave^2 h / r`` when ``chi_s > 0.9`` and ``r < h/2``, and the
+pressure part of each end's force (``-fp V_j dW_ij``, ``-fp V_i dW_ji``) is added to ``fp_store``;
+solid-solid pairs have no force.
 """
 
 import math
@@ -46,6 +51,7 @@ import numba
 import numpy as np
 
 from ..jit import lazy_kernel, variants
+from .interface import NO_INTERFACE, pair_rho, pair_v
 from .pairs import pair_gradient
 from .smoothing import RK1, RK2
 
@@ -54,9 +60,12 @@ EPSILON = 1e-2
 
 
 @numba.njit(inline="always", fastmath=False)
-def _pair_rheo_body(kernel_id, dim, flags, x, v, rho, mass, type_, status, pressure, viscosity, rho0, cs_type,
-                    csq_atom, gradv, gradr, nlocal, pairs, h, av, rho_damp, f, drho, virial):
+def _pair_rheo_body(kernel_id, dim, interface, flags, x, v, rho, mass, type_, status, pressure, viscosity, rho0,
+                    cs_type, csq_atom, gradv, gradr, nlocal, pairs, h, av, rho_damp, f, drho, virial, iface, pcorr,
+                    fp_store):
     do_av, do_damp, harmonic, conservative, variable_csq, do_virial, do_virial_lammps = flags
+    chi = iface[2]
+    wall_max = iface[5]
     lap_order = 1 if kernel_id == RK1 or kernel_id == RK2 else 0
     tstart, tmid, pj, tr, tw, twp, twpr, dwi, dwj = pairs
     hinv3 = (1.0 / h) * 3.0
@@ -79,18 +88,45 @@ def _pair_rheo_body(kernel_id, dim, flags, x, v, rho, mass, type_, status, press
             r = tr[kk]
             rsq = d0 * d0 + d1 * d1 + d2 * d2
             rinv = 1.0 / r
-            volj = mass[j] / rho[j]
             dotij = d0 * wi0 + d1 * wi1 + d2 * wi2
             dotji = d0 * wj0 + d1 * wj1 + d2 * wj2
-            fp = pressure[i] + pressure[j]
+            if interface:
+                # the solid end's v, rho and p as the fluid end sees them, and the wall repulsion fmag
+                vi0, vi1, vi2, vj0, vj1, vj2 = pair_v(i, j, fluid_i, fluid_j, v, chi, h, wall_max)
+                rhoi, rhoj = pair_rho(i, j, fluid_i, fluid_j, rho, type_, rho0)
+                p_i = pressure[i] if fluid_i else pcorr[i]
+                p_j = pressure[j] if fluid_j else pcorr[j]
+                cs_j = math.sqrt(csq_atom[j]) if variable_csq else cs_type[tj]
+                cs_ave = 0.5 * (cs_i + cs_j)
+                csq_ave = cs_ave * cs_ave
+                fmag = 0.0
+                solid = j if fluid_i else i
+                if chi[solid] > 0.9 and r < h * 0.5:
+                    fmag = (chi[solid] - 0.9) * (h * 0.5 - r) * rho0[type_[solid]] * csq_ave * h * rinv
+                fs0 = fmag * d0
+                fs1 = fmag * d1
+                fs2 = fmag * d2
+                volp = mass[i] / rhoi
+                volj = mass[j] / rhoj
+                fp = p_i + p_j
+                dv0 = vi0 - vj0
+                dv1 = vi1 - vj1
+                dv2 = vi2 - vj2
+            else:
+                rhoi = rho[i]
+                rhoj = rho[j]
+                volp = voli
+                volj = mass[j] / rho[j]
+                fp = pressure[i] + pressure[j]
+                dv0 = v[i, 0] - v[j, 0]
+                dv1 = v[i, 1] - v[j, 1]
+                dv2 = v[i, 2] - v[j, 2]
             if harmonic:
                 eta = 2.0 * viscosity[i] * viscosity[j] / (viscosity[i] + viscosity[j])
             else:
                 eta = 0.5 * (viscosity[i] + viscosity[j])
-            dv0 = v[i, 0] - v[j, 0]
-            dv1 = v[i, 1] - v[j, 1]
-            dv2 = v[i, 2] - v[j, 2]
-            if do_av:
+            # with interface/reconstruct no artificial viscosity between a fluid and a solid
+            if do_av and (not interface or (fluid_i and fluid_j)):
                 cs_j = math.sqrt(csq_atom[j]) if variable_csq else cs_type[tj]
                 cs_ave = 0.5 * (cs_i + cs_j)
                 du0 = dv0
@@ -106,13 +142,13 @@ def _pair_rheo_body(kernel_id, dim, flags, x, v, rho, mass, type_, status, press
                 mu /= rsq * hinv3 * hinv3 + EPSILON
                 mu = min(0.0, mu)
                 qav = av * (-2.0 * cs_ave * mu + mu * mu)
-                fp += qav * (rho[j] + rho[i])
+                fp += qav * (rhoj + rhoi)
             if conservative:
                 g0 = 0.5 * (wi0 - wj0)
                 g1 = 0.5 * (wi1 - wj1)
                 g2 = 0.5 * (wi2 - wj2)
                 dotg = d0 * g0 + d1 * g1 + d2 * g2
-                vv = voli * volj
+                vv = volp * volj
                 s1 = -fp * vv
                 s2 = 2.0 * eta * vv
                 fi0 = s1 * g0 + s2 * dv0 * dotg * rinv * rinv
@@ -127,11 +163,26 @@ def _pair_rheo_body(kernel_id, dim, flags, x, v, rho, mass, type_, status, press
                 fi0 = s1 * wi0 + s2 * dv0 * dotij * rinv * rinv
                 fi1 = s1 * wi1 + s2 * dv1 * dotij * rinv * rinv
                 fi2 = s1 * wi2 + s2 * dv2 * dotij * rinv * rinv
-                t1 = fp * voli
-                t2 = 2.0 * eta * voli
+                t1 = fp * volp
+                t2 = 2.0 * eta * volp
                 fj0 = -(t1 * wj0 - t2 * dv0 * dotji * rinv * rinv)
                 fj1 = -(t1 * wj1 - t2 * dv1 * dotji * rinv * rinv)
                 fj2 = -(t1 * wj2 - t2 * dv2 * dotji * rinv * rinv)
+                if interface:
+                    # the pressure part of each end's force, for the solid density reconstruction
+                    fp_store[i, 0] += s1 * wi0
+                    fp_store[i, 1] += s1 * wi1
+                    fp_store[i, 2] += s1 * wi2
+                    if both:
+                        fp_store[j, 0] -= t1 * wj0
+                        fp_store[j, 1] -= t1 * wj1
+                        fp_store[j, 2] -= t1 * wj2
+                    fi0 = fs0 + fi0
+                    fi1 = fs1 + fi1
+                    fi2 = fs2 + fi2
+                    fj0 -= fs0
+                    fj1 -= fs1
+                    fj2 -= fs2
             f[i, 0] += fi0
             f[i, 1] += fi1
             f[i, 2] += fi2
@@ -175,17 +226,17 @@ def _pair_rheo_body(kernel_id, dim, flags, x, v, rho, mass, type_, status, press
                     for a in range(dim):
                         da = d0 if a == 0 else (d1 if a == 1 else d2)
                         gsum += (gradr[i, a] + gradr[j, a]) * da
-                    psi = rho[j] - rho[i] + 0.5 * gsum
+                    psi = rhoj - rhoi + 0.5 * gsum
                     fij = -rinv * rinv * dotij
                     drho[i] += 2.0 * rho_damp * psi * fij * volj
                     if both:
                         fji = rinv * rinv * dotji
-                        drho[j] += 2.0 * rho_damp * (-psi) * fji * voli
+                        drho[j] += 2.0 * rho_damp * (-psi) * fji * volp
                 else:
-                    dd = 2.0 * rho_damp * ((rho[j] - rho0[tj]) - (rho[i] - rho0[ti])) * rinv * twp[kk]
+                    dd = 2.0 * rho_damp * ((rhoj - rho0[tj]) - (rhoi - rho0[ti])) * rinv * twp[kk]
                     drho[i] -= dd * volj
                     if both:
-                        drho[j] += dd * voli
+                        drho[j] += dd * volp
     if do_virial:
         virial[0] += w0
         virial[1] += w1
@@ -203,21 +254,23 @@ def _pair_rheo_body(kernel_id, dim, flags, x, v, rho, mass, type_, status, press
 
 
 @variants
-def _pair_rheo_for(kernel_id, dim):
+def _pair_rheo_for(kernel_id, dim, interface):
     @lazy_kernel
     def run(flags, x, v, rho, mass, type_, status, pressure, viscosity, rho0, cs_type, csq_atom, gradv, gradr, nlocal,
-            pairs, h, av, rho_damp, f, drho, virial):
-        _pair_rheo_body(kernel_id, dim, flags, x, v, rho, mass, type_, status, pressure, viscosity, rho0, cs_type,
-                        csq_atom, gradv, gradr, nlocal, pairs, h, av, rho_damp, f, drho, virial)
+            pairs, h, av, rho_damp, f, drho, virial, iface, pcorr, fp_store):
+        _pair_rheo_body(kernel_id, dim, interface, flags, x, v, rho, mass, type_, status, pressure, viscosity, rho0,
+                        cs_type, csq_atom, gradv, gradr, nlocal, pairs, h, av, rho_damp, f, drho, virial, iface, pcorr,
+                        fp_store)
     return run
 
 
 _NONE1 = np.zeros(1)
+_NONE13 = np.zeros((1, 3))
 
 
 def pair_rheo(*, pairs, x, v, rho, mass, type, status, pressure, viscosity, rho0, csq, gradv, gradr, nlocal, dim, f,
               drho, artificial_visc=None, rho_damp=None, harmonic_means=False, conservative=False, csq_atom=None,
-              virial=None, virial_lammps=None):
+              virial=None, virial_lammps=None, interface=None, pcorr=None, fp_store=None):
     """Add pair rheo's forces to ``f`` (nall, 3) and its rho/damp rates to ``drho`` (nall,), complete for
     the owned rows.
 
@@ -231,15 +284,24 @@ def pair_rheo(*, pairs, x, v, rho, mass, type, status, pressure, viscosity, rho0
     :func:`pshell.kernels.sph.gradients.gradients`; ``artificial_visc`` zeta and ``rho_damp`` xi (None:
     off); ``virial`` and ``virial_lammps`` (6,) to add this rank's virial of either form (module doc)
     to.  ``dim`` 2 or 3; the cutoff is the table's h.
+
+    ``interface``: None, or the correction tuple of ``interface/reconstruct``
+    (:meth:`pshell.styles.rheo_sph.RheoSPH.interface_args`); then ``pcorr`` (nall,) is the pressure
+    of each solid row at its corrected density ``max(rho0, rho)`` and the pressure part of each
+    owned end's force is added to ``fp_store`` (nall, 3), which the caller zeroed (module doc).
+    The law is LAMMPS's (``conservative`` is not combined with it).
     """
     cs_type = np.sqrt(np.asarray(csq, dtype=np.float64))
     vir = np.zeros(12)
     flags = (artificial_visc is not None, rho_damp is not None, bool(harmonic_means), bool(conservative),
              csq_atom is not None, virial is not None, virial_lammps is not None)
-    run = _pair_rheo_for(pairs.kernel_id, dim)
+    if interface is not None and conservative:
+        raise ValueError("pair_rheo: conservative is not combined with interface/reconstruct")
+    run = _pair_rheo_for(pairs.kernel_id, dim, interface is not None)
     run(flags, x, v, rho, mass, type, status, pressure, viscosity, np.asarray(rho0, dtype=np.float64), cs_type,
         csq_atom if csq_atom is not None else _NONE1, gradv, gradr, nlocal, pairs.arrays(), pairs.h,
-        float(artificial_visc or 0.0), float(rho_damp or 0.0), f, drho, vir)
+        float(artificial_visc or 0.0), float(rho_damp or 0.0), f, drho, vir, interface or NO_INTERFACE,
+        _NONE1 if pcorr is None else pcorr, _NONE13 if fp_store is None else fp_store)
     if virial is not None:
         virial += vir[:6]
     if virial_lammps is not None:

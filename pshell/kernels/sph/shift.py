@@ -25,15 +25,18 @@ Three passes, in LAMMPS's order:
    all of it.
 
 vshift has units of velocity (length/time), shape (nall, 3); it is complete on owned rows (ghost rows
-hold partial sums nothing reads).  Interface corrections (``interface/reconstruct``) are not applied.
+hold partial sums nothing reads).  With ``interface/reconstruct`` the volumes of pass 1 use the corrected
+densities (:func:`pshell.kernels.sph.interface.pair_rho`); pass 2 is not combined with it.
 """
 
 import math
 
 import numba
+import numpy as np
 
 from ..jit import kernel, lazy_kernel, variants
 from .binder import by_name
+from .interface import pair_rho
 from .pairs import pair_gradient
 from .smoothing import w_of
 
@@ -45,8 +48,8 @@ NO_SHIFT = 64
 
 
 @numba.njit(inline="always", fastmath=False)
-def _vshift_body(kernel_id, dim, x, v, rho, mass, atype, status, mask, groupbit, nlocal, nall, pairs, h, pre_w,
-                 shift_type, vshift):
+def _vshift_body(kernel_id, dim, interface, x, v, rho, mass, atype, status, mask, groupbit, nlocal, nall, pairs, h,
+                 pre_w, shift_type, vshift, rho0):
     tstart, tmid, pj, tr, tw, twp, twpr, dwi, dwj = pairs
     cutthird = h / 3.0
     w0 = w_of(kernel_id, cutthird, h, pre_w)
@@ -80,8 +83,13 @@ def _vshift_body(kernel_id, dim, x, v, rho, mass, atype, status, mask, groupbit,
             w = tw[kk]
             w4 = w * w * w * w / w0_4
             dr = -2 * cutthird * (1 + 0.2 * w4) * twp[kk] * rinv
+            if interface:       # the volumes with the densities of interface/reconstruct
+                rhoi, rhoj = pair_rho(i, j, fluidi, fluidj, rho, atype, rho0)
+                voli = mass[i] / rhoi
+            else:
+                rhoj = rho[j]
             if ini:
-                pre = vmi * (mass[j] / rho[j]) * dr
+                pre = vmi * (mass[j] / rhoj) * dr
                 vshift[i, 0] += pre * d0
                 vshift[i, 1] += pre * d1
                 vshift[i, 2] += pre * d2
@@ -100,24 +108,31 @@ def _vshift_body(kernel_id, dim, x, v, rho, mass, atype, status, mask, groupbit,
 
 
 @variants
-def _vshift_for(kernel_id, dim):
+def _vshift_for(kernel_id, dim, interface):
     @lazy_kernel
-    def run(x, v, rho, mass, atype, status, mask, groupbit, nlocal, nall, pairs, h, pre_w, shift_type, vshift):
-        _vshift_body(kernel_id, dim, x, v, rho, mass, atype, status, mask, groupbit, nlocal, nall, pairs, h, pre_w,
-                     shift_type, vshift)
+    def run(x, v, rho, mass, atype, status, mask, groupbit, nlocal, nall, pairs, h, pre_w, shift_type, vshift, rho0):
+        _vshift_body(kernel_id, dim, interface, x, v, rho, mass, atype, status, mask, groupbit, nlocal, nall, pairs, h,
+                     pre_w, shift_type, vshift, rho0)
     return run
 
 
-def vshift(*, pairs, x, v, rho, mass, atype, status, mask, groupbit, nlocal, dim, shift_type, vshift):
+_NONE1 = np.zeros(1)
+
+
+def vshift(*, pairs, x, v, rho, mass, atype, status, mask, groupbit, nlocal, dim, shift_type, vshift, rho0=None):
     """Pass 1 of the module docstring over the pair table ``pairs``
     (:class:`pshell.kernels.sph.pairs.PairTable` with W stored).
 
     x (nall, 3) length; v (nall, 3) length/time; rho (nall,) mass/length^dim; mass (nall,) per row;
     atype, status int32 (nall,); mask int64 (nall,) group bits; shift_type int32 (ntypes+1,): 1 if the
-    type shifts (0 for ``exclude/type`` types); vshift (nall, 3) output."""
+    type shifts (0 for ``exclude/type`` types); vshift (nall, 3) output.  ``rho0`` (ntypes+1,): with
+    ``interface/reconstruct``, the reference densities, and the volumes use the corrected densities
+    of :func:`pshell.kernels.sph.interface.pair_rho`."""
     pairs.require_w("vshift")
-    _vshift_for(pairs.kernel_id, dim)(x, v, rho, mass, atype, status, mask, groupbit, nlocal, x.shape[0],
-                                      pairs.arrays(), pairs.h, pairs.pre_w, shift_type, vshift)
+    interface = rho0 is not None
+    _vshift_for(pairs.kernel_id, dim, interface)(x, v, rho, mass, atype, status, mask, groupbit, nlocal, x.shape[0],
+                                                 pairs.arrays(), pairs.h, pairs.pre_w, shift_type, vshift,
+                                                 rho0 if interface else _NONE1)
 
 
 @numba.njit(inline="always", fastmath=False)

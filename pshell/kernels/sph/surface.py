@@ -20,8 +20,8 @@ for both tests):
   Needed by the shifting's ``correct_surfaces`` for either detection test.
 
 Rows ``[0, nlocal)`` are owned; ghost rows of divr/gradc hold partial sums nothing reads (the caller
-forward-communicates divr before classifying ghosts, as LAMMPS does).  Interface corrections of V are
-not applied.
+forward-communicates divr before classifying ghosts, as LAMMPS does).  With ``interface/reconstruct``
+the volumes of :func:`divergence` use the corrected densities.
 """
 
 import math
@@ -30,6 +30,7 @@ import numba
 
 from ..jit import kernel, lazy_kernel, variants
 from .binder import by_name
+from .interface import NO_INTERFACE, pair_rho
 from .smoothing import QUINTIC, WENDLAND_C4, prefactors, wp_quintic
 
 PHASECHECK = 3
@@ -42,7 +43,8 @@ _PAIRS = "int64[::1], int32[::1], int64[::1], int32[::1]"
 
 
 @numba.njit(inline="always", fastmath=False)
-def _divergence_body(kernel_id, x, rho, mass, nlocal, nall, pairs, h, pre_wp_quintic, divr, gradc):
+def _divergence_body(kernel_id, interface, x, rho, mass, nlocal, nall, pairs, h, pre_wp_quintic, divr, gradc, status,
+                     atype, rho0):
     tstart, tmid, pj, tr, tw, twp, twpr, dwi, dwj = pairs
     for i in range(nall):
         divr[i] = 0.0
@@ -63,7 +65,13 @@ def _divergence_body(kernel_id, x, rho, mass, nlocal, nall, pairs, h, pre_wp_qui
             w1 = d1 * g
             w2 = d2 * g
             dwdx = w0 * d0 + w1 * d1 + w2 * d2
-            volj = mass[j] / rho[j]
+            if interface:       # the volumes with the densities of interface/reconstruct
+                rhoi, rhoj = pair_rho(i, j, (status[i] & PHASECHECK) == 0, (status[j] & PHASECHECK) == 0, rho, atype,
+                                      rho0)
+                voli = mass[i] / rhoi
+            else:
+                rhoj = rho[j]
+            volj = mass[j] / rhoj
             divr[i] -= dwdx * volj
             gradc[i, 0] += w0 * volj
             gradc[i, 1] += w1 * volj
@@ -77,19 +85,24 @@ def _divergence_body(kernel_id, x, rho, mass, nlocal, nall, pairs, h, pre_wp_qui
 
 
 @variants
-def _divergence_for(kernel_id):
+def _divergence_for(kernel_id, interface):
     @lazy_kernel
-    def run(x, rho, mass, nlocal, nall, pairs, h, pre_wp_quintic, divr, gradc):
-        _divergence_body(kernel_id, x, rho, mass, nlocal, nall, pairs, h, pre_wp_quintic, divr, gradc)
+    def run(x, rho, mass, nlocal, nall, pairs, h, pre_wp_quintic, divr, gradc, status, atype, rho0):
+        _divergence_body(kernel_id, interface, x, rho, mass, nlocal, nall, pairs, h, pre_wp_quintic, divr, gradc,
+                         status, atype, rho0)
     return run
 
 
-def divergence(*, pairs, x, rho, mass, nlocal, divr, gradc):
+def divergence(*, pairs, x, rho, mass, nlocal, divr, gradc, interface=None):
     """divr (nall,) and gradc (nall, 3) of the module doc over the pair table ``pairs``
     (:class:`pshell.kernels.sph.pairs.PairTable`), complete on owned rows; x (nall, 3) length; rho,
-    mass (nall,) per row."""
+    mass (nall,) per row.  ``interface``: None, or the correction tuple of ``interface/reconstruct``
+    (:meth:`pshell.styles.rheo_sph.RheoSPH.interface_args`): the volumes then use the corrected
+    densities (:func:`pshell.kernels.sph.interface.pair_rho`)."""
     pre_wp = prefactors(QUINTIC, pairs.h, pairs.dim)[1]
-    _divergence_for(pairs.kernel_id)(x, rho, mass, nlocal, x.shape[0], pairs.arrays(), pairs.h, pre_wp, divr, gradc)
+    status, atype, _, rho0, _, _ = interface or NO_INTERFACE
+    _divergence_for(pairs.kernel_id, interface is not None)(x, rho, mass, nlocal, x.shape[0], pairs.arrays(), pairs.h,
+                                                            pre_wp, divr, gradc, status, atype, rho0)
 
 
 @kernel("void(float64[::1], int32[::1], int64[::1], int64, int64, float64, int64, float64, int32[::1], "

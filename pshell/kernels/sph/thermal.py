@@ -33,6 +33,7 @@ import numpy as np
 
 from ..jit import kernel, lazy_kernel, variants
 from .binder import by_name
+from .interface import NO_INTERFACE, pair_rho
 from .pairs import pair_gradient
 
 SOLID = 1
@@ -105,7 +106,8 @@ def _shift_energy(esph, vshift, grade, status, n, dim, dt):
 
 
 @numba.njit(inline="always", fastmath=False)
-def _energy_gradient_body(kernel_id, dim, x, esph, rho, mass, nlocal, nall, pairs, need, grade):
+def _energy_gradient_body(kernel_id, dim, interface, x, esph, rho, mass, nlocal, nall, pairs, need, grade, status,
+                          atype, rho0):
     tstart, tmid, pj, tr, tw, twp, twpr, dwi, dwj = pairs
     for i in range(nall):
         for a in range(dim):
@@ -120,7 +122,13 @@ def _energy_gradient_body(kernel_id, dim, x, esph, rho, mass, nlocal, nall, pair
             if not (need[i] or (both and need[j])) or esph[i] == esph[j]:
                 continue
             d0, d1, d2, wi0, wi1, wi2, wj0, wj1, wj2 = pair_gradient(kernel_id, x, i, j, kk, twpr, dwi, dwj)
-            volj = mass[j] / rho[j]
+            if interface:       # the volumes with the densities of interface/reconstruct
+                rhoi, rhoj = pair_rho(i, j, (status[i] & PHASECHECK) == 0, (status[j] & PHASECHECK) == 0, rho, atype,
+                                      rho0)
+                voli = mass[i] / rhoi
+            else:
+                rhoj = rho[j]
+            volj = mass[j] / rhoj
             de = esph[i] - esph[j]
             se = de * volj
             grade[i, 0] -= se * wi0
@@ -137,7 +145,8 @@ def _energy_gradient_body(kernel_id, dim, x, esph, rho, mass, nlocal, nall, pair
 
 
 @numba.njit(inline="always", fastmath=False)
-def _conduction_body(kernel_id, dim, harmonic, x, rho, mass, temperature, alpha, atype, cv, nlocal, pairs, heatflow):
+def _conduction_body(kernel_id, dim, harmonic, interface, x, rho, mass, temperature, alpha, atype, cv, nlocal, pairs,
+                     heatflow, status, rho0):
     tstart, tmid, pj, tr, tw, twp, twpr, dwi, dwj = pairs
     for i in range(nlocal):
         ti = atype[i]
@@ -152,7 +161,13 @@ def _conduction_body(kernel_id, dim, harmonic, x, rho, mass, temperature, alpha,
             d0, d1, d2, wi0, wi1, wi2, wj0, wj1, wj2 = pair_gradient(kernel_id, x, i, j, kk, twpr, dwi, dwj)
             rinv = 1.0 / tr[kk]
             tj = atype[j]
-            volj = mass[j] / rho[j]
+            if interface:       # the volumes with the densities of interface/reconstruct
+                rhoi, rhoj = pair_rho(i, j, (status[i] & PHASECHECK) == 0, (status[j] & PHASECHECK) == 0, rho, atype,
+                                      rho0)
+                voli = mass[i] / rhoi
+            else:
+                rhoj = rho[j]
+            volj = mass[j] / rhoj
             dotij = d0 * wi0 + d1 * wi1 + d2 * wi2
             aj = alpha[j]
             if harmonic:
@@ -167,18 +182,20 @@ def _conduction_body(kernel_id, dim, harmonic, x, rho, mass, temperature, alpha,
 
 
 @variants
-def _energy_gradient_for(kernel_id, dim):
+def _energy_gradient_for(kernel_id, dim, interface):
     @lazy_kernel
-    def run(x, esph, rho, mass, nlocal, nall, pairs, need, grade):
-        _energy_gradient_body(kernel_id, dim, x, esph, rho, mass, nlocal, nall, pairs, need, grade)
+    def run(x, esph, rho, mass, nlocal, nall, pairs, need, grade, status, atype, rho0):
+        _energy_gradient_body(kernel_id, dim, interface, x, esph, rho, mass, nlocal, nall, pairs, need, grade, status,
+                              atype, rho0)
     return run
 
 
 @variants
-def _conduction_for(kernel_id, dim, harmonic):
+def _conduction_for(kernel_id, dim, harmonic, interface):
     @lazy_kernel
-    def run(x, rho, mass, temperature, alpha, atype, cv, nlocal, pairs, heatflow):
-        _conduction_body(kernel_id, dim, harmonic, x, rho, mass, temperature, alpha, atype, cv, nlocal, pairs, heatflow)
+    def run(x, rho, mass, temperature, alpha, atype, cv, nlocal, pairs, heatflow, status, rho0):
+        _conduction_body(kernel_id, dim, harmonic, interface, x, rho, mass, temperature, alpha, atype, cv, nlocal,
+                         pairs, heatflow, status, rho0)
     return run
 
 
@@ -237,24 +254,30 @@ shift_energy.__doc__ = """shift_energy(*, esph, vshift, grade, status, n, dim, d
 (not NO_SHIFT)."""
 
 
-def energy_gradient(*, pairs, x, esph, rho, mass, nlocal, dim, need, grade):
+def energy_gradient(*, pairs, x, esph, rho, mass, nlocal, dim, need, grade, interface=None):
     """grade (nall, dim) of the owned rows with ``need`` (uint8 (nall,), ghost rows 0), zero elsewhere
     (energy/length), over the pair table ``pairs`` (:class:`pshell.kernels.sph.pairs.PairTable`,
     filled at these positions and corrected).  A needed row's sum is that of all its pairs, in the
-    same order."""
-    _energy_gradient_for(pairs.kernel_id, dim)(x, esph, rho, mass, nlocal, x.shape[0], pairs.arrays(), need, grade)
+    same order.  ``interface``: None, or the correction tuple of ``interface/reconstruct``
+    (:meth:`pshell.styles.rheo_sph.RheoSPH.interface_args`): the volumes use the corrected densities."""
+    status, atype, _, rho0, _, _ = interface or NO_INTERFACE
+    _energy_gradient_for(pairs.kernel_id, dim, interface is not None)(x, esph, rho, mass, nlocal, x.shape[0],
+                                                                      pairs.arrays(), need, grade, status, atype, rho0)
 
 
 def conduction(*, pairs, x, rho, mass, temperature, conductivity, atype, rho0, cv, nlocal, dim, harmonic_means,
-               heatflow):
+               heatflow, status=None):
     """Add the conduction of every pair of the table ``pairs`` (the pairs within h) to ``heatflow``
     (nall,), complete for the owned rows.  ``rho0``, ``cv`` per type; every other array (at least
-    nall rows) with current ghost rows."""
+    nall rows) with current ghost rows.  ``status`` (nall,) given: ``interface/reconstruct``, the
+    volumes use the corrected densities (:func:`pshell.kernels.sph.interface.pair_rho`)."""
     t = atype[:pairs.nall]
     # the diffusivity of each row once, not at each of its pairs (the same division)
     alpha = conductivity[:pairs.nall] / (np.asarray(rho0, dtype=np.float64)[t] * cv[t])
-    _conduction_for(pairs.kernel_id, dim, bool(harmonic_means))(x, rho, mass, temperature, alpha, atype, cv, nlocal,
-                                                                pairs.arrays(), heatflow)
+    interface = status is not None
+    _conduction_for(pairs.kernel_id, dim, bool(harmonic_means), interface)(
+        x, rho, mass, temperature, alpha, atype, cv, nlocal, pairs.arrays(), heatflow,
+        status if interface else NO_INTERFACE[0], np.asarray(rho0, dtype=np.float64))
 
 
 def freeze_pairs(*, x, tag, status, nlocal, start, nbr, start2, nbr2, cut, a, b):
