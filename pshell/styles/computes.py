@@ -108,6 +108,7 @@ RHEO_PROPS = {
     "temperature": ("temperature", _column("temperature")),
     "heatflow": ("heatflow", _column("heatflow")),
     "conductivity": ("conductivity", _column("conductivity")),
+    "chi": ("chi", _column("chi")),
     "pressure": ("rho", None),
     "cv": ("temperature", None),
 }
@@ -119,8 +120,9 @@ for _a, _c in enumerate("xyz"):
         RHEO_PROPS[f"grad/v/{_c}{_d}"] = ("gradv", (_a, _b))
 RHEO_NEEDS = {"rsurface": "fix rheo", "coord": "fix rheo", "divr": "fix rheo ... surface/detection with pair rheo",
               "nsurface": "fix rheo ... surface/detection with pair rheo", "vshift": "fix rheo ... shift with pair rheo",
-              "gradv": "fix rheo with pair rheo", "viscosity": "atom_style rheo or rheo/thermal"}
-RHEO_NOT_IMPLEMENTED = ("chi", "kernel/order")
+              "gradv": "fix rheo with pair rheo", "chi": "fix rheo ... interface/reconstruct with pair rheo",
+              "viscosity": "atom_style rheo or rheo/thermal"}
+RHEO_NOT_IMPLEMENTED = ("kernel/order",)
 
 
 @register("compute", "rheo/property/atom")

@@ -6,7 +6,9 @@ coordination below which an atom gets no RK corrections.  Keywords: ``shift [exc
 [scale/cross/type SCALE CMIN WMIN]`` (the sub-keywords in any order), ``rho/sum [self/mass]``,
 ``density rho0_1 .. rho0_N``, ``speed/sound c_1 .. c_N``, ``thermal`` (the energy equation of ``fix
 rheo/thermal``, :mod:`pshell.styles.fix_rheo_thermal`), ``surface/detection coordination Zsurf
-Zsplash`` or ``surface/detection divergence divR Zsplash``.
+Zsplash`` or ``surface/detection divergence divR Zsplash``, ``interface/reconstruct`` (the
+fluid-solid interface of RHEO_SPEC 3.11, :mod:`pshell.kernels.sph.interface`; quintic and
+wendland/c4 kernels, an invertible equation of state).
 
 With ``pair_style rheo`` in the scene the fix runs the SPH solver (:mod:`pshell.styles.rheo_sph`).
 Without it (a scene of shell bonds on particles that feel no fluid forces) the fix integrates its
@@ -77,6 +79,7 @@ class FixRheo(VerletFix):
         self.given = []               # solver keywords present, for the check at init
         self.thermal = False          # thermal keyword: the energy equation of fix rheo/thermal
         self.thermal_fix = None       # that fix, set by its init (pair rheo adds its conduction)
+        self.interface = False        # interface/reconstruct (RHEO_SPEC 3.11)
         i = 3
         while i < len(args):
             kw = args[i]
@@ -138,11 +141,16 @@ class FixRheo(VerletFix):
                 self.given.append(kw)
                 i += 1
             elif kw == "interface/reconstruct":
-                raise NotImplementedInPshell("fix rheo interface/reconstruct")
+                self.interface = True
+                self.given.append(kw)
+                i += 1
             else:
                 raise DeckError(f"fix rheo: unknown keyword '{kw}'")
         if not has_rheo(sim.atom_style):
             raise DeckError("fix rheo needs atom_style rheo, rheo/thermal or a hybrid with one of them")
+        if self.interface:
+            if self.kernel_id not in (KERNEL_IDS["quintic"], KERNEL_IDS["wendland/c4"]):
+                raise NotImplementedInPshell(f"fix rheo interface/reconstruct with kernel {self.kernel}")
         for field in RHEO_SURFACE:
             sim.particles.add_field(field)
         self.sph = None
@@ -160,6 +168,11 @@ class FixRheo(VerletFix):
         for style in ("rheo/viscosity", "rheo/pressure") + (("rheo/thermal",) if self.thermal else ()):
             if not sim.fix_by_style(style):
                 raise DeckError(f"fix {self.id} rheo with pair_style rheo needs a fix {style}")
+        if self.interface:
+            pressure = sim.fix_by_style("rheo/pressure")[0]
+            if not pressure.table.invertible:
+                raise DeckError(f"fix {self.id} rheo interface/reconstruct needs an invertible equation of state: "
+                                f"fix {pressure.id} rheo/pressure uses cubic (as LAMMPS, which refuses it)")
         if self.sph is None:
             from .rheo_sph import RheoSPH
             self.sph = RheoSPH(sim, self)

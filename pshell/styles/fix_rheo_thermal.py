@@ -171,7 +171,8 @@ class FixRheoThermal(Fix):
         need[n:] = 0
         np.logical_and(np.any(p.vshift[:n] != 0.0, axis=1), (p.status[:n] & NO_SHIFT) == 0, out=need[:n].view(bool))
         self.kt.energy_gradient(pairs=sph.current_pairs(sim), x=p.x, esph=p.esph, rho=p.rho, mass=p.mass, nlocal=n,
-                                dim=sim.box.dimension, need=self._need, grade=p.grade)
+                                dim=sim.box.dimension, need=self._need, grade=p.grade,
+                                interface=sph.interface_args(p))
 
     def initial_integrate(self, sim):
         p = sim.particles
@@ -261,7 +262,8 @@ class FixRheoThermal(Fix):
         self.kt.conduction(pairs=self.rheo.sph.current_pairs(sim), x=p.x, rho=p.rho, mass=p.mass,
                            temperature=p.temperature, conductivity=p.conductivity, atype=p.type, rho0=self.rheo.rho0,
                            cv=self.tables["cv"], nlocal=p.nlocal, dim=sim.box.dimension,
-                           harmonic_means=harmonic_means, heatflow=p.heatflow)
+                           harmonic_means=harmonic_means, heatflow=p.heatflow,
+                           status=p.status if self.rheo.interface else None)
         p.heatflow[p.nlocal:p.nall] = ghosts
 
     def final_integrate(self, sim):

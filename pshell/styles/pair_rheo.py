@@ -89,6 +89,9 @@ class PairRheo(Pair):
                             f"{rheo[0].h:g} (they must be equal)")
         if not sim.comm_vel:
             raise DeckError("pair rheo needs ghost velocities: use comm_modify vel yes")
+        if rheo[0].interface and self.conservative:
+            raise DeckError(f"pair rheo conservative yes cannot be combined with fix {rheo[0].id} rheo "
+                            f"interface/reconstruct (LAMMPS's force law only)")
         self.rheo, self.pressure_fix = rheo[0], pressure[0]
         self._vir = np.zeros(6)
 
@@ -103,13 +106,19 @@ class PairRheo(Pair):
             csq_atom = np.zeros(p.nall)
             eos.sound_speed_sq(esph=p.esph, mass=p.mass, atype=p.type, n=p.nall, table=self.pressure_fix.table,
                                csq=fix.csq, out=csq_atom)
+        iface = fix.sph.interface_args(p)
+        pcorr = fp_store = None
+        if iface is not None:
+            pcorr = fix.sph.solid_pressure(sim)
+            fp_store = p.fp_store
+            fp_store[:p.nall] = 0.0
         keep = GhostRows(p, ("f", "drho"))
         pair_rheo(pairs=fix.sph.current_pairs(sim), x=p.x, v=p.v, rho=p.rho, mass=p.mass, type=p.type,
                   status=p.status, pressure=p.pressure, viscosity=p.viscosity, rho0=fix.rho0, csq=fix.csq,
                   gradv=p.gradv, gradr=p.gradr, nlocal=p.nlocal, dim=sim.box.dimension, f=p.f, drho=p.drho,
                   artificial_visc=self.artificial_visc,
                   rho_damp=self.rho_damp, harmonic_means=self.harmonic_means, conservative=self.conservative,
-                  csq_atom=csq_atom, virial=vir)
+                  csq_atom=csq_atom, virial=vir, interface=iface, pcorr=pcorr, fp_store=fp_store)
         keep.restore()
         if fix.thermal_fix is not None:
             fix.thermal_fix.conduction(sim, self.harmonic_means)

@@ -24,13 +24,15 @@ style, so a shell-only scene compiles and allocates none of it.
 import numpy as np
 
 from ..kernels.sph import density as kdens
+from ..kernels.sph import eos as keos
 from ..kernels.sph import gradients as kgrad
 from ..kernels.sph import integrate as kint
+from ..kernels.sph import interface as kiface
 from ..kernels.sph.pairs import PairTable
 from ..kernels.sph import rk as krk
 from ..kernels.sph import shift as kshift
 from ..kernels.sph import surface as ksph_surf
-from ..kernels.sph.smoothing import QUINTIC, RK0, RK1, RK2, WENDLAND_C4
+from ..kernels.sph.smoothing import QUINTIC, RK0, RK1, RK2, WENDLAND_C4, prefactors
 from ..state.status import OPTIONSMASK
 
 # the parts of the run's timing table (pshell.timing: inside "modify"), as the issue's breakdown asks
@@ -69,6 +71,13 @@ class RheoSPH:
             p.add_field("divr", np.float64)
             p.add_field("gradc", np.float64, (3,), migrate=False, restart=False)
             p.add_field("nsurface", np.float64, (3,))
+        self.iface = None
+        if fix.interface:
+            # fp_store lives from pair rheo to the next step's reconstruction: it migrates, is restarted
+            # and goes to new ghosts with their atoms; chi and the two weight sums are recomputed before use
+            p.add_field("fp_store", np.float64, (3,), border=True)
+            for name in ("chi", "iface_norm", "iface_normwf"):
+                p.add_field(name, np.float64, migrate=False, restart=False)
         self.pairs = PairTable(self.kernel_id, fix.h, dim,
                                need_w=fix.shift or fix.rho_sum or self.kernel_id in (RK0, RK1, RK2))
         self._shift_type = np.ones(sim.ntypes + 1, dtype=np.int32)
@@ -97,6 +106,58 @@ class RheoSPH:
         self.early_all_rows = any(getattr(c, "style", None) == "rheo/property/atom" and
                                   any(a.startswith("grad/v") for a in c.props) and
                                   sim.compute_is_read(c.id) for c in sim.computes.values())
+        if fix.interface:
+            self.pressure_fix = sim.fix_by_style("rheo/pressure")[0]
+            self.setforce_bits = 0
+            for f in sim.fix_by_style("setforce"):
+                self.setforce_bits |= f.groupbit
+            self.wall_max = np.sqrt(3.0) / 12.0 * fix.h
+            self.pre_w_quintic = prefactors(QUINTIC, fix.h, self.dim)[0]
+
+    def interface_args(self, p):
+        """The correction arguments of the pair passes with ``interface/reconstruct`` (status, type,
+        chi, rho0 per type, h, wall_max = sqrt(3)/12 h), or None without it
+        (:mod:`pshell.kernels.sph.interface`)."""
+        if not self.fix.interface:
+            return None
+        return (p.status, p.type, p.chi, self.fix.rho0, self.fix.h, self.wall_max)
+
+    def solid_pressure(self, sim):
+        """(nall,) the pressure of each row at the density a fluid neighbour sees, ``max(rho0, rho)``
+        (read for the solid rows only; pair rheo's p_j of a solid j with interface/reconstruct)."""
+        p = sim.particles
+        t = p.type[:p.nall]
+        r0 = self.fix.rho0[t]
+        rho = p.rho[:p.nall]
+        out = np.empty(p.nall)
+        self.pressure_fix.pressure_of(sim, np.where(r0 > rho, r0, rho), p.nall, out)
+        return out
+
+    def _store_forces(self, sim):
+        p = sim.particles
+        kiface.store_forces(f=p.f, fp_store=p.fp_store, mass=p.mass, mask=p.mask, setforce_bits=self.setforce_bits,
+                            nlocal=p.nlocal)
+        sim.exchange.forward("fp_store")
+
+    def _reconstruct(self, sim):
+        """chi of every row and the reconstructed density of the solid rows (RHEO_SPEC 3.11), to the
+        ghosts."""
+        p, fix = sim.particles, self.fix
+        table = self.pressure_fix.table
+        pnow = np.empty(p.nall)
+        self.pressure_fix.pressure_of(sim, p.rho, p.nall, pnow)
+        kiface.reconstruct(pairs=self.current_pairs(sim), x=p.x, status=p.status, rho=p.rho, pnow=pnow,
+                           fp_store=p.fp_store, nlocal=p.nlocal, pre_w=self.pre_w_quintic, chi=p.chi,
+                           norm=p.iface_norm, normwf=p.iface_normwf)
+
+        def density_of(pressure, rows, out):
+            esph = p.esph[rows] if p.has("esph") else pressure[:0]
+            keos.density(pressure=pressure, esph=esph, mass=p.mass[rows], atype=p.type[rows], n=rows.size,
+                         table=table, rho0=fix.rho0, csq=fix.csq, out=out)
+
+        kiface.finish(rho=p.rho, normwf=p.iface_normwf, status=p.status, atype=p.type, nlocal=p.nlocal,
+                      rho0=fix.rho0, density_of=density_of)
+        sim.exchange.forward(("chi", "rho"))
 
     # ---- helpers ---------------------------------------------------------------------------------------
     def corrections(self, p):
@@ -129,7 +190,7 @@ class RheoSPH:
     def _gradients(self, sim, need=None):
         p = sim.particles
         kgrad.gradients(pairs=self.current_pairs(sim), x=p.x, v=p.v, rho=p.rho, mass=p.mass, nlocal=p.nlocal,
-                        dim=self.dim, gradv=p.gradv, gradr=p.gradr, need=need)
+                        dim=self.dim, gradv=p.gradv, gradr=p.gradr, need=need, interface=self.interface_args(p))
 
     def _early_rows(self, sim):
         """The rows the early gradients must complete: all, if a gradient is read in mid-step (a
@@ -151,10 +212,16 @@ class RheoSPH:
         t.start(INTEGRATE)
         kint.half_kick(v=p.v, f=p.f, mass=p.mass, status=p.status, mask=p.mask, groupbit=g, nlocal=n, dtf=dtf)
         t.stop(INTEGRATE)
-        if self.early_gradients:
+        if self.early_gradients or fix.interface:
             t.start(COMM)
             sim.exchange.forward(self.early_fields)
             t.stop(COMM)
+        if fix.interface:
+            t.start(KERNEL)
+            self._store_forces(sim)
+            self._reconstruct(sim)
+            t.stop(KERNEL)
+        if self.early_gradients:
             t.start(GRADIENTS)
             self._gradients(sim, self._early_rows(sim))
             if self.energy_gradient is not None:
@@ -199,6 +266,8 @@ class RheoSPH:
             t.stop(COMM)
             t.start(KERNEL)
             self.pairs.correct(x=p.x, corrections=self.corrections(p))
+        if fix.interface:
+            self._reconstruct(sim)
         t.stop(KERNEL)
         t.start(GRADIENTS)
         self._gradients(sim)
@@ -210,7 +279,7 @@ class RheoSPH:
             t.start(SHIFT)
             kshift.vshift(pairs=self.pairs, x=p.x, v=p.v, rho=p.rho, mass=p.mass, atype=p.type, status=p.status,
                           mask=p.mask, groupbit=fix.groupbit, nlocal=n, dim=dim, shift_type=self._shift_type,
-                          vshift=p.vshift)
+                          vshift=p.vshift, rho0=fix.rho0 if fix.interface else None)
             if fix.cross_type is not None:
                 scale, cmin, wmin = fix.cross_type
                 kshift.cross_type(pairs=self.pairs, x=p.x, rho=p.rho, mass=p.mass, atype=p.type, nlocal=n, dim=dim,
@@ -230,7 +299,8 @@ class RheoSPH:
         if not self.want_normals:
             fix.classify_surface(sim)
             return
-        ksph_surf.divergence(pairs=self.pairs, x=p.x, rho=p.rho, mass=p.mass, nlocal=n, divr=p.divr, gradc=p.gradc)
+        ksph_surf.divergence(pairs=self.pairs, x=p.x, rho=p.rho, mass=p.mass, nlocal=n, divr=p.divr, gradc=p.gradc,
+                             interface=self.interface_args(p))
         fix.classify_surface(sim, divr=p.divr)
         # -gradC/|gradC| on the SURFACE atoms of the new labels, zero elsewhere (RHEO_SPEC 3.9 steps 4, 7)
         ksph_surf.normals(gradc=p.gradc, status=p.status, mask=p.mask, groupbit=fix.groupbit, nlocal=n,
