@@ -101,7 +101,7 @@ def _pair_rheo_body(kernel_id, dim, interface, flags, x, v, rho, mass, type_, st
                 csq_ave = cs_ave * cs_ave
                 fmag = 0.0
                 solid = j if fluid_i else i
-                if chi[solid] > 0.9 and r < h * 0.5:
+                if fluid_i != fluid_j and chi[solid] > 0.9 and r < h * 0.5:
                     fmag = (chi[solid] - 0.9) * (h * 0.5 - r) * rho0[type_[solid]] * csq_ave * h * rinv
                 fs0 = fmag * d0
                 fs1 = fmag * d1
