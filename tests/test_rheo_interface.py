@@ -190,7 +190,7 @@ def test_two_ranks_agree_with_one_rank(rundir):
     for name in FIELDS[:-1]:
         scale = np.max(np.abs(b[name]))
         assert np.max(np.abs(a[name] - b[name])) <= 1e-10 * scale, name
-    assert np.max(np.abs(chi_a[:, 1] - chi_b)) <= 1e-10
+    assert np.max(np.abs(chi_a - chi_b)) <= 1e-10
     assert np.array_equal(a["status"], b["status"])
 
 

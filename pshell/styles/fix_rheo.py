@@ -183,6 +183,7 @@ class FixRheo(VerletFix):
             visc = sim.fix_by_style("rheo/viscosity")[0].table
             eta = float(np.max(visc.eta[1:] + visc.K[1:]))
             self.sph.check_timestep(sim, float(np.max(self.csq[1:])), eta)
+            self.sph.setup(sim)
 
     def neighbor_cutoff(self):
         return self.h if (self.detect or self.sph is not None) else 0.0

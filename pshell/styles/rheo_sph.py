@@ -205,6 +205,17 @@ class RheoSPH:
         return self._early_need
 
     # ---- passes ----------------------------------------------------------------------------------------
+    def setup(self, sim):
+        """LAMMPS's FixRHEO::setup sums rho once more after the set-up forces (RHEO_SPEC 2.2); at the
+        same positions that repeats the pre_force sum, except for the solids, whose reconstructed
+        density of interface/reconstruct it replaces until the next reconstruction: step-0 output
+        shows the sums, as LAMMPS's does.  Without interface/reconstruct nothing is run."""
+        fix, p = self.fix, sim.particles
+        if fix.interface and fix.rho_sum:
+            kdens.rho_sum(pairs=self.current_pairs(sim), mass=p.mass, nlocal=p.nlocal, nall=p.nall,
+                          self_mass=fix.self_mass, rho=p.rho)
+            sim.exchange.forward("rho")
+
     def initial_integrate(self, sim):
         fix, p, t = self.fix, sim.particles, sim.timers
         n, g = p.nlocal, fix.groupbit
