@@ -31,11 +31,13 @@ def channel(run=None, dump=None, deck="channel"):
     lines = []
     with open(os.path.join(HERE, f"in.interface_{deck}")) as fh:
         for line in fh.read().splitlines():
+            if line.startswith("dump "):
+                columns = line.split()[6:]        # LAMMPS's reference columns
             if line.startswith(("variable           ref_next", "dump", "run")):
                 continue
             lines.append(line)
     if dump:
-        lines.append(f"dump ours all custom 1 {dump} id x y vx vy fx fy c_prop[1] c_prop[2] c_prop[3]")
+        lines.append(f"dump ours all custom 1 {dump} {' '.join(columns)}")
         lines.append("dump_modify ours format float %.17g sort id")
     if run is not None:
         lines.append(f"run {run}")
@@ -131,11 +133,12 @@ def _run_with_dump(name, deck):
     return {s: (c, r) for s, c, r in read_dump(name)} if COMM.rank == 0 else None
 
 
-@pytest.mark.parametrize("deck", ["channel", "dam"])
+@pytest.mark.parametrize("deck", ["channel", "dam", "thermal"])
 def test_deck_matches_lammps_after_1_10_100_steps(rundir, deck):
-    """x, v, f, rho and chi against LAMMPS's dump (tests/data/interface_lammps/interface_DECK.lammps.dump)
-    to 1e-12 of each field's largest magnitude: pshell sums the pairs in its own order (decision P13),
-    round-off of ~1e-16 per sum that the flow amplifies slowly over 100 steps; a per-element relative
+    """x, v, f, rho, chi (and energy, temperature) against LAMMPS's dump
+    (tests/data/interface_lammps/interface_DECK.lammps.dump) to 1e-12 of each field's largest
+    magnitude: pshell sums the pairs in its own order (decision P13), round-off of ~1e-16 per sum
+    that the flow amplifies slowly over 100 steps (measured at most 8e-14); a per-element relative
     tolerance would be meaningless for the components that are zero to round-off (walls at rest).
     The status words are identical."""
     ours = _run_with_dump("ours.dump", deck)
@@ -146,13 +149,14 @@ def test_deck_matches_lammps_after_1_10_100_steps(rundir, deck):
         cols, a = ours[step]
         rcols, b = ref[step]
         assert np.array_equal(a[:, cols.index("id")], b[:, rcols.index("id")])
-        for name in ("x", "y", "vx", "vy", "fx", "fy", "c_prop[1]", "c_prop[2]"):
-            ka, kb = cols.index(name), rcols.index({"c_prop[1]": "rho", "c_prop[2]": "chi"}.get(name, name))
-            scale = np.max(np.abs(b[:, kb]))
-            err = np.max(np.abs(a[:, ka] - b[:, kb])) / scale
+        assert len(cols) == len(rcols) and cols[:8] == rcols[:8]
+        for k, name in enumerate(rcols):          # LAMMPS's colname: rho, chi, status, energy, ...
+            if name in ("id", "type", "status"):
+                assert np.array_equal(a[:, k], b[:, k]), f"step {step}: {name} differs"
+                continue
+            scale = np.max(np.abs(b[:, k]))
+            err = np.max(np.abs(a[:, k] - b[:, k])) / scale
             assert err < 1e-12, f"step {step}: {name} differs from LAMMPS by {err:.2e} of its largest value"
-        sa, sb = a[:, cols.index("c_prop[3]")], b[:, rcols.index("status")]
-        assert np.array_equal(sa, sb), f"step {step}: status differs"
 
 
 # ---- rank counts and restarts ------------------------------------------------------------------------------
