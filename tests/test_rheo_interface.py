@@ -11,7 +11,6 @@
 """
 
 import os
-import shutil
 
 import numpy as np
 import pytest

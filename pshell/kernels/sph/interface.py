@@ -27,11 +27,11 @@ density by ``max(rho0_j, rho_j)`` (``correct_rho``); for two solids both densiti
 import numba
 import numpy as np
 
+from ...state.status import PHASECHECK
 from ..jit import kernel, lazy_kernel
 from .binder import by_name
 from .smoothing import w_quintic
 
-PHASECHECK = 3
 RHO_FLOOR = 0.1        # LAMMPS's EPSILON of compute_rheo_interface.cpp: the smallest reconstructed rho
 
 # the correction arguments of a pass without interface/reconstruct (status, type, chi, rho0, h, wall_max):
@@ -159,14 +159,14 @@ def reconstruct(*, pairs, x, status, rho, pnow, fp_store, nlocal, pre_w, chi, no
     ``pre_w`` the quintic's W prefactor for the table's h and dimension.  On return a solid owned
     row holds ``sum_f W (p_f - ...)`` in ``rho`` and ``sum_f W`` in ``normwf``; the caller turns them
     into densities (:func:`finish`).  ``norm``, ``normwf`` (nall,) are work arrays."""
-    _reconstruct(x, status, rho, pnow, fp_store, nlocal, x.shape[0], pairs.arrays(), pairs.h, pre_w, chi,
-                       norm, normwf)
+    _reconstruct(x, status, rho, pnow, fp_store, nlocal, x.shape[0], pairs.arrays(), pairs.h, pre_w, chi, norm,
+                 normwf)
 
 
 def finish(*, rho, normwf, status, atype, nlocal, rho0, density_of):
-    """Solid owned rows: ``rho = max(0.1, rho(rho/normwf))`` where normwf > 0, else ``rho0`` of the
-    type.  ``density_of(pressure, rows, out)`` evaluates the inverse equation of state of the given
-    rows (fix rheo/pressure's law)."""
+    """Solid owned rows: ``rho = max(0.1, rho(rho/normwf))`` where normwf != 0, else ``rho0`` of the
+    type (rho0 per type, atype int32 per row).  ``density_of(pressure, rows, out)`` evaluates the
+    inverse equation of state of the given rows (fix rheo/pressure's law)."""
     solid = np.flatnonzero((status[:nlocal] & PHASECHECK) != 0)
     if solid.size == 0:
         return
