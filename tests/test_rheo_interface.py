@@ -222,6 +222,8 @@ def test_restart_in_the_middle_continues_bitwise(rundir):
     (("fix                3 all rheo/pressure * linear", "fix 3 all rheo/pressure * cubic 1.0"), DeckError,
      r"fix 1 rheo interface/reconstruct needs an invertible equation of state: fix 3 rheo/pressure uses cubic"),
     (("quintic 0 shift", "RK1 0 shift"), NotImplementedInPshell, r"interface/reconstruct with kernel RK1"),
+    (("quintic 0 shift", "quintic 0 shift scale/cross/type 0.5 0.1 0.0"), NotImplementedInPshell,
+     r"interface/reconstruct with shift scale/cross/type"),
     (("rho/damp ${Dr}", "rho/damp ${Dr} conservative yes"), DeckError,
      r"pair rheo conservative yes cannot be combined with fix 1 rheo interface/reconstruct"),
 ])

@@ -8,7 +8,7 @@ coordination below which an atom gets no RK corrections.  Keywords: ``shift [exc
 rheo/thermal``, :mod:`pshell.styles.fix_rheo_thermal`), ``surface/detection coordination Zsurf
 Zsplash`` or ``surface/detection divergence divR Zsplash``, ``interface/reconstruct`` (the
 fluid-solid interface of RHEO_SPEC 3.11, :mod:`pshell.kernels.sph.interface`; quintic and
-wendland/c4 kernels, an invertible equation of state).
+wendland/c4 kernels, not with ``shift scale/cross/type``, an invertible equation of state).
 
 With ``pair_style rheo`` in the scene the fix runs the SPH solver (:mod:`pshell.styles.rheo_sph`).
 Without it (a scene of shell bonds on particles that feel no fluid forces) the fix integrates its
@@ -151,6 +151,8 @@ class FixRheo(VerletFix):
         if self.interface:
             if self.kernel_id not in (KERNEL_IDS["quintic"], KERNEL_IDS["wendland/c4"]):
                 raise NotImplementedInPshell(f"fix rheo interface/reconstruct with kernel {self.kernel}")
+            if self.cross_type is not None:
+                raise NotImplementedInPshell("fix rheo interface/reconstruct with shift scale/cross/type")
         for field in RHEO_SURFACE:
             sim.particles.add_field(field)
         self.sph = None
