@@ -7,7 +7,8 @@ Each check is collective and raises :class:`~pshell.errors.RunError` naming what
   no two live bonds of one type join the same pair;
 * live bonds = live bonds at the start of the run + created - broken - deleted, counted globally;
 * the pair and bond forces sum to zero (Newton's third law; tolerance 1e-10 of the summed force
-  magnitudes plus 1e-300), so the total momentum changes only through forces set by fixes.
+  magnitudes plus 1e-300), so the total momentum changes only through forces set by fixes; skipped
+  (with one warning) when the pair style's law is not momentum-conserving (pair rheo's default).
 
 They cost an all-to-all of tags and several reductions per step: use them in tests and debugging.
 """
@@ -47,7 +48,13 @@ class InvariantChecker:
         return int(sim.par.sum(int(np.count_nonzero(b.btype[:b.n] > 0))))
 
     def after_forces(self, sim):
-        """Newton's third law of the pair + bond forces (before fixes edit them)."""
+        """Newton's third law of the pair + bond forces (before fixes edit them), unless the pair
+        style's law does not conserve momentum (pair rheo's default form: equal and opposite forces
+        only with ``conservative yes``)."""
+        if sim.pair is not None and not sim.pair.conserves_momentum():
+            sim.warn_once("check momentum", "--check: the pair style's forces are not equal and opposite "
+                          "(pair rheo without conservative yes, as LAMMPS's), so the momentum check is skipped")
+            return
         p = sim.particles
         f = p.f[:p.nlocal]
         tot = sim.par.sum(np.concatenate([f.sum(axis=0), [np.abs(f).sum()]]))

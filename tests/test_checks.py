@@ -71,3 +71,32 @@ def test_bond_balance_is_caught(rundir):
     checker.bonds_broken(1 if sim.par.rank == 0 else 0)
     with pytest.raises(RunError, match="live bonds"):
         checker.check(sim)
+
+
+POISEUILLE = os.path.join(os.path.dirname(__file__), "data", "lammps_shared", "rheo", "poiseuille",
+                          "in.rheo.poiseuille.short")
+
+
+@pytest.mark.parametrize("conservative", [False, True])
+def test_momentum_check_only_where_the_pair_law_conserves_momentum(rundir, conservative):
+    """LAMMPS's pair rheo (V_j on i, V_i on j) is not antisymmetric, so its forces do not sum to zero
+    and --check must not stop the official Poiseuille deck for it; with ``conservative yes`` the check
+    applies, and runs clean because that form is antisymmetric."""
+    with open(POISEUILLE) as fh:
+        lines = [ln for ln in fh.read().splitlines() if not ln.strip().startswith("run")]
+    if conservative:
+        lines = [ln + " conservative yes" if ln.startswith("pair_style") else ln for ln in lines]
+    s = Session(Parallel(MPI.COMM_WORLD), logfile="none", echo="none", screen=False, check=True)
+    try:
+        s.run_text("\n".join(lines + ["run 20"]), "in.pois")
+        sim = s.sim
+        assert sim.pair.conserves_momentum() is conservative
+        assert sim.checks.steps_checked == 20
+        assert ("check momentum" in sim.warned) is (not conservative)
+        if conservative and sim.par.rank == 0 and sim.particles.nlocal:
+            sim.particles.f[0, 0] += 1.0          # and it is really checked
+        if conservative:
+            with pytest.raises(RunError, match="momentum is not conserved"):
+                sim.checks.after_forces(sim)
+    finally:
+        s.close()

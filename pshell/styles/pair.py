@@ -25,6 +25,11 @@ class Pair:
     def compute(self, sim):
         pass
 
+    def conserves_momentum(self):
+        """Whether the style's forces on the two atoms of every pair are equal and opposite (``--check``
+        tests Newton's third law only for such styles)."""
+        return True
+
     def same_settings(self, other):
         return type(self) is type(other) and self.args == other.args
 

@@ -48,6 +48,9 @@ class PairHybridOverlay(Pair):
     def cutoff(self):
         return max(s.cutoff() for s in self.styles)
 
+    def conserves_momentum(self):
+        return all(s.conserves_momentum() for s in self.styles)
+
     def init(self, sim):
         for s in self.styles:
             s.init(sim)

@@ -72,6 +72,10 @@ class PairRheo(Pair):
             for j in range(i, sim.ntypes + 1):
                 self.coeffs[(i, j)] = []
 
+    def conserves_momentum(self):
+        """LAMMPS's form (V_j on i's force, V_i on j's) is not antisymmetric; ``conservative yes`` is."""
+        return self.conservative
+
     def cutoff(self):
         return self.cut
 
