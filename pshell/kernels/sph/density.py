@@ -13,11 +13,9 @@ Rank-local arrays (package conventions).  Densities are mass/length^dim, ``drho`
 
 import numba
 
+from ...state.status import NO_INTEGRATION, PHASECHECK
 from ..jit import kernel, lazy_kernel, variants
 from .smoothing import w_of
-
-PHASECHECK = 0x3
-NO_INTEGRATION = 128
 
 
 @numba.njit(inline="always", fastmath=False)

@@ -14,12 +14,9 @@ RHEO_SPEC 3.1: PHASECHECK 3 (solid phase), NO_SHIFT 64, NO_INTEGRATION 128.
   at ``[i, a*dim + b]`` (1/time); gradr (rows, dim), density/length.
 """
 
+from ...state.status import NO_INTEGRATION, NO_SHIFT, PHASECHECK
 from ..jit import kernel
 from .binder import by_name
-
-PHASECHECK = 3
-NO_SHIFT = 64
-NO_INTEGRATION = 128
 
 
 @kernel("void(float64[:, ::1], float64[:, ::1], float64[::1], int32[::1], int64[::1], int64, int64, float64)")

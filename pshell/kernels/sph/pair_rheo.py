@@ -50,12 +50,12 @@ import math
 import numba
 import numpy as np
 
+from ...state.status import PHASECHECK
 from ..jit import lazy_kernel, variants
 from .interface import NO_INTERFACE, pair_rho, pair_v
 from .pairs import pair_gradient
 from .smoothing import RK1, RK2
 
-PHASECHECK = 0x3
 EPSILON = 1e-2
 
 

@@ -17,10 +17,9 @@ import math
 import numba
 import numpy as np
 
+from ...state.status import SOLID
 from ..jit import kernel
 from .binder import by_name
-
-SOLID = 1
 
 
 def mix(k_i, sigma_i, gamma_i, k_j, sigma_j, gamma_j):

@@ -34,17 +34,12 @@ import math
 import numba
 import numpy as np
 
+from ...state.status import NO_SHIFT, PHASECHECK, SPLASH, SURFACE
 from ..jit import kernel, lazy_kernel, variants
 from .binder import by_name
 from .interface import pair_rho
 from .pairs import pair_gradient
 from .smoothing import w_of
-
-SOLID = 1
-PHASECHECK = 3
-SURFACE = 16
-SPLASH = 32
-NO_SHIFT = 64
 
 
 @numba.njit(inline="always", fastmath=False)

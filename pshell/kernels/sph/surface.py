@@ -28,16 +28,12 @@ import math
 
 import numba
 
+from ...state.status import BULK, PHASECHECK, SPLASH, SURFACE, SURFACEMASK
 from ..jit import kernel, lazy_kernel, variants
 from .binder import by_name
 from .interface import NO_INTERFACE, pair_rho
 from .smoothing import QUINTIC, WENDLAND_C4, prefactors, wp_quintic
 
-PHASECHECK = 3
-BULK = 4
-SURFACE = 16
-SPLASH = 32
-SURFACEMASK = ~0x3C
 
 _PAIRS = "int64[::1], int32[::1], int64[::1], int32[::1]"
 

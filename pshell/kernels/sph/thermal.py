@@ -31,18 +31,12 @@ complete without reverse communication.
 import numba
 import numpy as np
 
+from ...state.status import FREEZING, MELTING, NO_INTEGRATION, NO_SHIFT, PHASECHECK, PHASEMASK, SOLID
 from ..jit import kernel, lazy_kernel, variants
 from .binder import by_name
 from .interface import NO_INTERFACE, pair_rho
 from .pairs import pair_gradient
 
-SOLID = 1
-PHASECHECK = 3
-PHASEMASK = -4            # 0xFFFFFFFC as int32
-NO_SHIFT = 64
-NO_INTEGRATION = 128
-FREEZING = 256
-MELTING = 512
 
 _TABLES = "float64[::1], float64[::1], float64[::1], int32[::1], int32[::1]"
 
