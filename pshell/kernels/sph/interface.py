@@ -57,6 +57,17 @@ def pair_rho(i, j, fluid_i, fluid_j, rho, type_, rho0):
 
 
 @numba.njit(inline="always", fastmath=False)
+def pair_volumes(interface, i, j, fluid_i, fluid_j, voli, rho, mass, type_, rho0):
+    """(V_i, V_j) = m / rho of one pair's ends (length^dim): ``voli`` (the row's own, computed once
+    per row) and m_j / rho_j, or with interface/reconstruct (``interface``, a compile-time switch of
+    the calling kernel) both from :func:`pair_rho`'s corrected densities."""
+    if interface:
+        rhoi, rhoj = pair_rho(i, j, fluid_i, fluid_j, rho, type_, rho0)
+        return mass[i] / rhoi, mass[j] / rhoj
+    return voli, mass[j] / rho[j]
+
+
+@numba.njit(inline="always", fastmath=False)
 def correct_v(vs0, vs1, vs2, vf0, vf1, vf2, chi_s, chi_f, h, wall_max):
     """The velocity a fluid atom sees for a solid neighbour (length/time): the solid's velocity
     relative to the fluid's, scaled by the ratio of their distances from the interface,

@@ -37,7 +37,7 @@ import numpy as np
 from ...state.status import NO_SHIFT, PHASECHECK, SPLASH, SURFACE
 from ..jit import kernel, lazy_kernel, variants
 from .binder import by_name
-from .interface import pair_rho
+from .interface import pair_volumes
 from .pairs import pair_gradient
 from .smoothing import w_of
 
@@ -78,13 +78,9 @@ def _vshift_body(kernel_id, dim, interface, x, v, rho, mass, atype, status, mask
             w = tw[kk]
             w4 = w * w * w * w / w0_4
             dr = -2 * cutthird * (1 + 0.2 * w4) * twp[kk] * rinv
-            if interface:       # the volumes with the densities of interface/reconstruct
-                rhoi, rhoj = pair_rho(i, j, fluidi, fluidj, rho, atype, rho0)
-                voli = mass[i] / rhoi
-            else:
-                rhoj = rho[j]
+            voli, volj = pair_volumes(interface, i, j, fluidi, fluidj, voli, rho, mass, atype, rho0)
             if ini:
-                pre = vmi * (mass[j] / rhoj) * dr
+                pre = vmi * volj * dr
                 vshift[i, 0] += pre * d0
                 vshift[i, 1] += pre * d1
                 vshift[i, 2] += pre * d2

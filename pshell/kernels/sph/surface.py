@@ -31,7 +31,7 @@ import numba
 from ...state.status import BULK, PHASECHECK, SPLASH, SURFACE, SURFACEMASK
 from ..jit import kernel, lazy_kernel, variants
 from .binder import by_name
-from .interface import NO_INTERFACE, pair_rho
+from .interface import NO_INTERFACE, pair_volumes
 from .smoothing import QUINTIC, WENDLAND_C4, prefactors, wp_quintic
 
 
@@ -61,13 +61,8 @@ def _divergence_body(kernel_id, interface, x, rho, mass, nlocal, nall, pairs, h,
             w1 = d1 * g
             w2 = d2 * g
             dwdx = w0 * d0 + w1 * d1 + w2 * d2
-            if interface:       # the volumes with the densities of interface/reconstruct
-                rhoi, rhoj = pair_rho(i, j, (status[i] & PHASECHECK) == 0, (status[j] & PHASECHECK) == 0, rho, atype,
-                                      rho0)
-                voli = mass[i] / rhoi
-            else:
-                rhoj = rho[j]
-            volj = mass[j] / rhoj
+            voli, volj = pair_volumes(interface, i, j, (status[i] & PHASECHECK) == 0, (status[j] & PHASECHECK) == 0,
+                                      voli, rho, mass, atype, rho0)
             divr[i] -= dwdx * volj
             gradc[i, 0] += w0 * volj
             gradc[i, 1] += w1 * volj

@@ -34,7 +34,7 @@ import numpy as np
 from ...state.status import FREEZING, MELTING, NO_INTEGRATION, NO_SHIFT, PHASECHECK, PHASEMASK, SOLID
 from ..jit import kernel, lazy_kernel, variants
 from .binder import by_name
-from .interface import NO_INTERFACE, pair_rho
+from .interface import NO_INTERFACE, pair_volumes
 from .pairs import pair_gradient
 
 
@@ -116,13 +116,8 @@ def _energy_gradient_body(kernel_id, dim, interface, x, esph, rho, mass, nlocal,
             if not (need[i] or (both and need[j])) or esph[i] == esph[j]:
                 continue
             d0, d1, d2, wi0, wi1, wi2, wj0, wj1, wj2 = pair_gradient(kernel_id, x, i, j, kk, twpr, dwi, dwj)
-            if interface:       # the volumes with the densities of interface/reconstruct
-                rhoi, rhoj = pair_rho(i, j, (status[i] & PHASECHECK) == 0, (status[j] & PHASECHECK) == 0, rho, atype,
-                                      rho0)
-                voli = mass[i] / rhoi
-            else:
-                rhoj = rho[j]
-            volj = mass[j] / rhoj
+            voli, volj = pair_volumes(interface, i, j, (status[i] & PHASECHECK) == 0, (status[j] & PHASECHECK) == 0,
+                                      voli, rho, mass, atype, rho0)
             de = esph[i] - esph[j]
             se = de * volj
             grade[i, 0] -= se * wi0
@@ -155,13 +150,8 @@ def _conduction_body(kernel_id, dim, harmonic, interface, x, rho, mass, temperat
             d0, d1, d2, wi0, wi1, wi2, wj0, wj1, wj2 = pair_gradient(kernel_id, x, i, j, kk, twpr, dwi, dwj)
             rinv = 1.0 / tr[kk]
             tj = atype[j]
-            if interface:       # the volumes with the densities of interface/reconstruct
-                rhoi, rhoj = pair_rho(i, j, (status[i] & PHASECHECK) == 0, (status[j] & PHASECHECK) == 0, rho, atype,
-                                      rho0)
-                voli = mass[i] / rhoi
-            else:
-                rhoj = rho[j]
-            volj = mass[j] / rhoj
+            voli, volj = pair_volumes(interface, i, j, (status[i] & PHASECHECK) == 0, (status[j] & PHASECHECK) == 0,
+                                      voli, rho, mass, atype, rho0)
             dotij = d0 * wi0 + d1 * wi1 + d2 * wi2
             aj = alpha[j]
             if harmonic:
