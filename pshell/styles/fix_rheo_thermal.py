@@ -103,7 +103,6 @@ class FixRheoThermal(Fix):
         self._b = np.zeros(64, dtype=np.int64)
         self.rheo = None
         self.kt = None
-        self._forward_esph = True     # set by init
         self.melted = 0          # atoms melted / frozen since the fix was defined (global)
         self.frozen = 0
 
@@ -144,7 +143,6 @@ class FixRheoThermal(Fix):
         self.rheo = rheo
         rheo.thermal_fix = self
         # fix rheo (before this fix, checked above) sends the ghosts' esph with its gradients
-        self._forward_esph = rheo.sph is None
         if rheo.sph is not None and "esph" not in rheo.sph.gradient_fields:
             rheo.sph.gradient_fields += ("esph",)
         if rheo.shift:
@@ -249,7 +247,7 @@ class FixRheoThermal(Fix):
         type.  The ghosts' esph changed at post_integrate, after the positions' forward: it travels
         with fix rheo's gradients in its pre_force, which runs first (:meth:`init`), else here."""
         p = sim.particles
-        if self._forward_esph:
+        if self.rheo.sph is None:
             sim.exchange.forward("esph")
         self.kt.temperature(esph=p.esph, mass=p.mass, atype=p.type, n=p.nall, temperature=p.temperature,
                             **self._table_args())

@@ -99,13 +99,15 @@ class RheoSPH:
         only a compute that something reads counts (the official dam-break deck defines one and
         never reads it)."""
         fix = self.fix
-        asked = any(getattr(c, "style", None) == "rheo/property/atom" and
-                    any(a == "surface/divr" or a.startswith("surface/n/") for a in c.props) and
-                    sim.compute_is_read(c.id) for c in sim.computes.values())
+
+        def read_property(wanted):
+            """Whether a compute rheo/property/atom that something reads has a property ``wanted`` accepts."""
+            return any(getattr(c, "style", None) == "rheo/property/atom" and any(wanted(a) for a in c.props) and
+                       sim.compute_is_read(c.id) for c in sim.computes.values())
+
+        asked = read_property(lambda a: a == "surface/divr" or a.startswith("surface/n/"))
         self.want_normals = fix.shift or asked or fix.detect == "divergence"
-        self.early_all_rows = any(getattr(c, "style", None) == "rheo/property/atom" and
-                                  any(a.startswith("grad/v") for a in c.props) and
-                                  sim.compute_is_read(c.id) for c in sim.computes.values())
+        self.early_all_rows = read_property(lambda a: a.startswith("grad/v"))
         if fix.interface:
             self.pressure_fix = sim.fix_by_style("rheo/pressure")[0]
             self.setforce_bits = 0
