@@ -234,6 +234,47 @@ def test_wp_against_finite_differences(dim, kid):
         assert abs(fd - wp) <= 1e-8 * max(abs(wp), pre_wp)
 
 
+def _quintic_branched(r, h, pre_w, pre_wp):
+    """LAMMPS's calc_w_quintic / calc_dw_quintic as written there: terms 3, 2, 1 added under
+    branches, then scaled (plain Python floats are IEEE doubles: the same roundings)."""
+    s = r * 3.0 * (1.0 / h)
+    w = wp = 0.0
+    if s <= 3.0:
+        t = 3.0 - s
+        t2 = t * t
+        w = t2 * t2 * t
+        wp = -5.0 * t2 * t2
+    if s <= 2.0:
+        t = 2.0 - s
+        t2 = t * t
+        w -= 6.0 * t2 * t2 * t
+        wp += 30.0 * t2 * t2
+    if s <= 1.0:
+        t = 1.0 - s
+        t2 = t * t
+        w += 15.0 * t2 * t2 * t
+        wp -= 75.0 * t2 * t2
+    return w * pre_w, wp * pre_wp
+
+
+@pytest.mark.parametrize("h", [3.0, 2.2, 1.0 / 3.0])
+def test_quintic_selects_give_lammps_branches_bit_for_bit(h):
+    """The selected (branch-free) quintic terms of pshell give the branched values to the last bit,
+    the sign of zero included: at and next to the term edges s = 1, 2, 3, beyond h, at 0 and NaN."""
+    pre_w, pre_wp = S.prefactors(S.QUINTIC, h, 3)
+    rs = list(np.linspace(0.0, 1.1 * h, 2001))
+    for edge in (1.0, 2.0, 3.0):
+        r = edge * h / 3.0
+        rs += [r, np.nextafter(r, 0.0), np.nextafter(r, 2 * h), np.nextafter(np.nextafter(r, 2 * h), 2 * h)]
+    rs += [float("nan"), 5e-324]
+    for r in rs:
+        w, wp = S.w_quintic(float(r), h, pre_w), S.wp_quintic(float(r), h, pre_wp)
+        rw, rwp = _quintic_branched(float(r), h, pre_w, pre_wp)
+        for got, want in ((w, rw), (wp, rwp)):
+            assert (got == want and math.copysign(1.0, got) == math.copysign(1.0, want)) or \
+                (math.isnan(got) and math.isnan(want)), (r, got, want)
+
+
 # ---------------------------------------------------------------- gradients and density
 
 @pytest.mark.parametrize("dim", [2, 3])

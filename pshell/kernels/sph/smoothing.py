@@ -37,41 +37,44 @@ def prefactors(kernel_id, h, dim):
 
 @numba.njit(inline="always", fastmath=False)
 def w_quintic(r, h, pre_w):
-    """Quintic W(r) for cutoff h; ``pre_w`` from :func:`prefactors`."""
+    """Quintic W(r) for cutoff h; ``pre_w`` from :func:`prefactors`.
+
+    Each of LAMMPS's three terms is selected (``term if s <= edge else 0``) instead of branched on:
+    the compiled loop then has no branch that depends on r, which in a disordered fluid the CPU
+    mispredicts often (the pair-table fill of the ice-cube state: 0.87 -> 0.61 ms).  Every term is
+    subtracted, LAMMPS's additions as subtractions of the negated term, so an unselected term
+    (``w - 0.0``) leaves w, signed zeros included, exactly as the branch did: bitwise LAMMPS."""
     s = r * 3.0 * (1.0 / h)
-    w = 0.0
-    if s <= 3.0:
-        t = 3.0 - s
-        t2 = t * t
-        w = t2 * t2 * t
-    if s <= 2.0:
-        t = 2.0 - s
-        t2 = t * t
-        w -= 6.0 * t2 * t2 * t
-    if s <= 1.0:
-        t = 1.0 - s
-        t2 = t * t
-        w += 15.0 * t2 * t2 * t
+    t = 3.0 - s
+    t2 = t * t
+    w = t2 * t2 * t if s <= 3.0 else 0.0
+    t = 2.0 - s
+    t2 = t * t
+    a = 6.0 * t2 * t2 * t
+    w -= a if s <= 2.0 else 0.0
+    t = 1.0 - s
+    t2 = t * t
+    b = -15.0 * t2 * t2 * t
+    w -= b if s <= 1.0 else 0.0
     return w * pre_w
 
 
 @numba.njit(inline="always", fastmath=False)
 def wp_quintic(r, h, pre_wp):
-    """Quintic W'(r) = dW/dr for cutoff h; ``pre_wp`` from :func:`prefactors`."""
+    """Quintic W'(r) = dW/dr for cutoff h; ``pre_wp`` from :func:`prefactors` (selected terms, as
+    :func:`w_quintic`)."""
     s = r * 3.0 * (1.0 / h)
-    wp = 0.0
-    if s <= 3.0:
-        t = 3.0 - s
-        t2 = t * t
-        wp = -5.0 * t2 * t2
-    if s <= 2.0:
-        t = 2.0 - s
-        t2 = t * t
-        wp += 30.0 * t2 * t2
-    if s <= 1.0:
-        t = 1.0 - s
-        t2 = t * t
-        wp -= 75.0 * t2 * t2
+    t = 3.0 - s
+    t2 = t * t
+    wp = -5.0 * t2 * t2 if s <= 3.0 else 0.0
+    t = 2.0 - s
+    t2 = t * t
+    a = -30.0 * t2 * t2
+    wp -= a if s <= 2.0 else 0.0
+    t = 1.0 - s
+    t2 = t * t
+    b = 75.0 * t2 * t2
+    wp -= b if s <= 1.0 else 0.0
     return wp * pre_wp
 
 
