@@ -51,6 +51,27 @@ def test_every_law_against_lammps_and_formula():
     assert not table.invertible and table.variable_csq and table.background == 1
 
 
+@pytest.mark.parametrize("law", ["linear", "tait/water", "tait/general 3.5", "cubic 2.0", "ideal/gas 1.4",
+                                 "linear * background 0.3"])
+def test_one_law_variant_equals_the_per_type_law(law):
+    """A table whose types share one law runs a kernel compiled for that law alone (table.law); it
+    gives bit for bit what the kernel that reads each atom's law (law -1) gives."""
+    table = eos.parse_pressure(("* " + law).split(), 6, has_esph=True)
+    assert table.law == eos.STYLES[law.split()[0]]
+    names = ("style", "c_cubic", "tpower", "gamma", "pbackground", "background")
+    p_one, p_any = _pressure(table), np.zeros(6)
+    eos._pressure_for(-1)(rho=RHO, esph=E, mass=MASS, atype=TYPES, n=6, rho0=RHO0, csq=CSQ, pressure=p_any,
+                          **{k: getattr(table, k) for k in names})
+    assert p_one.tobytes() == p_any.tobytes()
+    if table.invertible:
+        back_one, back_any = np.zeros(6), np.zeros(6)
+        eos.density(pressure=p_one, esph=E, mass=MASS, atype=TYPES, n=6, table=table, rho0=RHO0, csq=CSQ,
+                    out=back_one)
+        eos._density_for(-1)(pressure=p_one, esph=E, mass=MASS, atype=TYPES, n=6, rho0=RHO0, csq=CSQ, rho=back_any,
+                             **{k: getattr(table, k) for k in names if k != "c_cubic"})
+        assert back_one.tobytes() == back_any.tobytes()
+
+
 def test_inverse_and_sound_speed():
     table = eos.parse_pressure("1 linear 2 tait/water 3 tait/general 3.5 4 linear 5 ideal/gas 1.4 6 linear "
                                "* background -0.2".split(), 6, has_esph=True)
@@ -172,4 +193,4 @@ def test_calls_by_name_only():
     with pytest.raises(TypeError):
         viscosity.set_constant(np.ones(1, np.int32), 1, table, np.zeros(1))
     with pytest.raises(TypeError, match="missing"):
-        eos._pressure_named(rho=RHO)
+        eos._pressure_for(-1)(rho=RHO)

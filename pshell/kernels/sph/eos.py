@@ -25,7 +25,7 @@ import numba
 import numpy as np
 
 from ...errors import DeckError
-from ..jit import kernel
+from ..jit import lazy_kernel, variants
 from .binder import by_name
 
 from .laws import (CUBIC, IDEAL_GAS, LINEAR, NONE, STYLES, TAIT_GENERAL, TAIT_WATER,  # noqa: F401
@@ -34,9 +34,11 @@ from .laws import (CUBIC, IDEAL_GAS, LINEAR, NONE, STYLES, TAIT_GENERAL, TAIT_WA
 SEVENTH = 1.0 / 7.0
 
 @numba.njit(inline="always", fastmath=False)
-def calc_pressure(rho, e, m, t, style, rho0, csq, c_cubic, tpower, gamma, pbackground, background):
-    """p(rho) of one atom of type ``t`` with energy ``e`` and mass ``m`` (LAMMPS operation order)."""
-    s = style[t]
+def calc_pressure(rho, e, m, t, law, style, rho0, csq, c_cubic, tpower, gamma, pbackground, background):
+    """p(rho) of one atom of type ``t`` with energy ``e`` and mass ``m`` (LAMMPS operation order).
+    ``law``: the law id when every type has it (a compile-time constant: the other laws are not
+    compiled), or -1 to read ``style[t]``."""
+    s = law if law >= 0 else style[t]
     p = 0.0
     if s == LINEAR:
         p = csq[t] * (rho - rho0[t])
@@ -58,19 +60,22 @@ def calc_pressure(rho, e, m, t, style, rho0, csq, c_cubic, tpower, gamma, pbackg
 
 
 @numba.njit(inline="always", fastmath=False)
-def calc_csq(e, m, t, style, csq, gamma):
-    """The squared sound speed pair rheo uses for an atom of type ``t`` (length^2/time^2)."""
-    if style[t] == IDEAL_GAS:
+def calc_csq(e, m, t, law, style, csq, gamma):
+    """The squared sound speed pair rheo uses for an atom of type ``t`` (length^2/time^2); ``law`` as
+    in :func:`calc_pressure`."""
+    s = law if law >= 0 else style[t]
+    if s == IDEAL_GAS:
         return (gamma[t] - 1.0) * e / m
     return csq[t]
 
 
 @numba.njit(inline="always", fastmath=False)
-def calc_rho(p, e, m, t, style, rho0, csq, tpower, gamma, pbackground, background):
-    """rho(p), the inverse of :func:`calc_pressure` (cubic has none: NaN; callers refuse cubic first)."""
+def calc_rho(p, e, m, t, law, style, rho0, csq, tpower, gamma, pbackground, background):
+    """rho(p), the inverse of :func:`calc_pressure` (cubic has none: NaN; callers refuse cubic first);
+    ``law`` as there."""
     if background:
         p -= pbackground[t]
-    s = style[t]
+    s = law if law >= 0 else style[t]
     if s == LINEAR:
         return (1.0 / csq[t]) * p + rho0[t]
     if s == TAIT_WATER:
@@ -88,49 +93,55 @@ def calc_rho(p, e, m, t, style, rho0, csq, tpower, gamma, pbackground, backgroun
     return np.nan
 
 
-_F1 = "float64[::1]"
-_I1 = "int32[::1]"
+# One compiled variant per law (the table's ``law``; -1 for types with different laws), called by name
+# (:func:`.binder.by_name`).  A loop that reads the law per atom also runs the laws it does not take:
+# the compiler evaluates the tait/general power and the divisions of every branch and selects one
+# result, 34 ns per atom for the linear law where the linear law alone takes 1.5 ns (dam-break state,
+# 3046 atoms: 105 against 5 us).
+@variants
+def _pressure_for(law):
+    @lazy_kernel
+    def run(rho, esph, mass, atype, n, style, rho0, csq, c_cubic, tpower, gamma, pbackground, background,
+            pressure):
+        for i in range(n):
+            e = esph[i] if esph.shape[0] > 0 else 0.0
+            pressure[i] = calc_pressure(rho[i], e, mass[i], atype[i], law, style, rho0, csq, c_cubic, tpower, gamma,
+                                        pbackground, background)
+    return by_name(run)
 
 
-@kernel(f"void({_F1}, {_F1}, {_F1}, {_I1}, int64, {_I1}, {_F1}, {_F1}, {_F1}, {_F1}, {_F1}, {_F1}, int64, {_F1})")
-def _pressure(rho, esph, mass, atype, n, style, rho0, csq, c_cubic, tpower, gamma, pbackground, background,
-              pressure):
-    for i in range(n):
-        e = esph[i] if esph.shape[0] > 0 else 0.0
-        pressure[i] = calc_pressure(rho[i], e, mass[i], atype[i], style, rho0, csq, c_cubic, tpower, gamma,
-                                    pbackground, background)
+@variants
+def _density_for(law):
+    @lazy_kernel
+    def run(pressure, esph, mass, atype, n, style, rho0, csq, tpower, gamma, pbackground, background, rho):
+        for i in range(n):
+            e = esph[i] if esph.shape[0] > 0 else 0.0
+            rho[i] = calc_rho(pressure[i], e, mass[i], atype[i], law, style, rho0, csq, tpower, gamma, pbackground,
+                              background)
+    return by_name(run)
 
 
-@kernel(f"void({_F1}, {_F1}, {_F1}, {_I1}, int64, {_I1}, {_F1}, {_F1}, {_F1}, {_F1}, {_F1}, int64, {_F1})")
-def _density(pressure, esph, mass, atype, n, style, rho0, csq, tpower, gamma, pbackground, background, rho):
-    for i in range(n):
-        e = esph[i] if esph.shape[0] > 0 else 0.0
-        rho[i] = calc_rho(pressure[i], e, mass[i], atype[i], style, rho0, csq, tpower, gamma, pbackground,
-                          background)
-
-
-@kernel(f"void({_F1}, {_F1}, {_I1}, int64, {_I1}, {_F1}, {_F1}, {_F1})")
-def _sound_speed_sq(esph, mass, atype, n, style, csq, gamma, out):
-    for i in range(n):
-        e = esph[i] if esph.shape[0] > 0 else 0.0
-        out[i] = calc_csq(e, mass[i], atype[i], style, csq, gamma)
+@variants
+def _sound_speed_sq_for(law):
+    @lazy_kernel
+    def run(esph, mass, atype, n, style, csq, gamma, out):
+        for i in range(n):
+            e = esph[i] if esph.shape[0] > 0 else 0.0
+            out[i] = calc_csq(e, mass[i], atype[i], law, style, csq, gamma)
+    return by_name(run)
 
 
 def _unpack(table, names):
     return {k: getattr(table, k) for k in names}
 
 
-_pressure_named = by_name(_pressure)
-_density_named = by_name(_density)
-_csq_named = by_name(_sound_speed_sq)
-
-
 def pressure(*, rho, esph, mass, atype, n, table, rho0, csq, out):
     """out[i] = p(rho[i]) for rows [0, n) (rank-local; pressure units).  ``esph`` (energy) may be an
     empty array when no type uses ideal/gas; ``mass`` per row; ``rho0``/``csq`` per type (fix rheo's
     ``density`` and squared ``speed/sound``)."""
-    _pressure_named(rho=rho, esph=esph, mass=mass, atype=atype, n=n, rho0=rho0, csq=csq, pressure=out,
-                    **_unpack(table, ("style", "c_cubic", "tpower", "gamma", "pbackground", "background")))
+    _pressure_for(table.law)(
+        rho=rho, esph=esph, mass=mass, atype=atype, n=n, rho0=rho0, csq=csq, pressure=out,
+        **_unpack(table, ("style", "c_cubic", "tpower", "gamma", "pbackground", "background")))
 
 
 def density(*, pressure, esph, mass, atype, n, table, rho0, csq, out):
@@ -138,10 +149,12 @@ def density(*, pressure, esph, mass, atype, n, table, rho0, csq, out):
     Raises DeckError when a type uses cubic, as LAMMPS does."""
     if not table.invertible:
         raise DeckError("pressure style cubic has no inverse rho(p) (needed by interface/reconstruct)")
-    _density_named(pressure=pressure, esph=esph, mass=mass, atype=atype, n=n, rho0=rho0, csq=csq, rho=out,
-                   **_unpack(table, ("style", "tpower", "gamma", "pbackground", "background")))
+    _density_for(table.law)(
+        pressure=pressure, esph=esph, mass=mass, atype=atype, n=n, rho0=rho0, csq=csq, rho=out,
+        **_unpack(table, ("style", "tpower", "gamma", "pbackground", "background")))
 
 
 def sound_speed_sq(*, esph, mass, atype, n, table, csq, out):
     """out[i] = the c^2 (length^2/time^2) pair rheo uses for row i, rows [0, n)."""
-    _csq_named(esph=esph, mass=mass, atype=atype, n=n, csq=csq, out=out, style=table.style, gamma=table.gamma)
+    _sound_speed_sq_for(table.law)(esph=esph, mass=mass, atype=atype, n=n, csq=csq, out=out, style=table.style,
+                                   gamma=table.gamma)

@@ -24,13 +24,14 @@ STYLES = {"linear": LINEAR, "tait/water": TAIT_WATER, "tait/general": TAIT_GENER
 # style word -> number of values it takes ("background" is an add-on, not a law)
 _NVALUES = {"linear": 0, "tait/water": 0, "tait/general": 1, "cubic": 1, "ideal/gas": 1, "background": 1}
 
-EosTable = namedtuple("EosTable", "style c_cubic tpower gamma pbackground background invertible variable_csq")
+EosTable = namedtuple("EosTable", "style c_cubic tpower gamma pbackground background invertible variable_csq law")
 EosTable.__doc__ = """Per-type EOS parameters (arrays of length ntypes+1, slot 0 unused).
 
 style int32 law id; c_cubic the cubic coefficient (1/density^2); tpower the tait/general exponent;
 gamma the ideal/gas ratio; pbackground the background pressure; background int (1 when any
 ``background`` was given, as LAMMPS's background_flag); invertible (no type uses cubic);
-variable_csq (some type uses ideal/gas: c^2 per atom)."""
+variable_csq (some type uses ideal/gas: c^2 per atom); law the one law id of every type, or -1 when
+the types use different laws (the kernels compile the one law alone, :mod:`.eos`)."""
 
 
 def parse_pressure(args, ntypes, has_esph):
@@ -80,8 +81,10 @@ def parse_pressure(args, ntypes, has_esph):
         if style[t] == NONE:
             raise DeckError(f"no pressure style for atom type {t} (every type needs linear, tait/water, "
                             "tait/general, cubic or ideal/gas)")
+    laws = set(style[1:].tolist())
     return EosTable(style, c_cubic, tpower, gamma, pbackground, background,
-                    bool(not (style == CUBIC).any()), bool((style == IDEAL_GAS).any()))
+                    bool(not (style == CUBIC).any()), bool((style == IDEAL_GAS).any()),
+                    laws.pop() if len(laws) == 1 else -1)
 
 
 # ---- viscosity laws (RHEO_SPEC 3.6; NONE as above) ---------------------------------------------------
