@@ -56,6 +56,13 @@ ERRORS = {
     "comm_modify_balance_value": (["comm_modify balance maybe"], 1, "comm_modify", "balance"),
     "dump_every_variable": (["dump d all custom 10 d.txt id x", "dump_modify d every v_n"], 2, "dump_modify",
                             "pshell does not implement 'dump_modify every v_name"),
+    # keywords that would change which atoms interact if honoured, refused instead of ignored
+    "comm_modify_group": (["group low id 1", "comm_modify vel yes group low"], 2, "comm_modify",
+                          "pshell does not implement 'comm_modify group low'"),
+    "comm_modify_cutoff_multi": (["comm_modify cutoff/multi * 3.0"], 1, "comm_modify",
+                                 "pshell does not implement 'comm_modify cutoff/multi'"),
+    "neigh_modify_include": (["group low id 1", "neigh_modify every 1 include low"], 2, "neigh_modify",
+                             "pshell does not implement 'neigh_modify include low'"),
 }
 
 # Substitution errors in an ordinary command: the message still names the command
@@ -399,3 +406,13 @@ def test_ghost_layer_estimate_counts_the_sph_pair_table(monkeypatch):
     sim.pair = SimpleNamespace(style="rheo")
     with pytest.raises(DeckError, match="would need about"):
         limits.check_ghost_layer(sim, cutneigh, cutneigh)
+
+
+def test_group_keywords_naming_all_are_accepted(rundir):
+    """``comm_modify group all`` and ``neigh_modify include all`` are LAMMPS's defaults, so pshell
+    accepts them (any other group is refused: the ERRORS cases above)."""
+    from pshell.api import Simulation
+    sim = Simulation.from_text(HEADER + "comm_modify group all vel yes\nneigh_modify include all every 2\n",
+                               screen=False, log="none")
+    assert sim.session.sim.comm_vel and sim.session.sim.neighbor.every == 2
+    sim.close()

@@ -395,7 +395,12 @@ def neigh_modify(deck, args):
             s.check = yes_no(val, "check")
         elif kw == "once":
             s.once = yes_no(val, "once")
-        elif kw in ("one", "page", "binsize", "cluster", "include", "collection/type", "collection/interval"):
+        elif kw == "include":
+            # LAMMPS then lists only the group's atoms: their interactions with the others are dropped
+            if val != "all":
+                raise NotImplementedInPshell(f"neigh_modify include {val}",
+                                             "neighbour lists of one group only; pshell lists every atom")
+        elif kw in ("one", "page", "binsize", "cluster", "collection/type", "collection/interval"):
             pass
         elif kw == "exclude":
             raise NotImplementedInPshell("neigh_modify exclude")
@@ -422,9 +427,16 @@ def comm_modify(deck, args):
             if not sim.auto_balance and sim.decomp is not None and not sim.decomp.even:
                 sim.decomp.set_splits(sim.decomp.even_splits())
                 sim.invalidate()
-        elif kw in ("mode", "group", "cutoff/multi"):
-            if kw == "mode" and args[i + 1] != "single":
+        elif kw == "mode":
+            if args[i + 1] != "single":
                 raise NotImplementedInPshell(f"comm_modify mode {args[i + 1]}")
+        elif kw == "group":
+            # LAMMPS then makes ghosts of the group's atoms only; "all" is its default
+            if args[i + 1] != "all":
+                raise NotImplementedInPshell(f"comm_modify group {args[i + 1]}",
+                                             "ghosts of one group only; pshell makes ghosts of every atom")
+        elif kw == "cutoff/multi":
+            raise NotImplementedInPshell("comm_modify cutoff/multi", "it sets the cutoffs of mode multi")
         else:
             raise DeckError(f"comm_modify: unknown keyword '{kw}'")
         i += 2
