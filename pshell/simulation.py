@@ -600,12 +600,19 @@ class Simulation:
             self._bond_virial_due = True
             t.stop("bond")
 
+    def ghost_forces(self):
+        """Whether the force styles may leave forces in ghost rows (a bond style, or a pair style that
+        says so: :meth:`pshell.styles.pair.Pair.ghost_forces`); the same on every rank."""
+        return self.bond_style is not None or (self.pair is not None and self.pair.ghost_forces())
+
     def reverse_forces(self, tick=True):
-        """Sum the ghosts' forces onto their owners; invariants after the forces (--check)."""
-        t = self.timers
-        t.start("comm")
-        self.exchange.reverse("f")
-        t.stop("comm")
+        """Sum the ghosts' forces onto their owners, when a force style left any there (otherwise the
+        ghost rows are zero: no message); invariants after the forces (--check)."""
+        if self.ghost_forces():
+            t = self.timers
+            t.start("comm")
+            self.exchange.reverse("f")
+            t.stop("comm")
         if tick and self.checks is not None:
             self.checks.after_forces(self)
 

@@ -105,7 +105,10 @@ class Step:
         styles = [f"{kind} {style.style}" for kind, style in (("pair", sim.pair), ("bond", sim.bond_style))
                   if style is not None]
         self._add("forces", sim.apply_force_styles, ", ".join(["zero f"] + styles))
-        self._add("reverse comm", sim.reverse_forces, "ghost forces summed onto their owners")
+        self._add("reverse comm", sim.reverse_forces,
+                  "ghost forces summed onto their owners" if sim.ghost_forces() else
+                  "nothing to sum: the force styles leave no force on ghosts" +
+                  (" (--check invariants only)" if sim.checks is not None else ""))
         self._add_hook("post_force")
         if sim.bond_style is not None:
             self._add("bond end_of_force", partial(sim.bond_style.end_of_force, sim),

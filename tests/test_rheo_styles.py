@@ -88,6 +88,38 @@ def test_fluid_step_order_is_lammps_verlet_order():
     assert names.index("post_force") < names.index("final_integrate")
 
 
+def test_pair_rheo_alone_sends_no_reverse_forces_and_gives_the_same_forces(monkeypatch):
+    """pair rheo completes its owned rows and leaves the ghost rows zero, so the official Poiseuille
+    deck (periodic: ghost images at every rank count) sends no reverse force message; forcing the
+    reverse pass changes no value of x, v, f or rho after 30 steps (a missing ghost contribution
+    would).  A bond style or pair rheo/solid beside it keeps the pass."""
+    def run(force_reverse):
+        sim = Simulation.from_text(poiseuille(0.1), log="none", screen=False)
+        eng = sim.engine
+        if force_reverse:
+            monkeypatch.setattr(eng, "ghost_forces", lambda: True)
+        calls = []
+        orig = eng.exchange.reverse
+        monkeypatch.setattr(eng.exchange, "reverse", lambda *a, **k: (calls.append(a[0]), orig(*a, **k))[1])
+        sim.run(30)
+        state = {k: sim.gather(k) for k in ("x", "v", "f", "rho")}
+        sim.close()
+        return calls, state
+    calls, skipped = run(False)
+    assert "f" not in calls
+    calls, forced = run(True)
+    assert calls.count("f") == 31          # set-up and 30 steps
+    if MPI.COMM_WORLD.rank == 0:
+        for k in skipped:
+            assert np.array_equal(skipped[k], forced[k]), k
+    hybrid = Simulation.from_text(poiseuille(0.1).replace("pair_style         rheo ${cut} artificial/visc ${zeta} rho/damp ${Dr}\npair_coeff         * *",
+                                                          "pair_style hybrid/overlay rheo ${cut} rheo/solid\n"
+                                                          "pair_coeff * * rheo\npair_coeff * * rheo/solid 1.0 1.0 1.0"),
+                                  log="none", screen=False)
+    assert hybrid.engine.pair.style == "hybrid/overlay" and hybrid.engine.ghost_forces()
+    hybrid.close()
+
+
 FLUID_FIELDS = ("tag", "x", "v", "f", "rho", "drho", "pressure", "viscosity", "status", "vshift")
 
 

@@ -30,6 +30,12 @@ class Pair:
         tests Newton's third law only for such styles)."""
         return True
 
+    def ghost_forces(self):
+        """Whether :meth:`compute` may leave force contributions in ghost rows for the reverse pass to
+        sum onto their owners (True unless the style says otherwise: a style whose owned rows are
+        complete without the reverse pass, and whose ghost rows are left zero, returns False)."""
+        return True
+
     def same_settings(self, other):
         return type(self) is type(other) and self.args == other.args
 
@@ -69,6 +75,9 @@ class PairZero(Pair):
             if v:
                 cut = max(cut, float(v[0]))
         return cut
+
+    def ghost_forces(self):
+        return False
 
 
 @register("pair", "lj/cut")

@@ -51,6 +51,9 @@ class PairHybridOverlay(Pair):
     def conserves_momentum(self):
         return all(s.conserves_momentum() for s in self.styles)
 
+    def ghost_forces(self):
+        return any(s.ghost_forces() for s in self.styles)
+
     def init(self, sim):
         for s in self.styles:
             s.init(sim)

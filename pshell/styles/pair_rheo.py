@@ -76,6 +76,11 @@ class PairRheo(Pair):
         """LAMMPS's form (V_j on i's force, V_i on j's) is not antisymmetric; ``conservative yes`` is."""
         return self.conservative
 
+    def ghost_forces(self):
+        """The owned rows are complete (the pair table's complement pairs) and the ghost rows are put
+        back as they were (:class:`GhostRows`): nothing for the reverse pass."""
+        return False
+
     def cutoff(self):
         return self.cut
 
