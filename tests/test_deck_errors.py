@@ -61,6 +61,8 @@ ERRORS = {
                           "pshell does not implement 'comm_modify group low'"),
     "comm_modify_cutoff_multi": (["comm_modify cutoff/multi * 3.0"], 1, "comm_modify",
                                  "pshell does not implement 'comm_modify cutoff/multi'"),
+    "indexed_variable": (["variable a equal 2", 'print "${a} $(v_a[1])"'], 2, "print",
+                         "pshell does not implement 'v_a[1]'"),
     "neigh_modify_include": (["group low id 1", "neigh_modify every 1 include low"], 2, "neigh_modify",
                              "pshell does not implement 'neigh_modify include low'"),
 }

@@ -7,7 +7,7 @@ per-atom values are rank-local arrays over owned atoms.
 
 import numpy as np
 
-from ..errors import DeckError
+from ..errors import DeckError, NotImplementedInPshell
 from ..output import thermo_keywords
 from . import groupfunc
 
@@ -81,6 +81,9 @@ class SimContext:
     def reference(self, kind, name, index):
         sim = self.sim
         if kind == "v":
+            if index is not None:
+                raise NotImplementedInPshell(f"v_{name}[{index}]", "an indexed variable: LAMMPS's element i of a "
+                                             "vector-style variable or value of atom i of an atom-style one")
             return sim.variables.evaluate(name, self)
         if kind == "c":
             if name not in sim.computes:
