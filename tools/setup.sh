@@ -12,7 +12,7 @@ top=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$top"
 venv="$top/.venv"
 py=${PSHELL_PYTHON:-python3}
-say() { printf 'pshell setup: %s\n' "$*" >&2; }
+say() { printf 'pshell setup [%3d s]: %s\n' "$SECONDS" "$*" >&2; }
 
 # --- 1. system MPI and parallel HDF5 ----------------------------------------------------------------
 MPICC=${MPICC:-}
@@ -74,11 +74,11 @@ fi
 pipq --upgrade pip "setuptools>=77" wheel
 pipq "numpy>=1.22" "numba>=0.59" "cython>=3" pkgconfig
 if ! "$vpy" -c "import mpi4py.MPI" 2>/dev/null; then
-  say "building mpi4py against $MPICC (about 30 s)"
+  say "building mpi4py against $MPICC (2-4 min on 2 cores)"
   MPICC="$MPICC" CFLAGS="-O1 -g0" pipq --no-binary=mpi4py --no-cache-dir "mpi4py>=3.1"
 fi
 if ! "$vpy" -c "import h5py, sys; sys.exit(0 if h5py.get_config().mpi else 1)" 2>/dev/null; then
-  say "building h5py against parallel HDF5 ($HDF5_PC${HDF5_DIR:+ $HDF5_DIR}) (about 1 min)"
+  say "building h5py against parallel HDF5 ($HDF5_PC${HDF5_DIR:+ $HDF5_DIR}) (1.5-3 min on 2 cores)"
   "$vpy" -m pip uninstall -y -q h5py 2>/dev/null || true
   CC="$MPICC" HDF5_MPI=ON HDF5_PKGCONFIG_NAME="$HDF5_PC" CFLAGS="-O1 -g0" NPY_NUM_BUILD_JOBS=2 \
     pipq --no-binary=h5py --no-build-isolation --no-cache-dir "h5py>=3.8"
