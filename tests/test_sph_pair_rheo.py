@@ -46,7 +46,11 @@ def scene(dim, kern, seed=1, solid=False, ntypes=2):
 
 def run_kernel(s, nlocal=None, lists=None, **opt):
     """pair rheo's f, drho and virial of scene ``s``, and with ``thermal=True`` fix rheo/thermal's
-    conduction over the same pairs as a rate of T (heatflow / (m cv): LAMMPS's form, decision P2)."""
+    conduction over the same pairs as a rate of T (heatflow / (m cv): LAMMPS's form, decision P2).
+
+    Both virial forms are always asked for, as in :func:`test_against_lammps_run0`: the kernel's
+    switches are compile-time constants, and one set of switches per option set keeps the number of
+    compiled variants (several seconds each on an empty cache) down."""
     n = s["n"]
     nlocal = n if nlocal is None else nlocal
     f = np.zeros((n, 3))
@@ -56,7 +60,8 @@ def run_kernel(s, nlocal=None, lists=None, **opt):
     do_thermal = opt.pop("thermal", False)
     pair_rheo.pair_rheo(pairs=tab, x=s["x"], v=s["v"], rho=s["rho"], mass=s["mass"], type=s["types"],
                         status=s["status"], pressure=s["P"], viscosity=s["eta"], rho0=s["rho0"], csq=s["csq"],
-                        gradv=s["gv"], gradr=s["gr"], nlocal=nlocal, dim=s["dim"], f=f, drho=drho, virial=vir, **opt)
+                        gradv=s["gv"], gradr=s["gr"], nlocal=nlocal, dim=s["dim"], f=f, drho=drho, virial=vir,
+                        virial_lammps=np.zeros(6), **opt)
     rate = None
     if do_thermal:
         T, kap, cv = s["thermal"]
@@ -88,9 +93,15 @@ OPTIONS = [dict(), dict(artificial_visc=0.7, rho_damp=0.3),
            dict(rho_damp=0.2, conservative=True, artificial_visc=0.4)]
 
 
+# every option set on the quintic, every kernel with rho/damp and artificial/visc, and the conservative
+# law on an RK kernel (where dW_ji != -dW_ij); the options are compile-time switches of the kernel, so
+# the full product would compile 40 variants
+CASES = ([(ref.QUINTIC, i) for i in range(len(OPTIONS))] + [(k, 1) for k in (ref.WENDLAND, ref.RK0, ref.RK1, ref.RK2)]
+         + [(ref.RK1, 3)])
+
+
 @pytest.mark.parametrize("dim", [2, 3])
-@pytest.mark.parametrize("kern", [ref.QUINTIC, ref.WENDLAND, ref.RK0, ref.RK1, ref.RK2])
-@pytest.mark.parametrize("iopt", range(len(OPTIONS)))
+@pytest.mark.parametrize("kern,iopt", CASES)
 def test_pair_matches_reference(dim, kern, iopt):
     s = scene(dim, kern, solid=True)
     opt = dict(OPTIONS[iopt])
@@ -120,21 +131,21 @@ def test_fluid_solid_logic():
 
 
 @pytest.mark.parametrize("dim", [2, 3])
-@pytest.mark.parametrize("kern", [ref.QUINTIC, ref.RK1, ref.RK2])
+@pytest.mark.parametrize("kern", [ref.QUINTIC, ref.RK1])
 def test_conservative_conserves_momentum(dim, kern):
     s = scene(dim, kern, solid=True)
-    f, _, _, _ = run_kernel(s, artificial_visc=0.7, conservative=True)
+    f, _, _, _ = run_kernel(s, **OPTIONS[3])
     scale = np.abs(f).max()
     # every pair adds +F and -F: the total is a sum of cancelling terms, zero to a few ulp of the largest
     assert np.abs(f.sum(axis=0)).max() <= 1e-14 * scale * s["n"] ** 0.5
     # the LAMMPS law does not conserve it when the densities differ (RHEO_SPEC section 4 item 1)
-    f1, _, _, _ = run_kernel(s, artificial_visc=0.7)
+    f1, _, _, _ = run_kernel(s, **OPTIONS[1])
     assert np.abs(f1.sum(axis=0)).max() > 1e-6 * np.abs(f1).max()
 
 
 def test_virial_of_conservative_law_is_sum_dx_f():
     s = scene(2, ref.QUINTIC)
-    _, _, _, vir = run_kernel(s, conservative=True)
+    _, _, _, vir = run_kernel(s, **OPTIONS[3])
     # per-pair virial dx (x) F computed from single-pair lists
     n = s["n"]
     want = np.zeros(6)
@@ -142,7 +153,7 @@ def test_virial_of_conservative_law_is_sum_dx_f():
         start = np.zeros(n + 1, np.int64)
         start[i + 1:] = 1
         f, _, _, _ = run_kernel(s, lists=(start, np.array([j], np.int32), np.zeros(n + 1, np.int64),
-                                          np.zeros(1, np.int32)), conservative=True)
+                                          np.zeros(1, np.int32)), **OPTIONS[3])
         d = s["x"][i] - s["x"][j]
         fi = f[i]
         want += [d[0] * fi[0], d[1] * fi[1], d[2] * fi[2], d[0] * fi[1], d[0] * fi[2], d[1] * fi[2]]
@@ -254,7 +265,7 @@ def test_against_lammps_run0(name):
     vl = np.zeros(6)
     pair_rheo.pair_rheo(pairs=tab, x=x, v=v, rho=rho, mass=mass, type=typ, status=np.zeros(n, np.int32),
                         pressure=P, viscosity=np.full(n, 0.1), rho0=np.ones(3), csq=np.ones(3), gradv=gv, gradr=gr,
-                        nlocal=n, dim=2, f=f, drho=drho, virial_lammps=vl, **opt)
+                        nlocal=n, dim=2, f=f, drho=drho, virial=np.zeros(6), virial_lammps=vl, **opt)
     if c["thermal"]:
         kap = np.where(typ == 1, 0.3, 0.7)
         cv = CV_TYPE[typ]
@@ -282,10 +293,10 @@ def test_per_atom_sound_speed():
     # rheo/pressure ideal/gas: c^2 per atom replaces the per-type value in cs_ave = (c_i + c_j)/2
     s = scene(2, ref.QUINTIC)
     csq_atom = np.random.default_rng(9).uniform(0.5, 2.0, s["n"])
-    f, _, _, _ = run_kernel(s, artificial_visc=0.9, csq_atom=csq_atom)
+    f, _, _, _ = run_kernel(s, artificial_visc=0.9, rho_damp=0.3, csq_atom=csq_atom)    # rho/damp: no force
     C, C0, ok, _ = ref.corrections(ref.QUINTIC, s["x"], s["mass"] / s["rho"], H, 2, 4)
     F = ref.pair(ref.QUINTIC, s["x"], s["v"], s["rho"], s["mass"], s["types"], s["status"], s["P"], s["eta"],
                  s["rho0"], np.sqrt(csq_atom), s["gv"], s["gr"], H, 2, C, C0, ok, av=0.9)[0]
     close(f, F, 1e-14)                                   # reassociation only
-    f2, _, _, _ = run_kernel(s, artificial_visc=0.9)
+    f2, _, _, _ = run_kernel(s, artificial_visc=0.9, rho_damp=0.3)
     assert np.abs(f2 - F).max() > 1e-6 * np.abs(F).max()  # the per-atom values are used

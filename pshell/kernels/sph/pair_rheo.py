@@ -254,13 +254,18 @@ def _pair_rheo_body(kernel_id, dim, interface, flags, x, v, rho, mass, type_, st
 
 
 @variants
-def _pair_rheo_for(kernel_id, dim, interface):
+def _pair_rheo_for(kernel_id, dim, interface, do_av, do_damp, harmonic, conservative, variable_csq, do_virial,
+                   do_virial_lammps):
+    """The kernel with every switch a compile-time constant: with the seven optional terms decided at
+    compile time pair rheo runs 21-25% faster than with them tested per pair (docs/performance.md),
+    and a scene uses one combination."""
     @lazy_kernel
-    def run(flags, x, v, rho, mass, type_, status, pressure, viscosity, rho0, cs_type, csq_atom, gradv, gradr, nlocal,
+    def run(x, v, rho, mass, type_, status, pressure, viscosity, rho0, cs_type, csq_atom, gradv, gradr, nlocal,
             pairs, h, av, rho_damp, f, drho, virial, iface, pcorr, fp_store):
-        _pair_rheo_body(kernel_id, dim, interface, flags, x, v, rho, mass, type_, status, pressure, viscosity, rho0,
-                        cs_type, csq_atom, gradv, gradr, nlocal, pairs, h, av, rho_damp, f, drho, virial, iface, pcorr,
-                        fp_store)
+        _pair_rheo_body(kernel_id, dim, interface, (do_av, do_damp, harmonic, conservative, variable_csq, do_virial,
+                                                    do_virial_lammps),
+                        x, v, rho, mass, type_, status, pressure, viscosity, rho0, cs_type, csq_atom, gradv, gradr,
+                        nlocal, pairs, h, av, rho_damp, f, drho, virial, iface, pcorr, fp_store)
     return run
 
 
@@ -297,8 +302,8 @@ def pair_rheo(*, pairs, x, v, rho, mass, type, status, pressure, viscosity, rho0
              csq_atom is not None, virial is not None, virial_lammps is not None)
     if interface is not None and conservative:
         raise ValueError("pair_rheo: conservative is not combined with interface/reconstruct")
-    run = _pair_rheo_for(pairs.kernel_id, dim, interface is not None)
-    run(flags, x, v, rho, mass, type, status, pressure, viscosity, np.asarray(rho0, dtype=np.float64), cs_type,
+    run = _pair_rheo_for(pairs.kernel_id, dim, interface is not None, *flags)
+    run(x, v, rho, mass, type, status, pressure, viscosity, np.asarray(rho0, dtype=np.float64), cs_type,
         csq_atom if csq_atom is not None else _NONE1, gradv, gradr, nlocal, pairs.arrays(), pairs.h,
         float(artificial_visc or 0.0), float(rho_damp or 0.0), f, drho, vir, interface or NO_INTERFACE,
         _NONE1 if pcorr is None else pcorr, _NONE13 if fp_store is None else fp_store)
