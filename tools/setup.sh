@@ -62,7 +62,7 @@ pipq() { "$vpy" -m pip install -q --disable-pip-version-check "$@"; }
 # fast path: everything importable, h5py parallel, pshell installed from this checkout
 if "$vpy" - "$top" <<'PY' 2>/dev/null
 import sys, os
-import mpi4py, h5py, numba, gsd.hoomd, pandas, pytest, pytest_mpi, matplotlib, pshell  # noqa: F401
+import mpi4py, h5py, numba, gsd.hoomd, pandas, pytest, pytest_mpi, xdist, matplotlib, pshell  # noqa: F401
 assert h5py.get_config().mpi
 assert os.path.realpath(os.path.dirname(pshell.__file__)) == os.path.realpath(os.path.join(sys.argv[1], "pshell"))
 PY

@@ -15,8 +15,10 @@ export OMP_NUM_THREADS=1 NUMBA_NUM_THREADS=1 PYTHONDONTWRITEBYTECODE=1
 # compile the numba kernels once, before several processes want them
 "$py" -c "import pshell.kernels; pshell.kernels.load_all()" || exit 1
 
-echo "=== serial suite ==="
-"$py" -m pytest -q -x -p no:cacheprovider "$@"
+# the serial suite in two worker processes, a test file per worker at a time (pytest-xdist), so both
+# cores compile and run; a file's kernels are compiled once, by its worker
+echo "=== serial suite (2 worker processes) ==="
+"$py" -m pytest -q -x -p no:cacheprovider -n 2 --dist loadfile "$@"
 serial=$?
 
 echo "=== 2-rank suite (mpirun -n 2 ... --with-mpi) ==="
