@@ -17,7 +17,7 @@ import pytest
 from mpi4py import MPI
 
 from pshell import Simulation
-from pshell.errors import NotImplementedInPshell
+from pshell.errors import DeckError, NotImplementedInPshell
 from pshell.io.dumpfile import read_dump
 from pshell.kernels import special
 
@@ -177,3 +177,54 @@ def test_lj_and_coul_zero_with_bpm_bonds_in_a_rheo_scene_is_refused(tmp_path, mo
                                    "bond_coeff 1 1.0 0.5 0.0\ncreate_bonds single/bond 1 1 2")
     with pytest.raises(NotImplementedInPshell, match="coul 0"):
         Simulation.from_text(text, log="none", screen=False).run(0)
+
+
+def _deck_before_run(*extra):
+    """in.special_break up to its pair and bond set-up, then ``extra`` lines and ``run 0``."""
+    with open(os.path.join(HERE, "in.special_break")) as fh:
+        lines = [ln for ln in fh.read().splitlines() if not ln.startswith(("dump", "run"))]
+    return "\n".join(lines + list(extra) + ["run 0"]) + "\n"
+
+
+@pytest.mark.parametrize("how", ["all multi", "all bond 1", "all bond 1 remove", "all multi special"])
+def test_delete_bonds_that_lammps_keeps_weighted_is_refused(how, tmp_path, monkeypatch):
+    """LAMMPS's delete_bonds leaves the special lists alone unless ``special`` rebuilds them, and the
+    rebuild counts turned-off bonds: only ``remove special`` lets a bonded pair interact again.
+    pshell's weights follow the live bonds, so every other form on bonds in the special lists
+    (weight 0 here) would give other forces than LAMMPS; it is refused by name, on every rank."""
+    monkeypatch.chdir(MPI.COMM_WORLD.bcast(str(tmp_path)))
+    with pytest.raises(NotImplementedInPshell, match="remove special"):
+        Simulation.from_text(_deck_before_run(f"delete_bonds {how}"), log="none", screen=False)
+
+
+def test_delete_bonds_remove_special_gives_the_unbonded_forces(tmp_path, monkeypatch):
+    """After ``delete_bonds all multi remove special`` the former 1-2 pairs interact as if they had
+    never been bonded: the forces equal those of the deck without create_bonds, exactly."""
+    monkeypatch.chdir(MPI.COMM_WORLD.bcast(str(tmp_path)))
+    deleted = Simulation.from_text(_deck_before_run("delete_bonds all multi remove special"), log="none",
+                                   screen=False)
+    with open(os.path.join(HERE, "in.special_break")) as fh:
+        text = "\n".join(ln for ln in fh.read().splitlines()
+                         if not ln.startswith(("dump", "run", "create_bonds"))) + "\nrun 0\n"
+    never = Simulation.from_text(text, log="none", screen=False)
+    bonded = Simulation.from_text(_deck_before_run(), log="none", screen=False)
+    forces = []
+    for s in (deleted, never, bonded):
+        p = s.session.sim.particles
+        order = np.argsort(p.tag[:p.nlocal])
+        forces.append((p.tag[:p.nlocal][order].copy(), p.f[:p.nlocal][order].copy()))
+        s.close()
+    assert np.array_equal(forces[0][0], forces[1][0])
+    assert np.array_equal(forces[0][1], forces[1][1])
+    # with the bonds kept, their pairs (r = 0.9 inside the cutoff 1) are weighted 0: other forces
+    differs = not np.array_equal(forces[2][1], forces[1][1])
+    assert MPI.COMM_WORLD.allreduce(differs, op=MPI.LOR)
+
+
+def test_delete_bonds_keywords_pshell_lacks_are_refused(tmp_path, monkeypatch):
+    monkeypatch.chdir(MPI.COMM_WORLD.bcast(str(tmp_path)))
+    with pytest.raises(NotImplementedInPshell, match="delete_bonds keyword any"):
+        Simulation.from_text(_deck_before_run("delete_bonds all multi any remove special"), log="none",
+                             screen=False)
+    with pytest.raises(DeckError, match="unexpected 'nonsense'"):
+        Simulation.from_text(_deck_before_run("delete_bonds all multi nonsense"), log="none", screen=False)

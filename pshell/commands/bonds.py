@@ -123,9 +123,15 @@ def delete_bonds(deck, args):
         sim.groups.bit(args[0])
         _stats(deck)
         return
+    for kw in ("any", "undo"):
+        if kw in rest:
+            raise NotImplementedInPshell(f"delete_bonds keyword {kw}", "supported: remove, special")
     remove = "remove" in rest
+    rebuild_special = "special" in rest
     rest = [r for r in rest if r not in ("remove", "special")]
     if style == "multi":
+        if rest:
+            raise DeckError(f"delete_bonds multi: unexpected '{rest[0]}' (expected remove or special)")
         sel_type = np.ones(b.n, dtype=bool)
     elif style == "bond":
         if len(rest) != 1:
@@ -135,7 +141,7 @@ def delete_bonds(deck, args):
         else:
             lo, hi = bounds(rest[0], sim.nbondtypes, "bond type")
         sel_type = (b.btype[:b.n] >= lo) & (b.btype[:b.n] <= hi)
-    elif style in ("atom", "angle", "dihedral", "improper", "partial", "undo"):
+    elif style in ("atom", "angle", "dihedral", "improper", "partial"):
         raise NotImplementedInPshell(f"delete_bonds {style}", "supported: multi, bond T, stats")
     else:
         raise DeckError(f"delete_bonds: unknown style '{style}'")
@@ -147,6 +153,7 @@ def delete_bonds(deck, args):
     far_mask = np.where(i2 >= 0, p.mask[np.maximum(i2, 0)], p.mask[b.i1[:b.n]])
     in_group = ((p.mask[b.i1[:b.n]] & bit) != 0) & ((far_mask & bit) != 0)
     sel = sel_type & in_group
+    _check_special_pairs(sim, sel, remove and rebuild_special)
     nsel = int(sim.par.sum(int(np.count_nonzero(sel))))
     if remove:
         b.keep(~sel)
@@ -156,6 +163,30 @@ def delete_bonds(deck, args):
         b.fbond[:b.n][sel] = 0.0
     sim.invalidate(rebuild=False, forces=True)
     deck.out.print(f"Deleting bonds ...\n  {nsel} bonds {'removed' if remove else 'turned off (type 0)'}")
+
+
+def _check_special_pairs(sim, sel, removed_and_rebuilt):
+    """Refuse a deletion whose pairs LAMMPS would keep excluded (collective: the same verdict on every rank).
+
+    pshell's 1-2 weights follow the live bonds (kernels.special), so a pair whose bond is turned off
+    or removed interacts again at the next force call.  LAMMPS keeps its special lists unless
+    ``special`` rebuilds them, and its rebuild counts turned-off bonds as bonds: only ``remove special``
+    lets the pair interact again.  That matters for the live bonds of types that enter special lists
+    when the 1-2 lj weight is not 1 (bpm/spring bonds with pair rheo/solid or bpm/spring)."""
+    from ..kernels.special import special_bond_types
+    if sim.special_lj[0] == 1.0 or removed_and_rebuilt:
+        return
+    types = special_bond_types(sim)
+    if not types.any():
+        return
+    bt = sim.bonds.btype[:sim.bonds.n]
+    hit = int(sim.par.sum(int(np.count_nonzero(sel & (bt > 0) & types[np.maximum(bt, 0)]))))
+    if hit:
+        raise NotImplementedInPshell(
+            "delete_bonds without 'remove special' on bonds in the special lists",
+            f"{hit} selected bond(s) enter the special lists with 1-2 lj weight {sim.special_lj[0]:g}: LAMMPS "
+            f"keeps their pairs weighted until 'remove special' rebuilds the lists, pshell's weights follow "
+            f"the live bonds; add 'remove special'")
 
 
 def _stats(deck):
