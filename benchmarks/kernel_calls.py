@@ -5,8 +5,9 @@
 Runs the deck's set-up and ``N`` warm-up steps (default 20) serially, records each numba kernel call
 of the next two steps with its arguments, and re-runs each recorded call ``R`` times (default 100)
 on copies of them, printing the best time of each call (microseconds), the largest first, and their
-sum. The best of many calls of one kernel on one state resolves changes of a few per cent on this
-shared guest, where whole-deck times move by 30% from one run to the next (docs/performance.md).
+sum. The best of many calls of one kernel on one state resolves changes of a few per cent within
+one process; on this shared guest the same code's figures differ by up to a factor 2 from one
+process to the next (docs/performance.md), so compare two kernels in one process.
 
 What it measures is the kernels alone: the Python between them, the MPI exchanges and the
 allocations of the step are not in the sum. Run it from the deck's directory when the deck reads
@@ -43,13 +44,23 @@ def record_calls(deck, warm):
 
     CPUDispatcher.__call__ = spy
     try:
-        api.command("run 1")            # a run's set-up makes calls a step does not
+        api.command("run 1")            # a run's set-up and thermo make calls a step does not
         one = len(calls)
         api.command("run 2")
     finally:
         CPUDispatcher.__call__ = original
-    per_step = len(calls) - 2 * one     # run 2 = the same set-up and one step more than run 1
-    return calls[len(calls) - per_step:] if per_step > 0 else []
+    second = calls[one:]
+    k = len(second) - one               # run 2 = the same set-up, thermo and one step more than run 1
+    if k <= 0:
+        return []
+    # run 2 is [set-up, thermo, step 1, step 2, last thermo]: step 2 is the window of k calls, ending
+    # before the last thermo's calls, whose dispatchers repeat those of the k calls before it
+    for tail in range(0, len(second) - 2 * k + 1):
+        end = len(second) - tail
+        a, b = second[end - 2 * k:end - k], second[end - k:end]
+        if [c[0] for c in a] == [c[0] for c in b]:
+            return b
+    return second[len(second) - k:]
 
 
 def main(argv=None):
