@@ -4,12 +4,18 @@ Under ``mpirun -n 2 python -m pytest --with-mpi`` every test runs on both ranks 
 ``MPI.COMM_WORLD``, so an unmarked test is the same check at 2 ranks.  A test failing on one rank
 aborts the job (the other rank would otherwise wait forever in a collective), after printing the
 failure.
+
+The serial suite runs in two pytest-xdist workers (tools/test.sh); each works in its own temporary
+directory, so two decks that write default-named files (``broken_bonds.h5`` and its lock) at the
+same moment do not meet.
 """
 
+import atexit
 import os
 import shutil
 import subprocess
 import sys
+import tempfile
 
 import pytest
 from mpi4py import MPI
@@ -17,6 +23,14 @@ from mpi4py import MPI
 COMM = MPI.COMM_WORLD
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PYTHON = sys.executable
+
+
+def pytest_configure(config):
+    worker = os.environ.get("PYTEST_XDIST_WORKER")
+    if worker:
+        scratch = tempfile.mkdtemp(prefix=f"pshell-tests-{worker}-")
+        os.chdir(scratch)
+        atexit.register(shutil.rmtree, scratch, ignore_errors=True)
 
 
 @pytest.hookimpl(hookwrapper=True)
