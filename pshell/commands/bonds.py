@@ -183,7 +183,7 @@ def _check_special_pairs(sim, sel, removed_and_rebuilt):
     hit = int(sim.par.sum(int(np.count_nonzero(sel & (bt > 0) & types[np.maximum(bt, 0)]))))
     if hit:
         raise NotImplementedInPshell(
-            "delete_bonds without 'remove special' on bonds in the special lists",
+            "delete_bonds on bonds in the special lists without remove special",
             f"{hit} selected bond(s) enter the special lists with 1-2 lj weight {sim.special_lj[0]:g}: LAMMPS "
             f"keeps their pairs weighted until 'remove special' rebuilds the lists, pshell's weights follow "
             f"the live bonds; add 'remove special'")
