@@ -150,3 +150,25 @@ def test_drop_on_plate_created_bonds_need_no_rebuild(creation_steps, rundir):
     for (s1, _, r1), (s2, _, r2) in zip(a, b):
         assert s1 == s2
         assert_close(r1, r2, f"step {s1}", rel=0.0, abs_=1e-10)
+
+
+def test_keep_is_a_boolean_selection_of_every_column():
+    """keep(mask) == each column's rows where mask is true, in order (numpy's boolean selection as the
+    independent reference), for masks that drop nothing, the first row, the last row, or rows at random."""
+    rng = np.random.default_rng(11)
+    rows = np.zeros(30, dtype=BOND_DTYPE)
+    rows["tag1"] = np.arange(30) + 1
+    rows["tag2"] = rows["tag1"] + 1
+    rows["btype"] = rng.integers(0, 3, 30)
+    rows["r0"] = rng.random(30)
+    rows["timer"] = rng.random(30)
+    rows["enabled"] = rng.integers(0, 2, 30)
+    masks = [np.ones(30, bool), np.arange(30) != 0, np.arange(30) != 29, rng.random(30) < 0.6, np.zeros(30, bool)]
+    for mask in masks:
+        table = BondTable()
+        table.append(rows, np.arange(30) + 7, np.arange(30) + 70)
+        want = {name: getattr(table, name)[:30][mask].copy() for name in list(table.persistent) + ["i1", "i2"]}
+        table.keep(mask)
+        assert table.n == int(mask.sum())
+        for name, col in want.items():
+            assert np.array_equal(getattr(table, name)[:table.n], col), name
