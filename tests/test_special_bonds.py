@@ -179,10 +179,11 @@ def test_lj_and_coul_zero_with_bpm_bonds_in_a_rheo_scene_is_refused(tmp_path, mo
         Simulation.from_text(text, log="none", screen=False).run(0)
 
 
-def _deck_before_run(*extra):
-    """in.special_break up to its pair and bond set-up, then ``extra`` lines and ``run 0``."""
+def _deck_before_run(*extra, drop=("dump", "run")):
+    """in.special_break without the lines starting with ``drop`` (its dump and run), then ``extra``
+    lines and ``run 0``."""
     with open(os.path.join(HERE, "in.special_break")) as fh:
-        lines = [ln for ln in fh.read().splitlines() if not ln.startswith(("dump", "run"))]
+        lines = [ln for ln in fh.read().splitlines() if not ln.startswith(drop)]
     return "\n".join(lines + list(extra) + ["run 0"]) + "\n"
 
 
@@ -203,10 +204,7 @@ def test_delete_bonds_remove_special_gives_the_unbonded_forces(tmp_path, monkeyp
     monkeypatch.chdir(MPI.COMM_WORLD.bcast(str(tmp_path)))
     deleted = Simulation.from_text(_deck_before_run("delete_bonds all multi remove special"), log="none",
                                    screen=False)
-    with open(os.path.join(HERE, "in.special_break")) as fh:
-        text = "\n".join(ln for ln in fh.read().splitlines()
-                         if not ln.startswith(("dump", "run", "create_bonds"))) + "\nrun 0\n"
-    never = Simulation.from_text(text, log="none", screen=False)
+    never = Simulation.from_text(_deck_before_run(drop=("dump", "run", "create_bonds")), log="none", screen=False)
     bonded = Simulation.from_text(_deck_before_run(), log="none", screen=False)
     forces = []
     for s in (deleted, never, bonded):

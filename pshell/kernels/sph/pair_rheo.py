@@ -257,7 +257,8 @@ def _pair_rheo_body(kernel_id, dim, interface, flags, x, v, rho, mass, type_, st
 def _pair_rheo_for(kernel_id, dim, interface, do_av, do_damp, harmonic, conservative, variable_csq, do_virial,
                    do_virial_lammps):
     """The kernel with every switch a compile-time constant: with the seven optional terms decided at
-    compile time pair rheo runs 21-25% faster than with them tested per pair (docs/performance.md),
+    compile time pair rheo ran 17-25% faster than with them tested per pair on the dam-break,
+    ice-cube and oxidation states (docs/performance.md),
     and a scene uses one combination."""
     @lazy_kernel
     def run(x, v, rho, mass, type_, status, pressure, viscosity, rho0, cs_type, csq_atom, gradv, gradr, nlocal,
