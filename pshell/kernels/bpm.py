@@ -30,14 +30,16 @@ indices (no negative-index wrap-around per access), and the force on ``a`` is ke
 the run of consecutive bonds that share it (the table is sorted by tag1) and stored once; each
 addition is the same as adding to ``f[a]`` directly, in the same order, so the result is bitwise
 that of the plain loop.  The break test divides only for bonds near their critical strain
-(:data:`SURELY_BELOW`), with the same decision.
+(:data:`SURELY_BELOW`), with the same decision.  The style's switches are constants of the compiled
+variant (:func:`spring_bonds_for`).
 """
 
 import math
 
+import numba
 import numpy as np
 
-from .jit import kernel
+from .jit import kernel, lazy_kernel, variants
 
 R0_UNSET = 1e-10   # r0 below this (or NaN) means "not stored yet" (LAMMPS's EPSILON)
 # |r - r0| <= (ecrit r0) SURELY_BELOW, both products rounded (2^-53 each, far inside the 2^-50 margin),
@@ -46,10 +48,6 @@ R0_UNSET = 1e-10   # r0 below this (or NaN) means "not stored yet" (LAMMPS's EPS
 SURELY_BELOW = 1.0 - 2.0 ** -50
 
 
-@kernel("int64(float64[:, ::1], float64[:, ::1], float64[:, ::1], int64[::1], int64[::1], int32[::1], "
-        "float64[::1], float64[::1], int64, int8[::1], float64[::1], float64[::1], float64[::1], float64[::1], "
-        "float64[::1], float64[::1], float64[::1], int64, int64, int64, int64, int64, int64, "
-        "int64[::1], int32[::1], int64[::1])")
 def bpm_spring_bonds(x, v, f, i1, i2, btype, r0, fbond, nb, owns, k, ecrit, gamma, av, vol, vol0, dvol0,
                      smooth, normalize, breakable, volume, dim, store_all, events, broken_type, counts):
     """Process the bonds in [0, nb) whose type ``t`` has ``owns[t] == 1`` (rank-local).
@@ -62,8 +60,33 @@ def bpm_spring_bonds(x, v, f, i1, i2, btype, r0, fbond, nb, owns, k, ecrit, gamm
     subtracts ``r0^dim`` from ``dvol0`` at both ends (ghost rows included: the caller folds them back);
     without it those three arrays are not read (any length).  ``counts`` = [n broken, n coincident
     (r = 0), first such bond].  Every bond processed must have resolved rows ``i1``, ``i2`` (>= 0).
-    Returns 0.
+
+    The switches (``smooth``, ``normalize``, ``breakable``, ``volume``, ``dim``, and whether ``owns``
+    holds every type) select a compiled variant (:func:`spring_bonds_for`); a caller that calls every
+    step keeps the variant instead of calling this.
     """
+    owns_all = bool(np.all(owns[1:] == 1))
+    run = spring_bonds_for(int(smooth), int(normalize), int(breakable), int(volume), int(dim), owns_all)
+    run(x, v, f, i1, i2, btype, r0, fbond, nb, owns, k, ecrit, gamma, av, vol, vol0, dvol0, int(store_all), events,
+        broken_type, counts)
+
+
+@variants
+def spring_bonds_for(smooth, normalize, breakable, volume, dim, owns_all):
+    """:func:`bpm_spring_bonds` with its switches compile-time constants (``owns_all``: every bond type
+    belongs to this style, so ``owns`` is not read): 4-8% faster on the perf_bpm lattice than the
+    switches tested per bond, the same bits (docs/performance.md)."""
+    @lazy_kernel
+    def run(x, v, f, i1, i2, btype, r0, fbond, nb, owns, k, ecrit, gamma, av, vol, vol0, dvol0, store_all, events,
+            broken_type, counts):
+        _spring_bonds_body(smooth, normalize, breakable, volume, dim, owns_all, x, v, f, i1, i2, btype, r0, fbond,
+                           nb, owns, k, ecrit, gamma, av, vol, vol0, dvol0, store_all, events, broken_type, counts)
+    return run
+
+
+@numba.njit(inline="always", fastmath=False)
+def _spring_bonds_body(smooth, normalize, breakable, volume, dim, owns_all, x, v, f, i1, i2, btype, r0, fbond, nb,
+                       owns, k, ecrit, gamma, av, vol, vol0, dvol0, store_all, events, broken_type, counts):
     X = x.reshape(-1)
     V = v.reshape(-1)
     F = f.reshape(-1)
@@ -84,8 +107,9 @@ def bpm_spring_bonds(x, v, f, i1, i2, btype, r0, fbond, nb, owns, k, ecrit, gamm
         if t <= 0:
             fbond[n] = 0.0
             continue
-        if owns[t] == 0:
-            continue
+        if not owns_all:
+            if owns[t] == 0:
+                continue
         ia = i1[n]
         ib = i2[n]
         a = three * np.uint64(ia)
@@ -106,16 +130,13 @@ def bpm_spring_bonds(x, v, f, i1, i2, btype, r0, fbond, nb, owns, k, ecrit, gamm
         rsq = delx * delx + dely * dely + delz * delz
         r = math.sqrt(rsq)
         rr0 = r0[n]
-        if store_all or rr0 < R0_UNSET or math.isnan(rr0):
+        if store_all or not rr0 >= R0_UNSET:      # below R0_UNSET or NaN: not stored yet
             r0[n] = r
             rr0 = r
         ec = ecrit[t]
         dr = r - rr0
         # LAMMPS's test |(r - r0) / r0| > ecrit, without the division for the bonds surely below it
-        broken = False
-        if breakable and abs(dr) > (ec * rr0) * SURELY_BELOW:
-            broken = abs(dr / rr0) > ec
-        if broken:
+        if breakable and abs(dr) > (ec * rr0) * SURELY_BELOW and abs(dr / rr0) > ec:
             fbond[n] = 0.0
             broken_type[nbroken] = t
             btype[n] = 0
@@ -167,7 +188,6 @@ def bpm_spring_bonds(x, v, f, i1, i2, btype, r0, fbond, nb, owns, k, ecrit, gamm
     counts[0] = nbroken
     counts[1] = ncoincident
     counts[2] = first_coincident
-    return 0
 
 
 @kernel("void(float64[:, ::1], int64[::1], int64[::1], int32[::1], float64[::1], int64, int8[::1], int64, "

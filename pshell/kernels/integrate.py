@@ -20,6 +20,21 @@ def initial_integrate(x, v, f, mass, mask, groupbit, n, dtf, dtv):
             x[i, 2] += dtv * v[i, 2]
 
 
+@kernel("void(float64[:, ::1], float64[:, ::1], float64[:, ::1], float64[::1], int64, float64, float64)")
+def initial_integrate_all(x, v, f, mass, n, dtf, dtv):
+    """:func:`initial_integrate` for the group ``all`` (no mask read), the same arithmetic per element.
+    The rows are addressed as flat arrays, which LLVM then vectorises (AVX-512 here): about half the time
+    of the masked loop at 32,000 atoms (docs/performance.md)."""
+    X = x.reshape(-1)
+    V = v.reshape(-1)
+    F = f.reshape(-1)
+    for i in range(n):
+        dtfm = dtf / mass[i]
+        for c in range(3):
+            V[3 * i + c] += dtfm * F[3 * i + c]
+            X[3 * i + c] += dtv * V[3 * i + c]
+
+
 @kernel("void(float64[:, ::1], float64[:, ::1], float64[::1], int64[::1], int64, int64, float64)")
 def final_integrate(v, f, mass, mask, groupbit, n, dtf):
     """Second half kick of owned rows [0, n) in the group: v += dtf/m f."""
@@ -29,6 +44,17 @@ def final_integrate(v, f, mass, mask, groupbit, n, dtf):
             v[i, 0] += dtfm * f[i, 0]
             v[i, 1] += dtfm * f[i, 1]
             v[i, 2] += dtfm * f[i, 2]
+
+
+@kernel("void(float64[:, ::1], float64[:, ::1], float64[::1], int64, float64)")
+def final_integrate_all(v, f, mass, n, dtf):
+    """:func:`final_integrate` for the group ``all`` (no mask read; flat rows, as :func:`initial_integrate_all`)."""
+    V = v.reshape(-1)
+    F = f.reshape(-1)
+    for i in range(n):
+        dtfm = dtf / mass[i]
+        for c in range(3):
+            V[3 * i + c] += dtfm * F[3 * i + c]
 
 
 @kernel("int64(float64[:, ::1], float64[:, ::1], float64[:, ::1], int64)")

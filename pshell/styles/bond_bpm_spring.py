@@ -14,7 +14,8 @@ The reference length r0 of every bond is stored at the first force call of the f
 at any strain.  With ``volume/factor yes`` each particle carries the sum of ``r^dim`` over its bonds
 now (``bpm_vol``, recomputed every force call) and at the reference state (``bpm_vol0``, a per-atom
 field that migrates and is restarted), and the spring force gains ``av ((V/V0)^(1/dim) - 1 - e)``
-(LAMMPS's volume term).  The physics of one bond is in :func:`pshell.kernels.bpm.bpm_spring_bonds`.
+(LAMMPS's volume term).  The physics of one bond is in :func:`pshell.kernels.bpm.bpm_spring_bonds`
+(each run calls the variant of its options, :func:`pshell.kernels.bpm.spring_bonds_for`).
 """
 
 import numpy as np
@@ -161,6 +162,11 @@ class BondBpmSpring(BondStyle):
                             f"{_w(lj)} coul {_w(coul)})")
         if not sim.comm_vel:
             raise DeckError("bond_style bpm/spring needs ghost velocities (comm_modify vel yes)")
+        from ..kernels import bpm as kbpm     # compiled only by scenes with this style
+        # the kernel variant of this run's options (bond_coeff of a hybrid, which sets owns, comes between runs)
+        self._bonds_kernel = kbpm.spring_bonds_for(int(self.flags["smooth"]), int(self.flags["normalize"]),
+                                                   int(self.flags["break"]), int(self.flags["volume/factor"]),
+                                                   sim.box.dimension, bool(np.all(self.owns[1:] == 1)))
 
     def max_stretch(self):
         set_ec = self.ecrit[self.setflag & (self.owns == 1)]
@@ -186,10 +192,8 @@ class BondBpmSpring(BondStyle):
             self._volumes(sim, kbpm, store_all)
         else:
             vol = vol0 = dvol0 = self._unused
-        kbpm.bpm_spring_bonds(p.x, p.v, p.f, b.i1, b.i2, b.btype, b.r0, b.fbond, nb, self.owns, self.k,
-                              self.ecrit, self.gamma, self.av, vol, vol0, dvol0, int(self.flags["smooth"]),
-                              int(self.flags["normalize"]), int(self.flags["break"]), int(volume),
-                              sim.box.dimension, store_all, self._events, self._broken_type, cnt)
+        self._bonds_kernel(p.x, p.v, p.f, b.i1, b.i2, b.btype, b.r0, b.fbond, nb, self.owns, self.k, self.ecrit,
+                           self.gamma, self.av, vol, vol0, dvol0, store_all, self._events, self._broken_type, cnt)
         if volume:
             # LAMMPS's update_vol0 after the loop: the broken bonds' r0^dim leave both ends' vol0
             sim.exchange.reverse("bpm_dvol0")

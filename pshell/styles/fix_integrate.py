@@ -11,6 +11,8 @@ from ..kernels import external as kext
 from ..kernels import integrate as kint
 from .base import Fix, register
 
+ALL_BIT = 1      # the mask bit of group all, which every particle has and no command removes
+
 
 class VerletFix(Fix):
     """Velocity Verlet over the fix group (owned particles), LAMMPS ``fix nve`` arithmetic."""
@@ -18,12 +20,18 @@ class VerletFix(Fix):
     def initial_integrate(self, sim):
         p = sim.particles
         dtf = 0.5 * sim.dt * sim.units.ftm2v
-        kint.initial_integrate(p.x, p.v, p.f, p.mass, p.mask, self.groupbit, p.nlocal, dtf, sim.dt)
+        if self.groupbit == ALL_BIT:
+            kint.initial_integrate_all(p.x, p.v, p.f, p.mass, p.nlocal, dtf, sim.dt)
+        else:
+            kint.initial_integrate(p.x, p.v, p.f, p.mass, p.mask, self.groupbit, p.nlocal, dtf, sim.dt)
 
     def final_integrate(self, sim):
         p = sim.particles
         dtf = 0.5 * sim.dt * sim.units.ftm2v
-        kint.final_integrate(p.v, p.f, p.mass, p.mask, self.groupbit, p.nlocal, dtf)
+        if self.groupbit == ALL_BIT:
+            kint.final_integrate_all(p.v, p.f, p.mass, p.nlocal, dtf)
+        else:
+            kint.final_integrate(p.v, p.f, p.mass, p.mask, self.groupbit, p.nlocal, dtf)
 
 
 @register("fix", "nve")
