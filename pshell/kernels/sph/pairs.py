@@ -89,16 +89,17 @@ def _fill_for(kernel_id, need_w):
 
 
 @numba.njit(inline="always", fastmath=False)
-def _correct_body(kernel_id, dim, x, nlocal, tstart, tj, tr, h, pre_w, pre_wp, cmat, c0, corrected, dwi, dwj):
-    hb = np.zeros(10)
+def _correct_body(kernel_id, dim, x, nlocal, tstart, tj, tw, twpr, h, cmat, c0, corrected, dwi, dwj):
+    hinv = 1.0 / h
+    hsqinv = hinv * hinv
     for i in range(nlocal):
         for kk in range(tstart[i], tstart[i + 1]):
             j = tj[kk]
             d0 = x[i, 0] - x[j, 0]
             d1 = x[i, 1] - x[j, 1]
             d2 = x[i, 2] - x[j, 2]
-            wp, a0, a1, a2, b0, b1, b2 = pair_dw(kernel_id, i, j, d0, d1, d2, tr[kk], h, pre_w, pre_wp, dim, cmat, c0,
-                                                 corrected, hb)
+            a0, a1, a2, b0, b1, b2 = pair_dw(kernel_id, dim, i, j, d0, d1, d2, tw[kk], twpr[kk], hinv, hsqinv, cmat,
+                                             c0, corrected)
             dwi[kk, 0] = a0
             dwi[kk, 1] = a1
             dwi[kk, 2] = a2
@@ -110,8 +111,8 @@ def _correct_body(kernel_id, dim, x, nlocal, tstart, tj, tr, h, pre_w, pre_wp, c
 @variants
 def _correct_for(kernel_id, dim):
     @lazy_kernel
-    def run(x, nlocal, tstart, tj, tr, h, pre_w, pre_wp, cmat, c0, corrected, dwi, dwj):
-        _correct_body(kernel_id, dim, x, nlocal, tstart, tj, tr, h, pre_w, pre_wp, cmat, c0, corrected, dwi, dwj)
+    def run(x, nlocal, tstart, tj, tw, twpr, h, cmat, c0, corrected, dwi, dwj):
+        _correct_body(kernel_id, dim, x, nlocal, tstart, tj, tw, twpr, h, cmat, c0, corrected, dwi, dwj)
     return run
 
 
@@ -180,9 +181,10 @@ class PairTable:
         current)."""
         if not self.corrects:
             return
+        self.require_w("PairTable.correct")      # the RK1/RK2 gradients are W times a polynomial
         c = corrections
-        _correct_for(self.kernel_id, self.dim)(x, self.nlocal, self.start, self.j, self.r, self.h, self.pre_w,
-                                               self.pre_wp, c.cmat, c.c0, c.corrected, self.dwi, self.dwj)
+        _correct_for(self.kernel_id, self.dim)(x, self.nlocal, self.start, self.j, self.w, self.wpr, self.h, c.cmat,
+                                               c.c0, c.corrected, self.dwi, self.dwj)
 
     def require_w(self, what):
         """Stop a pass that reads W on a table filled without it (a programming error, not a deck's)."""

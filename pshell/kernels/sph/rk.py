@@ -45,25 +45,20 @@ def rk_shape(kernel_id, dim):
 
 
 @numba.njit(inline="always", fastmath=False)
-def _basis(hb, order, dim, d0, d1, d2, hinv, hsqinv):
-    """H(dx) of RHEO_SPEC 3.2 step 1 into ``hb`` in LAMMPS's operation order (``dx * (1/h)``)."""
-    hb[0] = 1.0
-    hb[1] = d0 * hinv
-    hb[2] = d1 * hinv
+def _basis(order, dim, d0, d1, d2, hinv, hsqinv):
+    """H(dx) of RHEO_SPEC 3.2 step 1 in LAMMPS's operation order (``dx * (1/h)``), as a 10-tuple whose
+    entries past mdim are 0.0.  A tuple, not a scratch array, so that with mdim a constant of the
+    variant the compiler keeps H in registers and unrolls the sums over it: the corrected-gradient
+    pass ran 4 times faster that way on the Taylor-Green state (docs/performance.md)."""
     if dim == 2:
         if order == 2:
-            hb[3] = 0.5 * d0 * d0 * hsqinv
-            hb[4] = 0.5 * d1 * d1 * hsqinv
-            hb[5] = d0 * d1 * hsqinv
-    else:
-        hb[3] = d2 * hinv
-        if order == 2:
-            hb[4] = 0.5 * d0 * d0 * hsqinv
-            hb[5] = 0.5 * d1 * d1 * hsqinv
-            hb[6] = 0.5 * d2 * d2 * hsqinv
-            hb[7] = d0 * d1 * hsqinv
-            hb[8] = d0 * d2 * hsqinv
-            hb[9] = d1 * d2 * hsqinv
+            return (1.0, d0 * hinv, d1 * hinv, 0.5 * d0 * d0 * hsqinv, 0.5 * d1 * d1 * hsqinv, d0 * d1 * hsqinv,
+                    0.0, 0.0, 0.0, 0.0)
+        return (1.0, d0 * hinv, d1 * hinv, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    if order == 2:
+        return (1.0, d0 * hinv, d1 * hinv, d2 * hinv, 0.5 * d0 * d0 * hsqinv, 0.5 * d1 * d1 * hsqinv,
+                0.5 * d2 * d2 * hsqinv, d0 * d1 * hsqinv, d0 * d2 * hsqinv, d1 * d2 * hsqinv)
+    return (1.0, d0 * hinv, d1 * hinv, d2 * hinv, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 @numba.njit(inline="always", fastmath=False)
@@ -82,7 +77,13 @@ def potrf_upper(a, n):
     (split n1 = n/2, dtrsm, dsyrk, recurse), in its operation order.  ``a[i, j]`` is Fortran's
     A(i+1, j+1); only the upper triangle is read and written.  Returns LAPACK's info (0 = success,
     k > 0 = the leading minor of order k is not positive definite)."""
-    stack = np.empty((2 * MDIM_MAX + 2, 3), dtype=np.int64)
+    return potrf_upper_ws(a, n, np.empty((2 * MDIM_MAX + 2, 3), dtype=np.int64))
+
+
+@numba.njit(fastmath=False)
+def potrf_upper_ws(a, n, stack):
+    """:func:`potrf_upper` with the caller's (2 MDIM_MAX + 2, 3) int64 work array (one allocation per
+    pass instead of one per atom)."""
     top = 0
     stack[0, 0] = 0
     stack[0, 1] = n
@@ -197,8 +198,6 @@ def _rk_coefficients_body(kernel_id, dim, x, rho, mass, nlocal, nall, pairs, h, 
         order = 2
         mdim = 1 + dim + dim * (dim + 1) // 2
     ntri = mdim * (mdim + 1) // 2
-    hb = np.zeros(MDIM_MAX)
-    hbj = np.zeros(MDIM_MAX)
     for i in range(nall):
         for k in range(ntri):
             mom[i, k] = 0.0
@@ -218,13 +217,12 @@ def _rk_coefficients_body(kernel_id, dim, x, rho, mass, nlocal, nall, pairs, h, 
                 d0 = x[i, 0] - x[j, 0]
                 d1 = x[i, 1] - x[j, 1]
                 d2 = x[i, 2] - x[j, 2]
-                _basis(hb, order, dim, d0, d1, d2, hinv, hsqinv)
-                _moment_add(mom, i, hb, mdim, w, vj)
+                _moment_add(mom, i, _basis(order, dim, d0, d1, d2, hinv, hsqinv), mdim, w, vj)
                 if both:
-                    _basis(hbj, order, dim, -d0, -d1, -d2, hinv, hsqinv)
-                    _moment_add(mom, j, hbj, mdim, w, vi)
+                    _moment_add(mom, j, _basis(order, dim, -d0, -d1, -d2, hinv, hsqinv), mdim, w, vi)
     nfail = 0
     a = np.zeros((mdim, mdim))
+    stack = np.empty((2 * MDIM_MAX + 2, 3), dtype=np.int64)
     for i in range(nlocal):
         corrected[i] = 0
         if coord[i] < zmin:
@@ -241,7 +239,7 @@ def _rk_coefficients_body(kernel_id, dim, x, rho, mass, nlocal, nall, pairs, h, 
             for q in range(p, mdim):
                 a[p, q] = mom[i, k]
                 k += 1
-        if potrf_upper(a, mdim) != 0 or potri_upper(a, mdim) != 0:
+        if potrf_upper_ws(a, mdim, stack) != 0 or potri_upper(a, mdim) != 0:
             nfail += 1
             continue
         for p in range(mdim):
@@ -307,24 +305,23 @@ def _cdot(cmat, i, row, hb, mdim):
 
 
 @numba.njit(inline="always", fastmath=False)
-def pair_dw(kernel_id, i, j, d0, d1, d2, r, h, pre_w, pre_wp, dim, cmat, c0, corrected, hb):
-    """(wp, dWij_x, dWij_y, dWij_z, dWji_x, dWji_y, dWji_z) of the pair (i, j), dx = (d0, d1, d2) = x_i - x_j,
-    r = |dx| > 0.
+def pair_dw(kernel_id, dim, i, j, d0, d1, d2, w, wpr, hinv, hsqinv, cmat, c0, corrected):
+    """(dWij_x, dWij_y, dWij_z, dWji_x, dWji_y, dWji_z) of the pair (i, j), dx = (d0, d1, d2) = x_i - x_j,
+    from the pair's uncorrected ``w = W(r)`` (the quintic for the RK ids) and ``wpr = W'(r)/r`` as the
+    pair table holds them.
 
-    wp is the uncorrected W'(r) of the kernel.  The plain gradient is ``dx * (W'/r)`` (and its
-    negative for ji), as LAMMPS evaluates it.  RK0: a corrected side is scaled by its C0.  RK1/RK2: a
-    corrected side is ``W(r) * sum_b C[1+a][b] H_b(+-dx)`` (RHEO_SPEC 3.2 step 6), an uncorrected side
-    keeps the plain gradient (P3).  ``cmat``/``c0``/``corrected`` must hold ghost rows too; for
-    QUINTIC and WENDLAND_C4 they are not read.  ``hb`` is a scratch array of length >= 10.
+    The plain gradient is ``dx * (W'/r)`` (and its negative for ji), as LAMMPS evaluates it.  RK0: a
+    corrected side is scaled by its C0.  RK1/RK2: a corrected side is ``W(r) * sum_b C[1+a][b]
+    H_b(+-dx)`` (RHEO_SPEC 3.2 step 6), the sum from 0.0 in LAMMPS's order, an uncorrected side keeps
+    the plain gradient (P3).  ``cmat``/``c0``/``corrected`` must hold ghost rows too; for QUINTIC and
+    WENDLAND_C4 they are not read.
     """
-    wp = wp_of(kernel_id, r, h, pre_wp)
-    wprinv = wp / r
-    a0 = d0 * wprinv
-    a1 = d1 * wprinv
-    a2 = d2 * wprinv
-    b0 = -d0 * wprinv
-    b1 = -d1 * wprinv
-    b2 = -d2 * wprinv
+    a0 = d0 * wpr
+    a1 = d1 * wpr
+    a2 = d2 * wpr
+    b0 = -d0 * wpr
+    b1 = -d1 * wpr
+    b2 = -d2 * wpr
     if kernel_id == RK0:
         if corrected[i]:
             c = c0[i]
@@ -338,22 +335,18 @@ def pair_dw(kernel_id, i, j, d0, d1, d2, r, h, pre_w, pre_wp, dim, cmat, c0, cor
             b2 = c * b2
     elif kernel_id == RK1 or kernel_id == RK2:
         order = 1 if kernel_id == RK1 else 2
-        mdim = cmat.shape[2]
-        hinv = 1.0 / h
-        hsqinv = hinv * hinv
-        if corrected[i] or corrected[j]:
-            w = w_quintic(r, h, pre_w)
-            if corrected[i]:
-                _basis(hb, order, dim, d0, d1, d2, hinv, hsqinv)
-                a0 = _cdot(cmat, i, 1, hb, mdim) * w
-                a1 = _cdot(cmat, i, 2, hb, mdim) * w
-                a2 = _cdot(cmat, i, 3, hb, mdim) * w if dim == 3 else 0.0
-            if corrected[j]:
-                _basis(hb, order, dim, -d0, -d1, -d2, hinv, hsqinv)
-                b0 = _cdot(cmat, j, 1, hb, mdim) * w
-                b1 = _cdot(cmat, j, 2, hb, mdim) * w
-                b2 = _cdot(cmat, j, 3, hb, mdim) * w if dim == 3 else 0.0
-    return wp, a0, a1, a2, b0, b1, b2
+        mdim = 1 + dim if kernel_id == RK1 else 1 + dim + dim * (dim + 1) // 2    # rk_shape's, a constant
+        if corrected[i]:
+            hb = _basis(order, dim, d0, d1, d2, hinv, hsqinv)
+            a0 = _cdot(cmat, i, 1, hb, mdim) * w
+            a1 = _cdot(cmat, i, 2, hb, mdim) * w
+            a2 = _cdot(cmat, i, 3, hb, mdim) * w if dim == 3 else 0.0
+        if corrected[j]:
+            hb = _basis(order, dim, -d0, -d1, -d2, hinv, hsqinv)
+            b0 = _cdot(cmat, j, 1, hb, mdim) * w
+            b1 = _cdot(cmat, j, 2, hb, mdim) * w
+            b2 = _cdot(cmat, j, 3, hb, mdim) * w if dim == 3 else 0.0
+    return a0, a1, a2, b0, b1, b2
 
 
 class KernelCorrections:
