@@ -15,10 +15,9 @@ Rank-local arrays (rows ``[0, nlocal)`` owned, ``[nlocal, nall)`` ghosts):
 * ``start`` (nlocal + 1,) int64, ``mid`` (nlocal,) int64, ``j`` (npairs,) int32 the partner's row;
 * ``r`` (length), ``wp = W'(r)`` (1/length^(dim+1)), ``wpr = W'/r`` (1/length^(dim+2)) of the
   uncorrected kernel; ``w = W(r)`` (1/length^dim) when a pass needs it (rho/sum, shifting, RK);
-* for the RK kernels, ``dwi``/``dwj`` (npairs, 3): the corrected ``dW_ij``/``dW_ji`` of
-  :func:`pshell.kernels.sph.rk.pair_dw`, filled by :meth:`PairTable.correct` once the corrections
-  of the step are known.  For the other kernels a pass forms ``dW_ij = dx W'/r`` itself
-  (:func:`pair_gradient`), as pair_dw does.
+* for the RK kernels, ``dwi``/``dwj`` (npairs, 3): the corrected ``dW_ij``/``dW_ji``, filled by
+  :meth:`PairTable.correct` once the corrections of the step are known.  For the other kernels a
+  pass forms ``dW_ij = dx W'/r`` itself (:func:`pair_gradient`), as LAMMPS does.
 
 The table is valid from the pre_force that filled it until the positions next change (the drift of
 the next step): the early gradients of initial_integrate (old x, previous corrections, RHEO_SPEC 2.1
@@ -32,7 +31,7 @@ import numba
 import numpy as np
 
 from ..jit import lazy_kernel, variants
-from .rk import pair_dw
+from .rk import basis, cdot
 from .smoothing import RK0, RK1, RK2, prefactors, w_of, wp_of
 
 
@@ -90,16 +89,54 @@ def _fill_for(kernel_id, need_w):
 
 @numba.njit(inline="always", fastmath=False)
 def _correct_body(kernel_id, dim, x, nlocal, tstart, tj, tw, twpr, h, cmat, c0, corrected, dwi, dwj):
+    """dW_ij and dW_ji of every pair (module doc), from the pair's uncorrected W (the quintic for the RK
+    ids) and W'/r.  The plain gradient is ``dx W'/r`` (and its negative for ji), as LAMMPS evaluates it.
+    RK0: a corrected side is scaled by its C0.  RK1/RK2: a corrected side is ``W sum_b C[1+a][b]
+    H_b(+-dx)`` (RHEO_SPEC 3.2 step 6, :func:`pshell.kernels.sph.rk.basis`), an uncorrected side keeps
+    the plain gradient (P3).  Written out in this loop rather than in a helper returning the six
+    values: that helper ran the Taylor-Green state 1.5-2 times slower (docs/performance.md)."""
+    order = 1 if kernel_id == RK1 else 2
+    mdim = 1 + dim if kernel_id == RK1 else 1 + dim + dim * (dim + 1) // 2     # rk_shape's, a constant
     hinv = 1.0 / h
     hsqinv = hinv * hinv
     for i in range(nlocal):
+        ci = corrected[i] != 0
         for kk in range(tstart[i], tstart[i + 1]):
             j = tj[kk]
             d0 = x[i, 0] - x[j, 0]
             d1 = x[i, 1] - x[j, 1]
             d2 = x[i, 2] - x[j, 2]
-            a0, a1, a2, b0, b1, b2 = pair_dw(kernel_id, dim, i, j, d0, d1, d2, tw[kk], twpr[kk], hinv, hsqinv, cmat,
-                                             c0, corrected)
+            g = twpr[kk]
+            a0 = d0 * g
+            a1 = d1 * g
+            a2 = d2 * g
+            b0 = -d0 * g
+            b1 = -d1 * g
+            b2 = -d2 * g
+            cj = corrected[j] != 0
+            if kernel_id == RK0:
+                if ci:
+                    c = c0[i]
+                    a0 = c * a0
+                    a1 = c * a1
+                    a2 = c * a2
+                if cj:
+                    c = c0[j]
+                    b0 = c * b0
+                    b1 = c * b1
+                    b2 = c * b2
+            elif ci or cj:
+                w = tw[kk]
+                if ci:
+                    hb = basis(order, dim, d0, d1, d2, hinv, hsqinv)
+                    a0 = cdot(cmat, i, 1, hb, mdim) * w
+                    a1 = cdot(cmat, i, 2, hb, mdim) * w
+                    a2 = cdot(cmat, i, 3, hb, mdim) * w if dim == 3 else 0.0
+                if cj:
+                    hb = basis(order, dim, -d0, -d1, -d2, hinv, hsqinv)
+                    b0 = cdot(cmat, j, 1, hb, mdim) * w
+                    b1 = cdot(cmat, j, 2, hb, mdim) * w
+                    b2 = cdot(cmat, j, 3, hb, mdim) * w if dim == 3 else 0.0
             dwi[kk, 0] = a0
             dwi[kk, 1] = a1
             dwi[kk, 2] = a2
@@ -119,8 +156,8 @@ def _correct_for(kernel_id, dim):
 @numba.njit(inline="always", fastmath=False)
 def pair_gradient(kernel_id, x, i, j, kk, wpr, dwi, dwj):
     """(dx, dW_ij, dW_ji) of table row ``kk`` (pair i, j): nine floats, dx = x_i - x_j.  The values of
-    :func:`pshell.kernels.sph.rk.pair_dw` for the same pair: the stored corrected vectors for the RK
-    kernels, ``+-dx W'/r`` otherwise."""
+    :meth:`PairTable.correct` for the same pair: the stored corrected vectors for the RK kernels,
+    ``+-dx W'/r`` otherwise."""
     d0 = x[i, 0] - x[j, 0]
     d1 = x[i, 1] - x[j, 1]
     d2 = x[i, 2] - x[j, 2]

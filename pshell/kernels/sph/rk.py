@@ -9,8 +9,9 @@ Lengths in the units of ``x``; W in 1/length^dim, W' and dW in 1/length^(dim+1);
   dpotrf/dpotrf2 and dpotri/dtrti2/dlauu2, which LAMMPS's bundled linalg is), or the RK0 coefficient
   ``C0_i = 1/sum_j W_ij V_j``; ``corrected[i]`` says whether atom i uses them.  The caller forwards
   ``C``/``C0`` and ``corrected`` to the ghosts before any pair gradient is taken.
-- :func:`pair_dw` is the device function every pair pass calls: the two gradient vectors
-  ``(dW_ij, dW_ji)`` of one pair and the uncorrected W'.
+- :func:`basis` and :func:`cdot` form a corrected kernel gradient ``W sum_b C[1+a][b] H_b(dx)``;
+  :meth:`pshell.kernels.sph.pairs.PairTable.correct` evaluates it once per pair and step for every
+  pass.
 
 RK0 (P4): pshell's RK0 is the zeroth-order (Shepard) kernel ``W^0_ij = C0_i W_ij``, so
 ``sum_j W^0_ij V_j = 1`` exactly over the neighbours (j != i, as LAMMPS sums).  Its gradient is
@@ -30,7 +31,7 @@ import numba
 import numpy as np
 
 from ..jit import lazy_kernel, variants
-from .smoothing import QUINTIC, RK0, RK1, RK2, WENDLAND_C4, w_quintic, wp_of
+from .smoothing import QUINTIC, RK0, RK1, RK2, WENDLAND_C4
 
 MDIM_MAX = 10
 
@@ -45,7 +46,7 @@ def rk_shape(kernel_id, dim):
 
 
 @numba.njit(inline="always", fastmath=False)
-def _basis(order, dim, d0, d1, d2, hinv, hsqinv):
+def basis(order, dim, d0, d1, d2, hinv, hsqinv):
     """H(dx) of RHEO_SPEC 3.2 step 1 in LAMMPS's operation order (``dx * (1/h)``), as a 10-tuple whose
     entries past mdim are 0.0.  A tuple, not a scratch array, so that with mdim a constant of the
     variant the compiler keeps H in registers and unrolls the sums over it: the corrected-gradient
@@ -217,9 +218,9 @@ def _rk_coefficients_body(kernel_id, dim, x, rho, mass, nlocal, nall, pairs, h, 
                 d0 = x[i, 0] - x[j, 0]
                 d1 = x[i, 1] - x[j, 1]
                 d2 = x[i, 2] - x[j, 2]
-                _moment_add(mom, i, _basis(order, dim, d0, d1, d2, hinv, hsqinv), mdim, w, vj)
+                _moment_add(mom, i, basis(order, dim, d0, d1, d2, hinv, hsqinv), mdim, w, vj)
                 if both:
-                    _moment_add(mom, j, _basis(order, dim, -d0, -d1, -d2, hinv, hsqinv), mdim, w, vi)
+                    _moment_add(mom, j, basis(order, dim, -d0, -d1, -d2, hinv, hsqinv), mdim, w, vi)
     nfail = 0
     a = np.zeros((mdim, mdim))
     stack = np.empty((2 * MDIM_MAX + 2, 3), dtype=np.int64)
@@ -296,57 +297,12 @@ def rk_coefficients(*, pairs, x, rho, mass, nlocal, dim, zmin, coord, cmat, c0, 
 
 
 @numba.njit(inline="always", fastmath=False)
-def _cdot(cmat, i, row, hb, mdim):
+def cdot(cmat, i, row, hb, mdim):
     """sum_b C_i[row][b] H_b from 0.0, in LAMMPS's order."""
     s = 0.0
     for b in range(mdim):
         s += cmat[i, row, b] * hb[b]
     return s
-
-
-@numba.njit(inline="always", fastmath=False)
-def pair_dw(kernel_id, dim, i, j, d0, d1, d2, w, wpr, hinv, hsqinv, cmat, c0, corrected):
-    """(dWij_x, dWij_y, dWij_z, dWji_x, dWji_y, dWji_z) of the pair (i, j), dx = (d0, d1, d2) = x_i - x_j,
-    from the pair's uncorrected ``w = W(r)`` (the quintic for the RK ids) and ``wpr = W'(r)/r`` as the
-    pair table holds them.
-
-    The plain gradient is ``dx * (W'/r)`` (and its negative for ji), as LAMMPS evaluates it.  RK0: a
-    corrected side is scaled by its C0.  RK1/RK2: a corrected side is ``W(r) * sum_b C[1+a][b]
-    H_b(+-dx)`` (RHEO_SPEC 3.2 step 6), the sum from 0.0 in LAMMPS's order, an uncorrected side keeps
-    the plain gradient (P3).  ``cmat``/``c0``/``corrected`` must hold ghost rows too; for QUINTIC and
-    WENDLAND_C4 they are not read.
-    """
-    a0 = d0 * wpr
-    a1 = d1 * wpr
-    a2 = d2 * wpr
-    b0 = -d0 * wpr
-    b1 = -d1 * wpr
-    b2 = -d2 * wpr
-    if kernel_id == RK0:
-        if corrected[i]:
-            c = c0[i]
-            a0 = c * a0
-            a1 = c * a1
-            a2 = c * a2
-        if corrected[j]:
-            c = c0[j]
-            b0 = c * b0
-            b1 = c * b1
-            b2 = c * b2
-    elif kernel_id == RK1 or kernel_id == RK2:
-        order = 1 if kernel_id == RK1 else 2
-        mdim = 1 + dim if kernel_id == RK1 else 1 + dim + dim * (dim + 1) // 2    # rk_shape's, a constant
-        if corrected[i]:
-            hb = _basis(order, dim, d0, d1, d2, hinv, hsqinv)
-            a0 = _cdot(cmat, i, 1, hb, mdim) * w
-            a1 = _cdot(cmat, i, 2, hb, mdim) * w
-            a2 = _cdot(cmat, i, 3, hb, mdim) * w if dim == 3 else 0.0
-        if corrected[j]:
-            hb = _basis(order, dim, -d0, -d1, -d2, hinv, hsqinv)
-            b0 = _cdot(cmat, j, 1, hb, mdim) * w
-            b1 = _cdot(cmat, j, 2, hb, mdim) * w
-            b2 = _cdot(cmat, j, 3, hb, mdim) * w if dim == 3 else 0.0
-    return a0, a1, a2, b0, b1, b2
 
 
 class KernelCorrections:
