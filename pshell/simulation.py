@@ -140,6 +140,9 @@ class Simulation:
         self.forces_valid = False
         self.tally = np.zeros(TALLY_SIZE)     # rank-local energy/virial of the last force call: read local_tally()
         self._bond_virial_due = False         # the bond style's share of tally not added yet
+        self.virial_wanted = True             # this force call forms the pair virial (virial_due)
+        self._virial_every_step = True        # something may read it between thermo steps (setup)
+        self._virial_skipped = False          # a pair style left its virial out of tally this call
         self.timers = Timers()
         self.running = False
         self.run_first = 0
@@ -213,6 +216,26 @@ class Simulation:
         for var in (self.variables.table.values() if self.variables is not None else ()):
             texts += [str(a) for a in var.values] + ([str(var.expr)] if var.expr is not None else [])
         return any(pattern.search(t) for t in texts)
+
+    def virial_every_step(self):
+        """Whether the pair virial may be read at a step without thermo output (collective verdict, same
+        on every rank): a fix evaluating deck expressions of its own (print, ave/time, a dynamic group),
+        a ``v_name`` among any fix's arguments or a dump's fields (a variable may use press or a compute
+        of it).  Conservative, like :meth:`compute_is_read`."""
+        if any(f.evaluates_expressions or any("v_" in str(a) for a in f.args) for f in self.fixes):
+            return True
+        return any(str(w).startswith("v_") for d in self.dumps for w in d.fields)
+
+    def virial_due(self):
+        """Whether this step's force call must form the pair virial, LAMMPS's ``vflag``: on the steps
+        with thermo output or a restart file, and on every step when :meth:`virial_every_step`.  The
+        styles that honour it (pair rheo) leave the virial out otherwise, and :meth:`virial_tally` then
+        refuses to be read, so a reader the rule missed fails loudly instead of printing a wrong
+        pressure."""
+        if self._virial_every_step or self.thermo is None or self.thermo.due(self.step):
+            return True
+        w = self.restart_writer
+        return w is not None and self.step != self.run_first and self.step % w.every == 0
 
     def warn_once(self, key, message):
         """Print a warning on rank 0 the first time ``key`` is seen (all ranks must agree on it)."""
@@ -590,6 +613,8 @@ class Simulation:
         p, t = self.particles, self.timers
         p.force_clear()
         self.tally[:] = 0.0
+        self.virial_wanted = not tick or self.virial_due()
+        self._virial_skipped = False
         if self.pair is not None:
             t.start("pair")
             self.pair.compute(self)
@@ -630,6 +655,16 @@ class Simulation:
             self.bond_style.add_virial(self)
         return self.tally
 
+    def virial_tally(self):
+        """:meth:`local_tally` for a reader of the virial (pressure, restart files): refused when the
+        last force call left the pair virial out, so a reader :meth:`virial_due` missed fails loudly
+        instead of giving a wrong pressure."""
+        if self._virial_skipped:
+            raise RuntimeError(f"pshell: the pressure of step {self.step} was asked for, but that step's force "
+                               f"call left the pair virial out (Simulation.virial_due missed a reader); "
+                               f"please report this deck")
+        return self.local_tally()
+
     def settle(self):
         """Complete what was left for later from the last force call (rank-local): called before every
         deck command, which may change the positions it depends on."""
@@ -653,6 +688,7 @@ class Simulation:
         if self.bond_style is not None:
             self.bond_style.init(self)
         self.passes = Step(self)
+        self._virial_every_step = self.virial_every_step()
         builds = self.nbuilds
         self.ensure_lists()
         if self.bond_style is not None and self.nbuilds == builds:

@@ -268,3 +268,65 @@ def test_a_3d_fluid_after_a_2d_one_in_the_same_process(rundir):
     assert p.gradv.shape[1:] == (9,) and p.rk_c.shape[1:] == (4, 4)
     assert np.isfinite(p.v[:p.nlocal]).all()
     sim.close()
+
+
+@pytest.mark.parametrize("extra, always", [
+    ("", False),
+    ('variable pv equal press\nfix pr all print 3 "${pv}"', True),         # fix print: any step
+    ("variable vx atom vx\ndump d all custom 4 v.txt id v_vx", True),      # a dump of a variable
+    ("dump d all custom 4 x.txt id x y", False),                           # a dump without one
+    ("variable g equal 1e-4\nfix push all addforce v_g 0.0 0.0", True),   # a v_name argument
+])
+def test_pair_virial_is_formed_on_the_steps_that_may_read_it(rundir, extra, always):
+    """LAMMPS's vflag: pair rheo forms its virial on thermo and restart steps, and on every step when
+    something may evaluate a variable (which may use press) between them."""
+    deck = poiseuille(0.1) + "\nthermo 5\nrestart 4 r.*.h5\n" + extra
+    sim = Simulation.from_text(deck + "\nrun 0", log="none", screen=False)
+    eng = sim.engine
+    eng.setup()
+    due = {}
+    for step in (1, 3, 4, 5, 7, 8, 10):
+        eng.step = step
+        due[step] = eng.virial_due()
+    want = {s: always or s % 5 == 0 or s % 4 == 0 for s in due}
+    assert due == want
+    sim.close()
+
+
+def test_pressure_printed_between_thermo_steps_is_the_thermo_pressure(rundir):
+    """fix print of press every 3 steps with thermo every 100 (the virial formed every step) gives the
+    values thermo prints at those steps in a run that ends there (the virial of a thermo step);
+    %.15g on both sides, so they agree to the last printed digit."""
+    deck = poiseuille(0.1) + "\nthermo 100\nvariable pv equal press"
+    ref = Simulation.from_text(deck, log="none", screen=False)
+    want = []
+    for _ in range(3):
+        ref.run(3)
+        want.append(float(f"{ref.thermo('press'):.15g}"))
+    ref.close()
+    sim = Simulation.from_text(deck + '\nfix pr all print 3 "${pv}" file pr.txt screen no', log="none",
+                               screen=False)
+    sim.run(9)
+    sim.close()
+    if MPI.COMM_WORLD.rank == 0:
+        with open("pr.txt") as fh:
+            got = [float(line) for line in fh if line.strip() and not line.startswith("#")]
+        assert got[-3:] == want
+        assert len(set(want)) == 3 and all(w != 0.0 for w in want)
+
+
+def test_tally_read_after_a_force_call_without_the_virial_refuses(rundir):
+    """The guard behind virial_due: a force call on a step that forms no virial leaves the tally
+    unreadable as a virial, so a reader the rule missed stops with a message instead of a wrong
+    pressure."""
+    sim = Simulation.from_text(poiseuille(0.1) + "\nthermo 5\nrun 20", log="none", screen=False)
+    eng = sim.engine
+    eng.step = 27
+    eng.apply_force_styles()
+    with pytest.raises(RuntimeError, match="left the pair virial out"):
+        sim.thermo("press")
+    assert sim.thermo("ke") > 0.0                  # what needs no virial is still read
+    eng.step = 30
+    eng.apply_force_styles()
+    assert eng.virial_tally()[1:3].any()
+    sim.close()

@@ -119,7 +119,7 @@ def simulation_state(sim):
         "lists": {"cutneigh": sim.cutneigh, "cutghost": sim.cutghost, "last_build": sim.last_build,
                   "nbuilds": sim.nbuilds, "valid": not sim.needs_rebuild},
         "forces_valid": sim.forces_valid,
-        "tally": sim.par.sum(sim.local_tally()).tolist(),
+        "tally": sim.par.sum(sim.virial_tally()).tolist(),
         "max_bond_created": sim.max_bond_created,
         "user_grid": sim.user_grid,
         "decomposition": {"grid": [int(g) for g in sim.decomp.grid], "settled": sim.decomp.settled,

@@ -65,7 +65,7 @@ def bond_energy(sim):
 
 def pressure(sim):
     d = sim.dimension
-    vir = tally(sim)
+    vir = sim.par.sum(sim.virial_tally())
     trace = vir[1] + vir[2] + (vir[3] if d == 3 else 0.0)
     n = dof(sim)
     t = temperature(sim)
@@ -84,7 +84,7 @@ def pressure_component(sim, name):
     p = sim.particles
     ke = np.zeros(6)
     kint.kinetic_tensor_sum(p.v, p.mass, p.mask, 1, p.nlocal, ke)
-    both = sim.par.sum(np.concatenate((ke, sim.local_tally()[1:7])))
+    both = sim.par.sum(np.concatenate((ke, sim.virial_tally()[1:7])))
     return (both[c] * sim.units.mvv2e + both[6 + c]) / sim.box.volume * sim.units.nktv2p
 
 

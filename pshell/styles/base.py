@@ -54,6 +54,10 @@ class Fix:
 
     style = None
     changes_forces = False
+    # the fix evaluates deck expressions of its own during a run (fix print's text, fix ave/time's
+    # inputs, a dynamic group's variable), so it may read a thermo keyword such as press at any step;
+    # a fix with a v_name argument may too (Simulation.virial_every_step)
+    evaluates_expressions = False
     initial_integrate = None
     post_integrate = None
     pre_exchange = None

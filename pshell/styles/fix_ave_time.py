@@ -36,6 +36,8 @@ KEYWORDS = ("mode", "ave", "start", "off", "file", "append", "overwrite", "forma
 class FixAveTime(Fix):
     """Time-averaged global values (see the module docstring)."""
 
+    evaluates_expressions = True
+
     def __init__(self, sim, fid, group, args):
         super().__init__(sim, fid, group, args)
         if len(args) < 4:

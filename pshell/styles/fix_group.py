@@ -45,6 +45,8 @@ def dynamic_fix_id(group):
 class FixGroup(Fix):
     """See the module docstring.  ``self.group`` is PARENT; ``self.target`` the dynamic group."""
 
+    evaluates_expressions = True
+
     style = "GROUP"
 
     def __init__(self, sim, target, parent, args):

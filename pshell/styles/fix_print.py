@@ -21,6 +21,8 @@ from .base import Fix, register
 class FixPrint(Fix):
     """A line of substituted text every N steps (see the module docstring)."""
 
+    evaluates_expressions = True
+
     def __init__(self, sim, fid, group, args):
         super().__init__(sim, fid, group, args)
         if len(args) < 2:

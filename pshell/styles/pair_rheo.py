@@ -9,7 +9,9 @@ volume factor per side: not equal and opposite when densities differ, pshell dec
 
 The thermo virial is the rank-independent per-end form (each owned end adds 1/2 dx (x) f_end); LAMMPS
 tallies an orientation-dependent residual instead, so ``press`` differs from LAMMPS's by that term
-(docs/commands.md).  Forces are complete on the owned rows (half list plus its owned-ghost
+(docs/commands.md).  As LAMMPS forms its virial only when vflag asks, the kernel forms it only on the
+steps that may read it (:meth:`pshell.simulation.Simulation.virial_due`): 12-15% of the kernel's
+time on the other steps.  Forces are complete on the owned rows (half list plus its owned-ghost
 complement); the ghost rows the kernel touches are put back as they were, so the reverse pass adds
 nothing twice.
 """
@@ -127,11 +129,15 @@ class PairRheo(Pair):
                   gradv=p.gradv, gradr=p.gradr, nlocal=p.nlocal, dim=sim.box.dimension, f=p.f, drho=p.drho,
                   artificial_visc=self.artificial_visc,
                   rho_damp=self.rho_damp, harmonic_means=self.harmonic_means, conservative=self.conservative,
-                  csq_atom=csq_atom, virial=vir, interface=iface, pcorr=pcorr, fp_store=fp_store)
+                  csq_atom=csq_atom, virial=vir if sim.virial_wanted else None, interface=iface, pcorr=pcorr,
+                  fp_store=fp_store)
         keep.restore()
         if fix.thermal_fix is not None:
             fix.thermal_fix.conduction(sim, self.harmonic_means)
-        sim.tally[1:7] += vir
+        if sim.virial_wanted:
+            sim.tally[1:7] += vir
+        else:
+            sim._virial_skipped = True
 
 
 class GhostRows:
