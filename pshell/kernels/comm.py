@@ -10,7 +10,7 @@ an earlier one created, exactly as the swap-by-swap exchange does.
 import numba
 import numpy as np
 
-from .jit import kernel
+from .jit import kernel, lazy_kernel, variants
 
 
 @numba.njit(inline="always")
@@ -42,15 +42,28 @@ def forward_f64(arr, idx, offsets, first, shift, use_shift):
 
 @kernel("void(float64[:, ::1], float64[:, ::1], int64[::1], int64[::1], int64[::1], float64[:, ::1])")
 def forward_xv(x, v, idx, offsets, first, shift):
-    """Positions (shifted) and velocities of a run in one pass: :func:`forward_f64` on both."""
+    """Positions (shifted) and velocities of a run in one pass: :func:`forward_f64` on both.  The rows
+    are addressed in the flat arrays with unsigned offsets: a third less time than the 2-D loop on
+    10,500 ghost rows (docs/performance.md)."""
+    X = x.reshape(-1)
+    V = v.reshape(-1)
+    one = np.uint64(1)
+    two = np.uint64(2)
+    three = np.uint64(3)
     for s in range(len(first)):
-        g = first[s]
+        g = three * np.uint64(first[s])
+        s0 = shift[s, 0]
+        s1 = shift[s, 1]
+        s2 = shift[s, 2]
         for k in range(offsets[s], offsets[s + 1]):
-            src = idx[k]
-            for c in range(3):
-                x[g, c] = x[src, c] + shift[s, c]
-                v[g, c] = v[src, c]
-            g += 1
+            src = three * np.uint64(idx[k])
+            X[g] = X[src] + s0
+            X[g + one] = X[src + one] + s1
+            X[g + two] = X[src + two] + s2
+            V[g] = V[src]
+            V[g + one] = V[src + one]
+            V[g + two] = V[src + two]
+            g += three
 
 
 @kernel("void(float64[::1], int64[::1], int64[::1], int64[::1])")
@@ -99,17 +112,29 @@ def forward_i32(arr, idx, offsets, first):
             g += 1
 
 
-@kernel("void(float64[:, ::1], int64[::1], int64[::1], int64[::1], int64)")
 def reverse_f64(arr, idx, offsets, first, op):
-    """Fold ghost rows back onto their sources, swaps in reverse order; op 0 sum, 1 min, 2 max."""
-    ncol = arr.shape[1]
-    for s in range(len(first) - 1, -1, -1):
-        g = first[s]
-        for k in range(offsets[s], offsets[s + 1]):
-            src = idx[k]
-            for c in range(ncol):
-                arr[src, c] = _fold(arr[src, c], arr[g, c], op)
-            g += 1
+    """Fold ghost rows back onto their sources, swaps in reverse order; op 0 sum, 1 min, 2 max
+    (the compiled variant of the width and op, :func:`_reverse_for`)."""
+    _reverse_for(arr.shape[1], op)(arr, idx, offsets, first)
+
+
+@variants
+def _reverse_for(ncol, op):
+    """:func:`reverse_f64` with the row width and the op constants, over the flat array: half the time
+    of the loop that tested both per element on the forces of 10,500 ghost rows (docs/performance.md)."""
+    @lazy_kernel
+    def run(arr, idx, offsets, first):
+        a = arr.reshape(-1)
+        w = np.uint64(ncol)
+        for s in range(len(first) - 1, -1, -1):
+            g = w * np.uint64(first[s])
+            for k in range(offsets[s], offsets[s + 1]):
+                src = w * np.uint64(idx[k])
+                for c in range(ncol):
+                    cc = np.uint64(c)
+                    a[src + cc] = _fold(a[src + cc], a[g + cc], op)
+                g += w
+    return run
 
 
 @kernel("void(float64[:, ::1], float64[:, ::1], int64[::1], float64[::1], float64[:, ::1])")
@@ -147,14 +172,23 @@ def pack_rows(arr, idx, shift, buf):
             buf[i, c] = arr[j, c] + shift[c]
 
 
-@kernel("void(float64[:, ::1], int64[::1], float64[:, ::1], int64, int64)")
 def scatter_rows(arr, idx, buf, c0, op):
-    """arr[idx[i]] (op)= buf[i, c0:c0 + k] (k = arr's width): op 0 sum, 1 min, 2 max."""
-    k = arr.shape[1]
-    for i in range(len(idx)):
-        j = idx[i]
-        for c in range(k):
-            arr[j, c] = _fold(arr[j, c], buf[i, c0 + c], op)
+    """arr[idx[i]] (op)= buf[i, c0:c0 + k] (k = arr's width): op 0 sum, 1 min, 2 max (the compiled
+    variant of the width and op, as :func:`reverse_f64`)."""
+    _scatter_for(arr.shape[1], op)(arr, idx, buf, c0)
+
+
+@variants
+def _scatter_for(ncol, op):
+    @lazy_kernel
+    def run(arr, idx, buf, c0):
+        a = arr.reshape(-1)
+        w = np.uint64(ncol)
+        for i in range(len(idx)):
+            j = w * np.uint64(idx[i])
+            for c in range(ncol):
+                a[j + np.uint64(c)] = _fold(a[j + np.uint64(c)], buf[i, c0 + c], op)
+    return run
 
 
 @kernel("void(float64[:, ::1], int64[::1], float64[:, ::1], int64)")
