@@ -1,4 +1,5 @@
-"""External force fields applied per atom (``fix gravity``), in LAMMPS's operation order."""
+"""External force fields and heat sources applied per atom (``fix gravity``, ``setforce``, ``addforce``,
+``wall/harmonic``, ``add/heat``), in LAMMPS's operation order."""
 
 from .jit import kernel
 
@@ -80,3 +81,19 @@ def harmonic_wall(f, x, mask, groupbit, n, dim, side, coord, epsilon, cutoff, ta
         tally[0] += epsilon * dr * dr
         tally[k] += fwall
     return bad
+
+
+@kernel("void(float64[::1], float64[::1], int64[::1], int64, int64, int64, float64, float64, int64)")
+def add_heat(heatflow, temperature, mask, groupbit, n, linear, value, prefactor, overwrite):
+    """``fix add/heat`` with a number for Q or Ttarget, owned rows [0, n) in the group (energy/time):
+    ``constant`` (``linear`` 0) adds ``value``, ``linear`` adds ``prefactor (value - T)``; with
+    ``overwrite`` 1 the row's heatflow is 0 first.  One pass instead of five numpy selections, the
+    same operations per row."""
+    for i in range(n):
+        if mask[i] & groupbit:
+            h = 0.0 if overwrite else heatflow[i]
+            if linear:
+                h += prefactor * (value - temperature[i])
+            else:
+                h += value
+            heatflow[i] = h

@@ -23,6 +23,7 @@ from ..deck.args import to_float, yes_no
 from ..deck.context import SimContext
 from ..deck.expression import ExpressionError
 from ..errors import DeckError
+from ..kernels import external as kext
 from ..state.fields import has_thermal
 from .base import Fix, register
 
@@ -91,6 +92,10 @@ class FixAddHeat(Fix):
             return
         p = sim.particles
         n = p.nlocal
+        if self.mode != "quartic" and not isinstance(self.value, str):
+            kext.add_heat(p.heatflow, p.temperature, p.mask, self.groupbit, n, int(self.mode == "linear"),
+                          float(self.value), float(self.prefactor), int(self.overwrite))
+            return
         sel = (p.mask[:n] & self.groupbit) != 0
         value = self._values(sim, sel)
         hf = p.heatflow[:n]

@@ -25,7 +25,7 @@ from ..deck.args import bounds, to_float, to_int
 from ..errors import DeckError
 from ..kernels import shell as kshell
 from ..state.fields import has_bonds, has_thermal
-from ..state.status import FREEZING, MELTING, NO_SHIFT
+from ..state.status import FREEZING, MELTING
 from .base import Fix, register
 
 KEYWORDS = {"conductivity": "kappa", "specific/heat": "cv", "Tfreeze": "tc", "latent/heat": "latent"}
@@ -167,7 +167,7 @@ class FixRheoThermal(Fix):
             self._need = np.zeros(p.capacity, dtype=np.uint8)
         need = self._need[:nall]
         need[n:] = 0
-        np.logical_and(np.any(p.vshift[:n] != 0.0, axis=1), (p.status[:n] & NO_SHIFT) == 0, out=need[:n].view(bool))
+        self.kt.shifted_rows(p.vshift, p.status, n, need)
         self.kt.energy_gradient(pairs=sph.current_pairs(sim), x=p.x, esph=p.esph, rho=p.rho, mass=p.mass, nlocal=n,
                                 dim=sim.box.dimension, need=self._need, grade=p.grade,
                                 interface=sph.interface_args(p))

@@ -90,6 +90,15 @@ def _half_step(esph, heatflow, status, n, dtf):
             esph[i] += dtf * heatflow[i]
 
 
+@kernel("void(float64[:, ::1], int32[::1], int64, uint8[::1])")
+def shifted_rows(vshift, status, n, need):
+    """need[i] = 1 for the owned rows [0, n) the shifting term of the energy reads (a shift velocity
+    with a nonzero component, no NO_SHIFT), else 0: the rows whose energy gradient is wanted."""
+    for i in range(n):
+        moving = vshift[i, 0] != 0.0 or vshift[i, 1] != 0.0 or vshift[i, 2] != 0.0
+        need[i] = 1 if moving and not (status[i] & NO_SHIFT) else 0
+
+
 @kernel("void(float64[::1], float64[:, ::1], float64[:, ::1], int32[::1], int64, int64, float64)")
 def _shift_energy(esph, vshift, grade, status, n, dim, dt):
     for i in range(n):
