@@ -49,18 +49,20 @@ def _vshift_body(kernel_id, dim, interface, x, v, rho, mass, atype, status, mask
     cutthird = h / 3.0
     w0 = w_of(kernel_id, cutthird, h, pre_w)
     w0_4 = w0 * w0 * w0 * w0
+    vmag = np.empty(nall)           # |v| of every row, once (it was formed again for each pair of j)
     for i in range(nall):
         vshift[i, 0] = 0.0
         vshift[i, 1] = 0.0
         vshift[i, 2] = 0.0
+        vsq = 0.0
+        for a in range(dim):
+            vsq += v[i, a] * v[i, a]
+        vmag[i] = math.sqrt(vsq)
     for i in range(nlocal):
         si = status[i]
         fluidi = (si & PHASECHECK) == 0
         ini = (mask[i] & groupbit) != 0 and fluidi
-        vmi = 0.0
-        for a in range(dim):
-            vmi += v[i, a] * v[i, a]
-        vmi = math.sqrt(vmi)
+        vmi = vmag[i]
         voli = mass[i] / rho[i]
         mid = tmid[i]
         for kk in range(tstart[i], tstart[i + 1]):
@@ -85,10 +87,7 @@ def _vshift_body(kernel_id, dim, interface, x, v, rho, mass, atype, status, mask
                 vshift[i, 1] += pre * d1
                 vshift[i, 2] += pre * d2
             if kk < mid and fluidj and (mask[j] & groupbit):
-                vmj = 0.0
-                for a in range(dim):
-                    vmj += v[j, a] * v[j, a]
-                pre = math.sqrt(vmj) * voli * dr
+                pre = vmag[j] * voli * dr
                 vshift[j, 0] -= pre * d0
                 vshift[j, 1] -= pre * d1
                 vshift[j, 2] -= pre * d2
