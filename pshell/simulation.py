@@ -655,6 +655,11 @@ class Simulation:
             self.bond_style.add_virial(self)
         return self.tally
 
+    def virial_left_out(self):
+        """A pair style's note that this force call did not add its virial to the tally (it honoured
+        ``virial_wanted`` False); :meth:`virial_tally` then refuses to be read until the next force call."""
+        self._virial_skipped = True
+
     def virial_tally(self):
         """:meth:`local_tally` for a reader of the virial (pressure, restart files): refused when the
         last force call left the pair virial out, so a reader :meth:`virial_due` missed fails loudly

@@ -137,7 +137,7 @@ class PairRheo(Pair):
         if sim.virial_wanted:
             sim.tally[1:7] += vir
         else:
-            sim._virial_skipped = True
+            sim.virial_left_out()
 
 
 class GhostRows:
