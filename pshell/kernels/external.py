@@ -1,5 +1,5 @@
 """External force fields and heat sources applied per atom (``fix gravity``, ``setforce``, ``addforce``,
-``wall/harmonic``, ``add/heat``), in LAMMPS's operation order."""
+``enforce2d``, ``wall/harmonic``, ``add/heat``), in LAMMPS's operation order."""
 
 from .jit import kernel
 
@@ -29,6 +29,15 @@ def set_force(f, mask, groupbit, n, values, use, original):
                 original[d] += f[i, d]
                 if use[d]:
                     f[i, d] = values[d]
+
+
+@kernel("void(float64[:, ::1], float64[:, ::1], int64[::1], int64, int64)")
+def zero_z(v, f, mask, groupbit, n):
+    """``fix enforce2d``: v_z = f_z = 0 for owned rows [0, n) in the group."""
+    for i in range(n):
+        if mask[i] & groupbit:
+            v[i, 2] = 0.0
+            f[i, 2] = 0.0
 
 
 @kernel("void(float64[:, ::1], float64[:, ::1], int32[:, ::1], float64[::1], int64[::1], int64, int64, float64[::1], "

@@ -140,7 +140,4 @@ class FixEnforce2D(Fix):
 
     def post_force(self, sim):
         p = sim.particles
-        n = p.nlocal
-        sel = (p.mask[:n] & self.groupbit) != 0
-        p.v[:n, 2][sel] = 0.0
-        p.f[:n, 2][sel] = 0.0
+        kext.zero_z(p.v, p.f, p.mask, self.groupbit, p.nlocal)

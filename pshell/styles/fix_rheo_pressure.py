@@ -25,7 +25,8 @@ class FixRheoPressure(RheoSolverFix):
 
     def __init__(self, sim, fid, group, args):
         super().__init__(sim, fid, group, args)
-        from ..kernels.sph import laws
+        from ..kernels.sph import eos, laws     # compiled only by scenes with this style
+        self._eos = eos
         try:
             self.table = laws.parse_pressure(list(args), sim.ntypes, has_thermal(sim.atom_style))
         except DeckError as e:
@@ -33,7 +34,7 @@ class FixRheoPressure(RheoSolverFix):
 
     def pressure_of(self, sim, rho, n, out):
         """p(rho) of rows [0, n) into ``out`` (the law of each row's type)."""
-        from ..kernels.sph import eos
+        eos = self._eos
         p = sim.particles
         rheo = self.rheo or sim.fix_by_style("rheo")[0]
         esph = p.esph if p.has("esph") else rho[:0]

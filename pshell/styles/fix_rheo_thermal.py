@@ -251,7 +251,7 @@ class FixRheoThermal(Fix):
             sim.exchange.forward("esph")
         self.kt.temperature(esph=p.esph, mass=p.mass, atype=p.type, n=p.nall, temperature=p.temperature,
                             **self._table_args())
-        p.conductivity[:p.nall] = self.tables["kappa"][p.type[:p.nall]]
+        self.kt.rows_of_type(self.tables["kappa"], p.type, p.nall, p.conductivity)
 
     def conduction(self, sim, harmonic_means):
         """Pair rheo's conduction into heatflow (owned rows complete; ghost rows left as they were)."""

@@ -23,14 +23,15 @@ class FixRheoViscosity(RheoSolverFix):
 
     def __init__(self, sim, fid, group, args):
         super().__init__(sim, fid, group, args)
-        from ..kernels.sph import laws
+        from ..kernels.sph import laws, viscosity     # compiled only by scenes with this style
+        self._viscosity = viscosity
         try:
             self.table = laws.parse_viscosity(list(args), sim.ntypes)
         except DeckError as e:
             raise DeckError(f"fix rheo/viscosity: {e}") from None
 
     def pre_force(self, sim):
-        from ..kernels.sph import viscosity
+        viscosity = self._viscosity
         p = sim.particles
         if self.table.constant:
             viscosity.set_constant(atype=p.type, nall=p.nall, table=self.table, viscosity=p.viscosity)

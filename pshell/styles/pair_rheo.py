@@ -105,9 +105,11 @@ class PairRheo(Pair):
                             f"interface/reconstruct (LAMMPS's force law only)")
         self.rheo, self.pressure_fix = rheo[0], pressure[0]
         self._vir = np.zeros(6)
+        from ..kernels.sph.pair_rheo import pair_rheo     # compiled only by scenes with this style
+        self._kernel = pair_rheo
 
     def compute(self, sim):
-        from ..kernels.sph.pair_rheo import pair_rheo
+        pair_rheo = self._kernel
         fix, p = self.rheo, sim.particles
         vir = self._vir
         vir[:] = 0.0

@@ -332,12 +332,11 @@ class RheoSPH:
             kdens.continuity(rho=p.rho, drho=p.drho, gradv=p.gradv, status=p.status, mask=p.mask, groupbit=g,
                              nlocal=n, dim=self.dim, dtf=dtf)
         sim.timers.stop(INTEGRATE)
-        rho = p.rho[:n]
-        if n and not rho.min() > 0.0 and sim.local_error is None:
-            bad = int(np.flatnonzero(~(rho > 0.0))[0])
+        bad = kdens.first_not_positive(p.rho, n)
+        if bad >= 0 and sim.local_error is None:
             # raised on every rank with the step's flags: no extra collective
-            sim.local_error = (f"fix {fix.id} rheo: density {rho[bad]:g} of atom {int(p.tag[bad])} at step {sim.step} "
-                               f"is not positive; the fluid is unstable (reduce the timestep or check the "
+            sim.local_error = (f"fix {fix.id} rheo: density {p.rho[bad]:g} of atom {int(p.tag[bad])} at step "
+                               f"{sim.step} is not positive; the fluid is unstable (reduce the timestep or check the "
                                f"equation of state and viscosity)")
 
     def check_timestep(self, sim, csq, eta):

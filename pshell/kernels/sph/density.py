@@ -9,6 +9,7 @@ Rank-local arrays (package conventions).  Densities are mass/length^dim, ``drho`
   nothing reads; the caller forwards rho.
 - :func:`continuity`: ``rho_i += dtf (drho_i - rho_i sum_a gradv_i[a(1+dim)])`` for owned rows in the
   group, skipping solid (``status & PHASECHECK``) and NO_INTEGRATION atoms.
+- :func:`first_not_positive`: the step's stability check of the densities.
 """
 
 import numba
@@ -76,3 +77,12 @@ def continuity(*, rho, drho, gradv, status, mask, groupbit, nlocal, dim, dtf):
     (nall, dim*dim) from :func:`pshell.kernels.sph.gradients.gradients`, ``drho`` (nall,) from pair
     rheo's rho/damp, ``status`` (nall,) int32 RHEO status bits, ``mask``/``groupbit`` the fix group."""
     _continuity(rho, drho, gradv, status, mask, groupbit, nlocal, dim, float(dtf))
+
+
+@kernel("int64(float64[::1], int64)")
+def first_not_positive(rho, n):
+    """The first row in [0, n) whose density is not > 0 (zero, negative or NaN), or -1."""
+    for i in range(n):
+        if not rho[i] > 0.0:
+            return i
+    return -1

@@ -233,6 +233,21 @@ def _freeze_pairs(x, tag, status, nlocal, start, nbr, start2, nbr2, cutsq, a_out
     return m
 
 
+@kernel("void(float64[::1], float64[::1], float64[::1], int32[::1], int64, float64[::1])")
+def _diffusivity(conductivity, rho0, cv, atype, n, alpha):
+    """alpha = kappa / (rho0 cv) of rows [0, n), rho0 and cv of each row's type (length^2/time)."""
+    for i in range(n):
+        t = atype[i]
+        alpha[i] = conductivity[i] / (rho0[t] * cv[t])
+
+
+@kernel("void(float64[::1], int32[::1], int64, float64[::1])")
+def rows_of_type(table, atype, n, out):
+    """out[i] = table[atype[i]] for rows [0, n) (a per-type constant as a per-atom field)."""
+    for i in range(n):
+        out[i] = table[atype[i]]
+
+
 temperature = by_name(_temperature)
 temperature.__doc__ = """temperature(*, esph, mass, atype, n, cv, tc, latent, has_tc, has_l, temperature): T of rows
 [0, n) (module doc)."""
@@ -264,13 +279,14 @@ def conduction(*, pairs, x, rho, mass, temperature, conductivity, atype, rho0, c
     (nall,), complete for the owned rows.  ``rho0``, ``cv`` per type; every other array (at least
     nall rows) with current ghost rows.  ``status`` (nall,) given: ``interface/reconstruct``, the
     volumes use the corrected densities (:func:`pshell.kernels.sph.interface.pair_rho`)."""
-    t = atype[:pairs.nall]
+    rho0 = np.asarray(rho0, dtype=np.float64)
     # the diffusivity of each row once, not at each of its pairs (the same division)
-    alpha = conductivity[:pairs.nall] / (np.asarray(rho0, dtype=np.float64)[t] * cv[t])
+    alpha = np.empty(pairs.nall)
+    _diffusivity(conductivity, rho0, cv, atype, pairs.nall, alpha)
     interface = status is not None
     _conduction_for(pairs.kernel_id, dim, bool(harmonic_means), interface)(
         x, rho, mass, temperature, alpha, atype, cv, nlocal, pairs.arrays(), heatflow,
-        status if interface else NO_INTERFACE[0], np.asarray(rho0, dtype=np.float64))
+        status if interface else NO_INTERFACE[0], rho0)
 
 
 def freeze_pairs(*, x, tag, status, nlocal, start, nbr, start2, nbr2, cut, a, b):
