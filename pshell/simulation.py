@@ -142,6 +142,7 @@ class Simulation:
         self._bond_virial_due = False         # the bond style's share of tally not added yet
         self.virial_wanted = True             # this force call forms the pair virial (virial_due)
         self._virial_every_step = True        # something may read it between thermo steps (setup)
+        self._expression_fixes = []           # fixes with evaluates_expressions (setup)
         self._virial_skipped = False          # a pair style left its virial out of tally this call
         self.timers = Timers()
         self.running = False
@@ -218,24 +219,29 @@ class Simulation:
         return any(pattern.search(t) for t in texts)
 
     def virial_every_step(self):
-        """Whether the pair virial may be read at a step without thermo output (collective verdict, same
-        on every rank): a fix evaluating deck expressions of its own (print, ave/time, a dynamic group),
-        a ``v_name`` among any fix's arguments or a dump's fields (a variable may use press or a compute
+        """Whether the pair virial may be read at any step (collective verdict, same on every rank): a
+        ``v_name`` among any fix's arguments or a dump's fields (a variable may use press or a compute
         of it).  Conservative, like :meth:`compute_is_read`."""
-        if any(f.evaluates_expressions or any("v_" in str(a) for a in f.args) for f in self.fixes):
+        if any(any("v_" in str(a) for a in f.args) for f in self.fixes):
             return True
         return any(str(w).startswith("v_") for d in self.dumps for w in d.fields)
 
     def virial_due(self):
         """Whether this step's force call must form the pair virial, LAMMPS's ``vflag``: on the steps
-        with thermo output or a restart file, and on every step when :meth:`virial_every_step`.  The
-        styles that honour it (pair rheo) leave the virial out otherwise, and :meth:`virial_tally` then
-        refuses to be read, so a reader the rule missed fails loudly instead of printing a wrong
-        pressure."""
-        if self._virial_every_step or self.thermo is None or self.thermo.due(self.step):
+        with thermo output or a restart file, on every step when :meth:`virial_every_step`, and when a
+        fix evaluating deck expressions of its own (print, ave/time, a dynamic group) may evaluate them
+        at the end of this step or before the next step's forces (``Fix.evaluates_at`` of this step or
+        of the next; a dynamic group ``every 10`` evaluates at the post_integrate of steps 10, 20, ...,
+        so the force calls of steps 9, 10, 19, 20, ... form it).  The styles that honour it (pair rheo, rheo/solid)
+        leave the virial out otherwise, and :meth:`virial_tally` then refuses to be read, so a reader
+        the rule missed fails loudly instead of printing a wrong pressure."""
+        s = self.step
+        if self._virial_every_step or self.thermo is None or self.thermo.due(s):
+            return True
+        if any(f.evaluates_at(s) or f.evaluates_at(s + 1) for f in self._expression_fixes):
             return True
         w = self.restart_writer
-        return w is not None and self.step != self.run_first and self.step % w.every == 0
+        return w is not None and s != self.run_first and s % w.every == 0
 
     def warn_once(self, key, message):
         """Print a warning on rank 0 the first time ``key`` is seen (all ranks must agree on it)."""
@@ -694,6 +700,7 @@ class Simulation:
             self.bond_style.init(self)
         self.passes = Step(self)
         self._virial_every_step = self.virial_every_step()
+        self._expression_fixes = [f for f in self.fixes if f.evaluates_expressions]
         builds = self.nbuilds
         self.ensure_lists()
         if self.bond_style is not None and self.nbuilds == builds:

@@ -276,20 +276,34 @@ def test_a_3d_fluid_after_a_2d_one_in_the_same_process(rundir):
     ("variable vx atom vx\ndump d all custom 4 v.txt id v_vx", True),      # a dump of a variable
     ("dump d all custom 4 x.txt id x y", False),                           # a dump without one
     ("variable g equal 1e-4\nfix push all addforce v_g 0.0 0.0", True),   # a v_name argument
+    ("variable fast atom vx>0.0\ngroup fast dynamic all var fast every 7", {6, 7, 13, 14}),   # its steps, the ones before
 ])
 def test_pair_virial_is_formed_on_the_steps_that_may_read_it(rundir, extra, always):
-    """LAMMPS's vflag: pair rheo forms its virial on thermo and restart steps, and on every step when
-    something may evaluate a variable (which may use press) between them."""
+    """LAMMPS's vflag: pair rheo forms its virial on thermo and restart steps, on every step when
+    something may evaluate a variable (which may use press) at any step between them, and around the
+    steps on which a dynamic group evaluates its variable (steps 7 and 14 with every 7: the force calls
+    of steps 6 and 7, the last before its post_integrate and the one at that step)."""
     deck = poiseuille(0.1) + "\nthermo 5\nrestart 4 r.*.h5\n" + extra
     sim = Simulation.from_text(deck + "\nrun 0", log="none", screen=False)
     eng = sim.engine
     eng.setup()
     due = {}
-    for step in (1, 3, 4, 5, 7, 8, 10):
+    for step in (1, 3, 4, 5, 6, 7, 8, 10, 13, 14):
         eng.step = step
         due[step] = eng.virial_due()
-    want = {s: always or s % 5 == 0 or s % 4 == 0 for s in due}
+    extra_steps = always if isinstance(always, set) else set()
+    want = {s: always is True or s in extra_steps or s % 5 == 0 or s % 4 == 0 for s in due}
     assert due == want
+    sim.close()
+
+
+def test_dynamic_group_reading_press_between_thermo_steps(rundir):
+    """A dynamic group whose variable uses press, evaluated every 7 steps with thermo every 100: the
+    force calls before its steps form the virial, so the run reads a pressure and does not stop."""
+    deck = poiseuille(0.1) + ('\nthermo 100\nvariable hi atom "press > -1e30"\n'
+                              'group hi dynamic all var hi every 7\nvariable n equal count(hi)\nrun 15')
+    sim = Simulation.from_text(deck, log="none", screen=False)
+    assert sim.thermo("v_n") == sim.natoms > 0        # every atom passed the press test at step 14
     sim.close()
 
 

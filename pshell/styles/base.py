@@ -55,8 +55,8 @@ class Fix:
     style = None
     changes_forces = False
     # the fix evaluates deck expressions of its own during a run (fix print's text, fix ave/time's
-    # inputs, a dynamic group's variable), so it may read a thermo keyword such as press at any step;
-    # a fix with a v_name argument may too (Simulation.virial_every_step)
+    # inputs, a dynamic group's variable), so it may read a thermo keyword such as press on the steps
+    # of evaluates_at; a fix with a v_name argument may at any step (Simulation.virial_every_step)
     evaluates_expressions = False
     initial_integrate = None
     post_integrate = None
@@ -72,6 +72,11 @@ class Fix:
         self.group = group
         self.groupbit = sim.groups.bit(group)
         self.args = list(args)
+
+    def evaluates_at(self, step):
+        """Whether a fix with ``evaluates_expressions`` may evaluate them in a hook of timestep ``step``
+        (default: on every step)."""
+        return True
 
     def implements(self, hook):
         return getattr(type(self), hook) is not None

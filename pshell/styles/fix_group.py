@@ -114,6 +114,10 @@ class FixGroup(Fix):
         mask[~member] &= ~self.bit
         return bool(np.any(before != inflag))
 
+    def evaluates_at(self, step):
+        """The variable is evaluated on the multiples of ``every`` only (post_integrate, post_neighbor)."""
+        return step % self.every == 0
+
     def post_integrate(self, sim):
         if sim.step % self.every == 0:
             self.set_group(sim)

@@ -70,9 +70,10 @@ class PairRheoSolid(Pair):
             i, j = e.args[0]
             raise DeckError(f"pair rheo/solid: no pair_coeff for types {i} {j}") from None
         self._vir = np.zeros(6)
+        self._ksolid = ksolid
 
     def compute(self, sim):
-        from ..kernels.sph import pair_rheo_solid as ksolid
+        ksolid = self._ksolid
         p = sim.particles
         start, nbr = sim.neighbor_pairs()
         start2, nbr2 = sim.ghost_pairs()
@@ -86,6 +87,9 @@ class PairRheoSolid(Pair):
         keep = GhostRows(p, ("f",))
         ksolid.compute(x=p.x, v=p.v, atype=p.type, status=p.status, nlocal=p.nlocal, start=start, nbr=nbr,
                        start2=start2, nbr2=nbr2, special_lj=w, special_lj2=w2, ntypes=sim.ntypes, k=k,
-                       cutsq=cutsq, cut=cut, gamma=gamma, f=p.f, virial=vir)
+                       cutsq=cutsq, cut=cut, gamma=gamma, f=p.f, virial=vir if sim.virial_wanted else None)
         keep.restore()
-        sim.tally[1:7] += vir
+        if sim.virial_wanted:
+            sim.tally[1:7] += vir
+        else:
+            sim.virial_left_out()

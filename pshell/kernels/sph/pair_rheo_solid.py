@@ -18,8 +18,7 @@ import numba
 import numpy as np
 
 from ...state.status import SOLID
-from ..jit import kernel
-from .binder import by_name
+from ..jit import kernel, lazy_kernel, variants
 
 
 def mix(k_i, sigma_i, gamma_i, k_j, sigma_j, gamma_j):
@@ -63,15 +62,12 @@ def fpair_of(rsq, dxdv, k, cut, gamma, factor_lj):
     return fpair
 
 
-_PAIRS = "int64[::1], int32[::1], int64[::1], int32[::1]"
-
-
-@kernel("void(float64[:, ::1], float64[:, ::1], int32[::1], int32[::1], int64, " + _PAIRS +
-        ", float64[::1], float64[::1], int64, float64[::1], float64[::1], float64[::1], float64[::1], "
-        "float64[:, ::1], float64[::1])")
-def _compute(x, v, atype, status, nlocal, start, nbr, start2, nbr2, special_lj, special_lj2, ntypes, k, cutsq,
-             cut, gamma, f, virial):
+@numba.njit(inline="always", fastmath=False)
+def _compute_body(do_virial, x, v, atype, status, nlocal, start, nbr, start2, nbr2, special_lj, special_lj2, ntypes,
+                  k, cutsq, cut, gamma, f, virial):
     nt = ntypes + 1
+    # the virial in registers, added to ``virial`` at the end (the same additions in the same order)
+    w0 = w1 = w2 = w3 = w4 = w5 = 0.0
     for i in range(nlocal):
         if not (status[i] & SOLID):
             continue
@@ -106,23 +102,45 @@ def _compute(x, v, atype, status, nlocal, start, nbr, start2, nbr2, special_lj, 
                     f[j, 0] -= d0 * fp
                     f[j, 1] -= d1 * fp
                     f[j, 2] -= d2 * fp
-                    virial[0] += d0 * d0 * fp
-                    virial[1] += d1 * d1 * fp
-                    virial[2] += d2 * d2 * fp
-                    virial[3] += d0 * d1 * fp
-                    virial[4] += d0 * d2 * fp
-                    virial[5] += d1 * d2 * fp
+                    if do_virial:
+                        w0 += d0 * d0 * fp
+                        w1 += d1 * d1 * fp
+                        w2 += d2 * d2 * fp
+                        w3 += d0 * d1 * fp
+                        w4 += d0 * d2 * fp
+                        w5 += d1 * d2 * fp
+    if do_virial:
+        virial[0] += w0
+        virial[1] += w1
+        virial[2] += w2
+        virial[3] += w3
+        virial[4] += w4
+        virial[5] += w5
 
 
-compute = by_name(_compute)
-compute.__doc__ = """compute(*, x, v, atype, status, nlocal, start, nbr, start2, nbr2, special_lj, special_lj2, ntypes,
-k, cutsq, cut, gamma, f, virial)
+@variants
+def _compute_for(do_virial):
+    @lazy_kernel
+    def run(x, v, atype, status, nlocal, start, nbr, start2, nbr2, special_lj, special_lj2, ntypes, k, cutsq, cut,
+            gamma, f, virial):
+        _compute_body(do_virial, x, v, atype, status, nlocal, start, nbr, start2, nbr2, special_lj, special_lj2,
+                      ntypes, k, cutsq, cut, gamma, f, virial)
+    return run
 
-Adds the rheo/solid forces to f (nall, 3) (owned rows complete; a half-list pair also adds to its ghost
-end, which nothing reads).  x (nall, 3) length, v (nall, 3) length/time; status int32 (SOLID bit 1);
-special_lj / special_lj2: the lj weight of each entry of nbr / nbr2 (empty: all 1); k, cutsq, cut,
-gamma: flattened tables from :func:`tables`.  virial (6,) += [xx, yy, zz, xy, xz, yz] of the half-list
-pairs (each physical pair is in exactly one rank's half list; energy units)."""
+
+_NO_VIRIAL = np.zeros(6)
+
+
+def compute(*, x, v, atype, status, nlocal, start, nbr, start2, nbr2, special_lj, special_lj2, ntypes, k, cutsq, cut,
+            gamma, f, virial=None):
+    """Adds the rheo/solid forces to f (nall, 3) (owned rows complete; a half-list pair also adds to its
+    ghost end, which nothing reads).  x (nall, 3) length, v (nall, 3) length/time; status int32 (SOLID
+    bit 1); special_lj / special_lj2: the lj weight of each entry of nbr / nbr2 (empty: all 1); k,
+    cutsq, cut, gamma: flattened tables from :func:`tables`.  virial (6,) += [xx, yy, zz, xy, xz, yz] of
+    the half-list pairs (each physical pair is in exactly one rank's half list; energy units); None:
+    not formed (the steps on which nothing reads it, :meth:`pshell.simulation.Simulation.virial_due`)."""
+    _compute_for(virial is not None)(x, v, atype, status, nlocal, start, nbr, start2, nbr2, special_lj, special_lj2,
+                                     ntypes, k, cutsq, cut, gamma, f, _NO_VIRIAL if virial is None else virial)
 
 
 @kernel("float64(float64, float64, float64, float64, float64, float64, float64)")
