@@ -155,6 +155,7 @@ class Simulation:
         self.saved_fix_states = {}            # fix ID -> (style, group, args, state) from a restart file
         self._stability = None                # per bond type: worst dt*omega and dt*gamma/mu this step
         self._pending = None                  # end-of-step flags awaiting the next reduction
+        self._special_breaks = None           # whether any rank has special-list breaks to sync (reduced), or None
         self._flags = np.zeros(0)             # their buffer, reused every step
         self._head = np.zeros(2)              # neighbour-check slots when no flags are pending
         self._pending_step = 0
@@ -588,8 +589,10 @@ class Simulation:
         head[0] = flag
         head[1] = 0.0 if math.isfinite(disp) else 1.0
         red = self.par.max(head)
-        if pending is not None and red[2:].any():
-            self._handle_step_flags(red[2:])
+        if pending is not None:
+            self._special_breaks = bool(red[3])
+            if red[2] or np.count_nonzero(red[4:]):
+                self._handle_step_flags(red)
         if red[1]:
             self._raise_nonfinite()
         return bool(red[0])
@@ -740,17 +743,19 @@ class Simulation:
         newly enabled bonds (SPEC 10).  The flags are reduced with the next step's neighbour check
         (or by :meth:`flush_checks` after the last step), so they cost no extra collective; then
         invariants (--check)."""
-        size = 3 + 4 * (self.nbondtypes + 1)     # [neighbour head (2), error, stability (4, nt + 1)]
+        # [neighbour head (2), error, special-list breaks to sync, stability (4, nt + 1)]
+        size = 4 + 4 * (self.nbondtypes + 1)
         flags = self._flags
         if len(flags) != size:
             flags = self._flags = np.zeros(size)
-        flags[:3] = 0.0
+        flags[:2] = 0.0
         flags[2] = 1.0 if self.local_error else 0.0
+        flags[3] = 1.0 if self.special is not None and self.special.has_breaks() else 0.0
         if self._stability is not None:
-            flags[3:] = self._stability.ravel()
+            flags[4:] = self._stability.ravel()
             self._stability = None
         else:
-            flags[3:] = 0.0
+            flags[4:] = 0.0
         self._pending = flags
         self._pending_step = self.step
         if self.checks is not None:
@@ -760,15 +765,23 @@ class Simulation:
         """Reduce and act on end-of-step flags still pending (collective; after a run's last step)."""
         pending, self._pending = self._pending, None
         if pending is not None:
-            self._handle_step_flags(self.par.max(pending)[2:])
+            self._handle_step_flags(self.par.max(pending))
+
+    def take_special_breaks(self):
+        """Whether any rank recorded special-list breaks before this step's neighbour check, as its
+        reduction carried them (same on every rank), or None when no reduction carried them since the
+        last call (the caller reduces it itself).  Read once: :meth:`SpecialWeights.sync`."""
+        known, self._special_breaks = self._special_breaks, None
+        return known
 
     def _handle_step_flags(self, flags):
+        """Act on reduced end-of-step flags (the layout of :meth:`end_of_step_checks`)."""
         nt = self.nbondtypes
         step = self._pending_step
-        if flags[0]:
+        if flags[2]:
             error, self.local_error = self.local_error, None
             self.par.check(error)
-        stab = flags[1:].reshape(4, nt + 1)
+        stab = flags[4:].reshape(4, nt + 1)
         for t in range(1, nt + 1):
             w, g, c, shrink = stab[0, t], stab[1, t], stab[2, t], stab[3, t]
             if w >= 2.0:

@@ -124,17 +124,26 @@ class SpecialWeights:
         if len(tag1) and self.special_type.any():
             self._broken.append((np.array(tag1, dtype=np.int64), np.array(tag2, dtype=np.int64)))
 
+    def has_breaks(self):
+        """Whether bonds broke on this rank since the last :meth:`sync` (rank-local)."""
+        return len(self._broken) > 0
+
     def sync(self, sim):
         """Before a force call: build the weights if the lists are new to this object, else release
         the pairs of the bonds broken since the last call on any rank (collective on more than one
-        rank: one reduction, and a gather only when some rank has breaks)."""
+        rank: whether any rank has breaks rides the step's neighbour check,
+        :meth:`pshell.simulation.Simulation.take_special_breaks`, else one reduction; a gather only
+        when some rank has breaks)."""
+        anywhere = sim.take_special_breaks()
         if not self.valid:
             self.build(sim)
             return
         local = self._broken
         self._broken = []
         if sim.par.size > 1:
-            if not sim.par.any(len(local) > 0):
+            if anywhere is None:
+                anywhere = sim.par.any(len(local) > 0)
+            if not anywhere:
                 return
             rows = np.concatenate([np.stack(pr, axis=1) for pr in local]) if local else np.zeros((0, 2), np.int64)
             flat = sim.par.allgather_rows(rows.reshape(-1))
