@@ -143,6 +143,8 @@ class Simulation:
         self.virial_wanted = True             # this force call forms the pair virial (virial_due)
         self._virial_every_step = True        # something may read it between thermo steps (setup)
         self._expression_fixes = []           # fixes with evaluates_expressions (setup)
+        self._force_riders = []               # fixes whose force_reverse_rider rides the forces' reverse (setup)
+        self.force_calls = 0                  # force calls so far (apply_force_styles)
         self._virial_skipped = False          # a pair style left its virial out of tally this call
         self.timers = Timers()
         self.running = False
@@ -620,6 +622,7 @@ class Simulation:
         point-to-point messages inside the styles); ``tick`` False at set-up (bond timers do not
         advance)."""
         p, t = self.particles, self.timers
+        self.force_calls += 1
         p.force_clear()
         self.tally[:] = 0.0
         self.virial_wanted = not tick or self.virial_due()
@@ -641,11 +644,14 @@ class Simulation:
 
     def reverse_forces(self, tick=True):
         """Sum the ghosts' forces onto their owners, when a force style left any there (otherwise the
-        ghost rows are zero: no message); invariants after the forces (--check)."""
-        if self.ghost_forces():
+        ghost rows are zero: no message), with the per-row sums of the fixes' ``force_reverse_rider``
+        in the same message; invariants after the forces (--check)."""
+        riders = tuple(f.force_reverse_rider(self) for f in self._force_riders)
+        names = (("f",) if self.ghost_forces() else ()) + riders
+        if names:
             t = self.timers
             t.start("comm")
-            self.exchange.reverse("f")
+            self.exchange.reverse(names if len(names) > 1 else names[0])
             t.stop("comm")
         if tick and self.checks is not None:
             self.checks.after_forces(self)
@@ -704,6 +710,7 @@ class Simulation:
         self.passes = Step(self)
         self._virial_every_step = self.virial_every_step()
         self._expression_fixes = [f for f in self.fixes if f.evaluates_expressions]
+        self._force_riders = [f for f in self.fixes if f.force_reverse_rider is not None and f.implements("post_force")]
         builds = self.nbuilds
         self.ensure_lists()
         if self.bond_style is not None and self.nbuilds == builds:

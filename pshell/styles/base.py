@@ -58,6 +58,9 @@ class Fix:
     # inputs, a dynamic group's variable), so it may read a thermo keyword such as press on the steps
     # of evaluates_at; a fix with a v_name argument may at any step (Simulation.virial_every_step)
     evaluates_expressions = False
+    # a method (sim) -> float64 (nall,) array filled after the force styles, which the forces' reverse
+    # message sums onto the owners before post_force (Simulation.reverse_forces); None: none
+    force_reverse_rider = None
     initial_integrate = None
     post_integrate = None
     pre_exchange = None

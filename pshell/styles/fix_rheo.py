@@ -221,9 +221,10 @@ class FixRheo(VerletFix):
         ksurf.coordination(p.x, p.nlocal, p.nall, start, nbr, start2, nbr2, self.h, p.coord)
         self.classify_surface(sim)
 
-    def classify_surface(self, sim, divr=None):
+    def classify_surface(self, sim, divr=None, also=()):
         """Surface class, rsurface and LAYER of the owned group atoms from the coordination (or, in
-        divergence mode, ``divr``) just computed, and both to the ghosts (RHEO_SPEC 3.9 steps 5-8)."""
+        divergence mode, ``divr``) just computed, and both to the ghosts (RHEO_SPEC 3.9 steps 5-8),
+        with the fields ``also`` (the SPH gradients) in the same message."""
         p, ex = sim.particles, sim.exchange
         if self.detect == "coordination":
             nopen = ksurf.classify(p.coord, p.mask, self.groupbit, p.nlocal, self.zsurf, self.zsplash,
@@ -234,7 +235,7 @@ class FixRheo(VerletFix):
                                           n=p.nlocal, dr=self.divr_limit, zsplash=self.zsplash, h=self.h,
                                           status=p.status, rsurface=p.rsurface)
             nopen = 1
-        plan = ex.forward_changing(SURFACE_FIELDS, may_change=nopen > 0)
+        plan = ex.forward_changing(SURFACE_FIELDS + tuple(also), may_change=nopen > 0)
         if nopen and ksurf.count_with_bits(p.status, p.nall, ksurf.SURFACE):
             start, nbr = sim.neighbor_pairs()
             start2, nbr2 = sim.ghost_pairs()
@@ -293,6 +294,8 @@ class FixRheoOxidation(Fix):
         self.rheo = None
         self._members_at_build = -1
         self._has_members = True
+        self._held = np.zeros(0)
+        self._held_call = -1      # the force call whose reverse message folded _held
 
     def init(self, sim):
         fixes = sim.fix_by_style("rheo")
@@ -327,16 +330,32 @@ class FixRheoOxidation(Fix):
             return bool(rheo) and rheo[0].shift and uses_sph(self._sim)
         return super().implements(hook)
 
+    def _bond_ends(self, sim):
+        """(nall,) 1 on both ends of every live bond of this rank's table (any style and type, pending
+        or enabled), 0 elsewhere: the bonds as the force call left them."""
+        p, b = sim.particles, sim.bonds
+        if len(self._held) < p.nall:
+            self._held = np.zeros(p.capacity)
+        held = self._held[:p.nall]
+        kshell.bond_ends(held, b.i1, b.i2, b.btype, b.n, 0)
+        return held
+
+    def force_reverse_rider(self, sim):
+        """The bond ends of :meth:`post_force`, filled after the force styles and folded (summed) onto
+        their owners by the forces' own reverse message (:meth:`Simulation.reverse_forces`), so the
+        step sends no message of its own for them."""
+        self._held_call = sim.force_calls
+        return self._bond_ends(sim)
+
     def post_force(self, sim):
         """LAMMPS's FixRHEOOxidation::post_force: every owned atom holding a bond (of any style and
         type, pending or enabled; newton-off semantics, both ends) gets the temporary NO_SHIFT bit,
         so the next step's shifting leaves bonded atoms in place.  The ends held by another rank's
-        bonds are folded back with one reverse message."""
-        p, b = sim.particles, sim.bonds
-        held = np.empty(p.nall)
-        kshell.bond_ends(held, b.i1, b.i2, b.btype, b.n, 0)
-        sim.exchange.reverse(held, "max")
-        kshell.set_bits_where(p.status, held, p.nlocal, NO_SHIFT)
+        bonds came back with the forces' reverse message (:meth:`force_reverse_rider`)."""
+        p = sim.particles
+        if self._held_call != sim.force_calls:      # post_force always follows a force call's reverse
+            raise RuntimeError(f"fix {self.id} rheo/oxidation: post_force without the bond ends of its force call")
+        kshell.set_bits_where(p.status, self._held[:p.nall], p.nlocal, NO_SHIFT)
 
     def post_integrate(self, sim):
         """Phase 2: create pending bonds from the previous step's classification (rank-local)."""

@@ -285,9 +285,12 @@ class RheoSPH:
         t.start(GRADIENTS)
         self._gradients(sim)
         t.stop(GRADIENTS)
-        t.start(COMM)
-        ex.forward(self.gradient_fields)
-        t.stop(COMM)
+        if not fix.detect:
+            t.start(COMM)
+            ex.forward(self.gradient_fields)
+            t.stop(COMM)
+        # with surface detection the gradients ride its status message: nothing reads a ghost's
+        # gradients (or esph) before fix rheo's pre_force ends (vshift and the divergence do not)
         if fix.shift:
             t.start(SHIFT)
             kshift.vshift(pairs=self.pairs, x=p.x, v=p.v, rho=p.rho, mass=p.mass, atype=p.type, status=p.status,
@@ -310,11 +313,11 @@ class RheoSPH:
         fix, p = self.fix, sim.particles
         n = p.nlocal
         if not self.want_normals:
-            fix.classify_surface(sim)
+            fix.classify_surface(sim, also=self.gradient_fields)
             return
         ksph_surf.divergence(pairs=self.pairs, x=p.x, rho=p.rho, mass=p.mass, nlocal=n, divr=p.divr, gradc=p.gradc,
                              interface=self.interface_args(p))
-        fix.classify_surface(sim, divr=p.divr)
+        fix.classify_surface(sim, divr=p.divr, also=self.gradient_fields)
         # -gradC/|gradC| on the SURFACE atoms of the new labels, zero elsewhere (RHEO_SPEC 3.9 steps 4, 7)
         ksph_surf.normals(gradc=p.gradc, status=p.status, mask=p.mask, groupbit=fix.groupbit, nlocal=n,
                           dim=self.dim, nsurface=p.nsurface)
