@@ -43,6 +43,7 @@ from ..errors import DeckError, NotImplementedInPshell
 from ..kernels import wall_region as kwall
 from ..kernels.wall_region import powint
 from .base import Fix, register
+from .fix_integrate import ALL_BIT
 
 LAMMPS_STYLES = ("colloid", "morse", "tjatjopoulos")
 STYLES = ("harmonic", "lj93", "lj126", "lj1043")
@@ -110,6 +111,7 @@ class FixWallRegion(Fix):
         self.law = _Law(style, epsilon, sigma, self.cutoff)
         self._region(sim)
         self.tally = np.zeros(4)     # rank-local: energy, then minus the added force (x, y, z)
+        self._all_rows = np.zeros(0, dtype=np.int64)
 
     def _region(self, sim):
         region = sim.regions.get(self.region_id)
@@ -128,8 +130,14 @@ class FixWallRegion(Fix):
     def post_force(self, sim):
         p = sim.particles
         n = p.nlocal
-        sel = np.flatnonzero((p.mask[:n] & self.groupbit) != 0)
-        x = p.x[sel]
+        if self.groupbit == ALL_BIT:        # every row: a view, no selection or copy
+            if len(self._all_rows) < n:
+                self._all_rows = np.arange(p.capacity, dtype=np.int64)
+            sel = self._all_rows[:n]
+            x = p.x[:n]
+        else:
+            sel = np.flatnonzero((p.mask[:n] & self.groupbit) != 0)
+            x = p.x[sel]
         self.tally[:] = 0.0
         message = None
         region = self.region
