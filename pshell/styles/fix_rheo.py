@@ -39,6 +39,19 @@ SURFACE_FIELDS = ("status", "rsurface")      # what surface detection sends to t
 SOLVER_KEYWORDS = ("shift", "rho/sum", "density", "speed/sound", "thermal")
 
 
+def reads_ghost_layers(sim):
+    """Whether something reads a ghost's LAYER bit or rsurface between the surface-distance pass and the
+    next step's forward of the status word: rheo/shell bonds (their eligibility test, in the same
+    step's force call), fix rheo/oxidation (its candidates at the next step's post_integrate; rsurface
+    is not in that forward), and anything at all when the step forwards no status (no SPH solver).
+    Otherwise the refresh after the surface-distance pass would send what nobody reads."""
+    if not uses_sph(sim) or sim.fix_by_style("rheo/oxidation"):
+        return True
+    bond = sim.bond_style
+    subs = (bond.styles if bond.style == "hybrid" else [bond]) if bond is not None else []
+    return any(s.style == "rheo/shell" for s in subs)
+
+
 def uses_sph(sim):
     """True when the scene's pair style is ``rheo`` or a hybrid with it: the fluid is simulated."""
     pair = sim.pair
@@ -69,6 +82,7 @@ class FixRheo(VerletFix):
             raise DeckError(f"fix rheo: zmin must be >= 0, got {self.zmin}")
         nt = sim.ntypes
         self.detect = None            # None, "coordination" or "divergence"
+        self.refresh_layers = True     # ghosts get the surface-distance pass's LAYER and rsurface (init)
         self.shift = False
         self.shift_exclude = []
         self.cross_type = None        # (scale, cmin, wmin) of shift scale/cross/type
@@ -158,6 +172,7 @@ class FixRheo(VerletFix):
         self.sph = None
 
     def init(self, sim):
+        self.refresh_layers = reads_ghost_layers(sim)
         if not uses_sph(sim):
             if self.given:
                 raise DeckError(f"fix {self.id} rheo {self.given[0]} needs pair_style rheo: without it pshell's "
@@ -240,8 +255,10 @@ class FixRheo(VerletFix):
             start, nbr = sim.neighbor_pairs()
             start2, nbr2 = sim.ghost_pairs()
             ksurf.surface_distance(p.x, p.nlocal, start, nbr, start2, nbr2, self.h, p.status, p.rsurface)
-        # only ranks with bulk fluid can have changed rows: their ghosts are refreshed, without a collective
-        ex.refresh(SURFACE_FIELDS, plan)
+        # only ranks with bulk fluid can have changed rows: their ghosts are refreshed, without a collective,
+        # when something reads them before the next step's forward (reads_ghost_layers)
+        if self.refresh_layers:
+            ex.refresh(SURFACE_FIELDS, plan)
 
 
 class RheoSolverFix(Fix):
