@@ -276,7 +276,8 @@ def test_a_3d_fluid_after_a_2d_one_in_the_same_process(rundir):
     ("variable vx atom vx\ndump d all custom 4 v.txt id v_vx", True),      # a dump of a variable
     ("dump d all custom 4 x.txt id x y", False),                           # a dump without one
     ("variable g equal 1e-4\nfix push all addforce v_g 0.0 0.0", True),   # a v_name argument
-    ("variable fast atom vx>0.0\ngroup fast dynamic all var fast every 7", {6, 7, 13, 14}),   # its steps, the ones before
+    # a dynamic group: its steps and the ones before them
+    ("variable fast atom vx>0.0\ngroup fast dynamic all var fast every 7", {6, 7, 13, 14}),
 ])
 def test_pair_virial_is_formed_on_the_steps_that_may_read_it(rundir, extra, always):
     """LAMMPS's vflag: pair rheo forms its virial on thermo and restart steps, on every step when
