@@ -12,7 +12,8 @@ their own every step must send none:
 * ``RheoSPH.pre_force`` (the SPH gradients: ride the surface status message);
 * ``FixRheoOxidation.post_force`` (the bond ends: ride the forces' reverse message);
 
-and the reductions of a step are the neighbour check's and rheo/thermal's melt/freeze count."""
+and the reductions of a step are the neighbour check's and rheo/thermal's melt/freeze count.  The
+surface-distance refresh is sent on the decks whose styles read what it carries, and not on the others."""
 
 import os
 import sys
@@ -28,8 +29,8 @@ DECK = os.path.join(SHARED_REF, "rheo", "oxidation", "in.rheo.oxidation.short")
 STEPS = 30
 
 
-def _deck():
-    with open(DECK) as fh:
+def _deck(path=DECK):
+    with open(path) as fh:
         return "\n".join(line for line in fh.read().splitlines() if not line.strip().startswith("run"))
 
 
@@ -75,3 +76,18 @@ def test_riding_messages_are_not_sent_on_their_own(rundir, monkeypatch):
         assert sent[site] >= STEPS, (site, dict(sent))
     assert reduced["Simulation.rebuild_due"] == STEPS
     assert reduced["FixRheoThermal.post_integrate"] == STEPS
+
+
+@pytest.mark.parametrize("example, deck, refresh", [
+    ("oxidation", "in.rheo.oxidation.short", True),      # rheo/shell bonds and rheo/oxidation read them
+    ("dam-break", "in.rheo.dam.break.short", False),     # nothing reads a ghost's LAYER or rsurface
+    ("balloon", "in.rheo.balloon.short", False),
+])
+def test_surface_refresh_only_where_read(rundir, example, deck, refresh):
+    """The refresh after the surface-distance pass is sent when a style reads ghosts' LAYER or rsurface
+    before the next step's status forward (fix_rheo.reads_ghost_layers), and only then."""
+    sim = Simulation.from_text(_deck(os.path.join(SHARED_REF, "rheo", example, deck)) + "\nrun 0", log="none",
+                               screen=False)
+    rheo = sim.engine.fix_by_style("rheo")[0]
+    assert rheo.detect and rheo.refresh_layers is refresh
+    sim.close()
