@@ -144,7 +144,6 @@ class Simulation:
         self._virial_every_step = True        # something may read it between thermo steps (setup)
         self._expression_fixes = []           # fixes with evaluates_expressions (setup)
         self._force_riders = []               # fixes whose force_reverse_rider rides the forces' reverse (setup)
-        self.force_calls = 0                  # force calls so far (apply_force_styles)
         self._virial_skipped = False          # a pair style left its virial out of tally this call
         self.timers = Timers()
         self.running = False
@@ -622,7 +621,6 @@ class Simulation:
         point-to-point messages inside the styles); ``tick`` False at set-up (bond timers do not
         advance)."""
         p, t = self.particles, self.timers
-        self.force_calls += 1
         p.force_clear()
         self.tally[:] = 0.0
         self.virial_wanted = not tick or self.virial_due()

@@ -312,7 +312,6 @@ class FixRheoOxidation(Fix):
         self._members_at_build = -1
         self._has_members = True
         self._held = np.zeros(0)
-        self._held_call = -1      # the force call whose reverse message folded _held
 
     def init(self, sim):
         fixes = sim.fix_by_style("rheo")
@@ -360,8 +359,8 @@ class FixRheoOxidation(Fix):
     def force_reverse_rider(self, sim):
         """The bond ends of :meth:`post_force`, filled after the force styles and folded (summed) onto
         their owners by the forces' own reverse message (:meth:`Simulation.reverse_forces`), so the
-        step sends no message of its own for them."""
-        self._held_call = sim.force_calls
+        step sends no message of its own for them; post_force, which always follows that message in
+        a force call (Step, Simulation.setup), reads them."""
         return self._bond_ends(sim)
 
     def post_force(self, sim):
@@ -370,8 +369,6 @@ class FixRheoOxidation(Fix):
         so the next step's shifting leaves bonded atoms in place.  The ends held by another rank's
         bonds came back with the forces' reverse message (:meth:`force_reverse_rider`)."""
         p = sim.particles
-        if self._held_call != sim.force_calls:      # post_force always follows a force call's reverse
-            raise RuntimeError(f"fix {self.id} rheo/oxidation: post_force without the bond ends of its force call")
         kshell.set_bits_where(p.status, self._held[:p.nall], p.nlocal, NO_SHIFT)
 
     def post_integrate(self, sim):
