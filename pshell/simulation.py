@@ -668,10 +668,14 @@ class Simulation:
             self.bond_style.add_virial(self)
         return self.tally
 
-    def virial_left_out(self):
-        """A pair style's note that this force call did not add its virial to the tally (it honoured
-        ``virial_wanted`` False); :meth:`virial_tally` then refuses to be read until the next force call."""
-        self._virial_skipped = True
+    def tally_pair_virial(self, virial):
+        """A pair style's virial (6,) [xx, yy, zz, xy, xz, yz] (energy units, rank-local) into the tally
+        when this force call forms it (``virial_wanted``); otherwise the style left it out, and
+        :meth:`virial_tally` refuses to be read until the next force call."""
+        if self.virial_wanted:
+            self.tally[1:7] += virial
+        else:
+            self._virial_skipped = True
 
     def virial_tally(self):
         """:meth:`local_tally` for a reader of the virial (pressure, restart files): refused when the

@@ -136,10 +136,7 @@ class PairRheo(Pair):
         keep.restore()
         if fix.thermal_fix is not None:
             fix.thermal_fix.conduction(sim, self.harmonic_means)
-        if sim.virial_wanted:
-            sim.tally[1:7] += vir
-        else:
-            sim.virial_left_out()
+        sim.tally_pair_virial(vir)
 
 
 class GhostRows:

@@ -89,7 +89,4 @@ class PairRheoSolid(Pair):
                        start2=start2, nbr2=nbr2, special_lj=w, special_lj2=w2, ntypes=sim.ntypes, k=k,
                        cutsq=cutsq, cut=cut, gamma=gamma, f=p.f, virial=vir if sim.virial_wanted else None)
         keep.restore()
-        if sim.virial_wanted:
-            sim.tally[1:7] += vir
-        else:
-            sim.virial_left_out()
+        sim.tally_pair_virial(vir)
