@@ -53,7 +53,7 @@ import numpy as np
 from ...state.status import PHASECHECK
 from ..jit import lazy_kernel, variants
 from .interface import NO_INTERFACE, pair_rho, pair_v
-from .pairs import pair_gradient
+from .pairs import add_virial, pair_gradient
 from .smoothing import RK1, RK2
 
 EPSILON = 1e-2
@@ -238,19 +238,9 @@ def _pair_rheo_body(kernel_id, dim, interface, flags, x, v, rho, mass, type_, st
                     if both:
                         drho[j] += dd * volp
     if do_virial:
-        virial[0] += w0
-        virial[1] += w1
-        virial[2] += w2
-        virial[3] += w3
-        virial[4] += w4
-        virial[5] += w5
+        add_virial(virial, 0, w0, w1, w2, w3, w4, w5)
     if do_virial_lammps:
-        virial[6] += w6
-        virial[7] += w7
-        virial[8] += w8
-        virial[9] += w9
-        virial[10] += w10
-        virial[11] += w11
+        add_virial(virial, 6, w6, w7, w8, w9, w10, w11)
 
 
 @variants

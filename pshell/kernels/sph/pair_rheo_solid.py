@@ -19,6 +19,7 @@ import numpy as np
 
 from ...state.status import SOLID
 from ..jit import kernel, lazy_kernel, variants
+from .pairs import add_virial
 
 
 def mix(k_i, sigma_i, gamma_i, k_j, sigma_j, gamma_j):
@@ -110,12 +111,7 @@ def _compute_body(do_virial, x, v, atype, status, nlocal, start, nbr, start2, nb
                         w4 += d0 * d2 * fp
                         w5 += d1 * d2 * fp
     if do_virial:
-        virial[0] += w0
-        virial[1] += w1
-        virial[2] += w2
-        virial[3] += w3
-        virial[4] += w4
-        virial[5] += w5
+        add_virial(virial, 0, w0, w1, w2, w3, w4, w5)
 
 
 @variants

@@ -167,6 +167,18 @@ def pair_gradient(kernel_id, x, i, j, kk, wpr, dwi, dwj):
     return (d0, d1, d2, d0 * g, d1 * g, d2 * g, -d0 * g, -d1 * g, -d2 * g)
 
 
+@numba.njit(inline="always", fastmath=False)
+def add_virial(virial, k, w0, w1, w2, w3, w4, w5):
+    """virial[k:k + 6] += (w0, ..., w5): a pass's six virial sums, kept in registers over its pairs,
+    stored once at its end."""
+    virial[k] += w0
+    virial[k + 1] += w1
+    virial[k + 2] += w2
+    virial[k + 3] += w3
+    virial[k + 4] += w4
+    virial[k + 5] += w5
+
+
 class PairTable:
     """The pairs within h of one rank and one step (module doc).  ``kernel_id`` and ``dim`` of the
     scene's fix rheo; ``need_w``: also store W(r)."""
