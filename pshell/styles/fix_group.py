@@ -119,12 +119,12 @@ class FixGroup(Fix):
         return step % self.every == 0
 
     def post_integrate(self, sim):
-        if sim.step % self.every == 0:
+        if self.evaluates_at(sim.step):
             self.set_group(sim)
 
     def post_neighbor(self, sim):
         """Again after a rebuild on a step of the group (the wrapped positions; see the module docstring)."""
-        if sim.step % self.every == 0:
+        if self.evaluates_at(sim.step):
             self.set_group(sim)
 
     def setup_group(self, sim):
