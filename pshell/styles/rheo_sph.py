@@ -28,6 +28,7 @@ from ..kernels.sph import eos as keos
 from ..kernels.sph import gradients as kgrad
 from ..kernels.sph import integrate as kint
 from ..kernels.sph import interface as kiface
+from ..kernels.sph import pair_sums as kpsums
 from ..kernels.sph.pairs import PairTable
 from ..kernels.sph import rk as krk
 from ..kernels.sph import shift as kshift
@@ -282,8 +283,13 @@ class RheoSPH:
         if fix.interface:
             self._reconstruct(sim)
         t.stop(KERNEL)
+        # the gradients, vshift and the divergence in one walk of the pair table (pair_sums); the
+        # divergence reads no temporary status bit, so it is formed before they are cleared
         t.start(GRADIENTS)
-        self._gradients(sim)
+        shift = (p.type, p.status, p.mask, fix.groupbit, self._shift_type, p.vshift) if fix.shift else None
+        div = (p.divr, p.gradc) if fix.detect and self.want_normals else None
+        kpsums.pair_sums(pairs=self.pairs, x=p.x, v=p.v, rho=p.rho, mass=p.mass, nlocal=n, dim=dim,
+                         gradients=(p.gradv, p.gradr), vshift=shift, divergence=div, interface=self.interface_args(p))
         t.stop(GRADIENTS)
         if not fix.detect:
             t.start(COMM)
@@ -291,16 +297,12 @@ class RheoSPH:
             t.stop(COMM)
         # with surface detection the gradients ride its status message: nothing reads a ghost's
         # gradients (or esph) before fix rheo's pre_force ends (vshift and the divergence do not)
-        if fix.shift:
+        if fix.cross_type is not None:
             t.start(SHIFT)
-            kshift.vshift(pairs=self.pairs, x=p.x, v=p.v, rho=p.rho, mass=p.mass, atype=p.type, status=p.status,
-                          mask=p.mask, groupbit=fix.groupbit, nlocal=n, dim=dim, shift_type=self._shift_type,
-                          vshift=p.vshift, rho0=fix.rho0 if fix.interface else None)
-            if fix.cross_type is not None:
-                scale, cmin, wmin = fix.cross_type
-                kshift.cross_type(pairs=self.pairs, x=p.x, rho=p.rho, mass=p.mass, atype=p.type, nlocal=n, dim=dim,
-                                  scale=scale, cmin=cmin, wmin=wmin, ct=p.ct, cgradt=p.cgradt, wsame=p.wsame,
-                                  vshift=p.vshift)
+            scale, cmin, wmin = fix.cross_type
+            kshift.cross_type(pairs=self.pairs, x=p.x, rho=p.rho, mass=p.mass, atype=p.type, nlocal=n, dim=dim,
+                              scale=scale, cmin=cmin, wmin=wmin, ct=p.ct, cgradt=p.cgradt, wsame=p.wsame,
+                              vshift=p.vshift)
             t.stop(SHIFT)
         st = p.status[:nall]
         st &= OPTIONSMASK
@@ -310,13 +312,13 @@ class RheoSPH:
             t.stop(SURFACE)
 
     def _surface(self, sim):
+        """Labels from the coordination or from pair_sums' divergence, then the normals and the
+        surface correction of vshift."""
         fix, p = self.fix, sim.particles
         n = p.nlocal
         if not self.want_normals:
             fix.classify_surface(sim, also=self.gradient_fields)
             return
-        ksph_surf.divergence(pairs=self.pairs, x=p.x, rho=p.rho, mass=p.mass, nlocal=n, divr=p.divr, gradc=p.gradc,
-                             interface=self.interface_args(p))
         fix.classify_surface(sim, divr=p.divr, also=self.gradient_fields)
         # -gradC/|gradC| on the SURFACE atoms of the new labels, zero elsewhere (RHEO_SPEC 3.9 steps 4, 7)
         ksph_surf.normals(gradc=p.gradc, status=p.status, mask=p.mask, groupbit=fix.groupbit, nlocal=n,

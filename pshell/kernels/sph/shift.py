@@ -32,97 +32,27 @@ densities (:func:`pshell.kernels.sph.interface.pair_rho`); pass 2 is not combine
 import math
 
 import numba
-import numpy as np
 
-from ...state.status import NO_SHIFT, PHASECHECK, SPLASH, SURFACE
+from ...state.status import PHASECHECK, SPLASH, SURFACE
 from ..jit import kernel, lazy_kernel, variants
 from .binder import by_name
-from .interface import pair_volumes
+from .pair_sums import pair_sums
 from .pairs import pair_gradient
-from .smoothing import w_of
 
 
-@numba.njit(inline="always", fastmath=False)
-def _vshift_body(kernel_id, dim, interface, x, v, rho, mass, atype, status, mask, groupbit, nlocal, nall, pairs, h,
-                 pre_w, shift_type, vshift, rho0):
-    tstart, tmid, pj, tr, tw, twp, twpr, dwi, dwj = pairs
-    cutthird = h / 3.0
-    w0 = w_of(kernel_id, cutthird, h, pre_w)
-    w0_4 = w0 * w0 * w0 * w0
-    vmag = np.empty(nall)           # |v| of every row, once (it was formed again for each pair of j)
-    for i in range(nall):
-        vshift[i, 0] = 0.0
-        vshift[i, 1] = 0.0
-        vshift[i, 2] = 0.0
-        vsq = 0.0
-        for a in range(dim):
-            vsq += v[i, a] * v[i, a]
-        vmag[i] = math.sqrt(vsq)
-    for i in range(nlocal):
-        si = status[i]
-        fluidi = (si & PHASECHECK) == 0
-        ini = (mask[i] & groupbit) != 0 and fluidi
-        vmi = vmag[i]
-        voli = mass[i] / rho[i]
-        mid = tmid[i]
-        for kk in range(tstart[i], tstart[i + 1]):
-            j = pj[kk]
-            sj = status[j]
-            fluidj = (sj & PHASECHECK) == 0
-            if not fluidi and not fluidj:
-                continue
-            if (si & NO_SHIFT) and (sj & NO_SHIFT):
-                continue
-            d0 = x[i, 0] - x[j, 0]
-            d1 = x[i, 1] - x[j, 1]
-            d2 = x[i, 2] - x[j, 2]
-            rinv = 1 / tr[kk]
-            w = tw[kk]
-            w4 = w * w * w * w / w0_4
-            dr = -2 * cutthird * (1 + 0.2 * w4) * twp[kk] * rinv
-            voli, volj = pair_volumes(interface, i, j, fluidi, fluidj, voli, rho, mass, atype, rho0)
-            if ini:
-                pre = vmi * volj * dr
-                vshift[i, 0] += pre * d0
-                vshift[i, 1] += pre * d1
-                vshift[i, 2] += pre * d2
-            if kk < mid and fluidj and (mask[j] & groupbit):
-                pre = vmag[j] * voli * dr
-                vshift[j, 0] -= pre * d0
-                vshift[j, 1] -= pre * d1
-                vshift[j, 2] -= pre * d2
-    for i in range(nlocal):
-        if shift_type[atype[i]] == 0:
-            for a in range(dim):
-                vshift[i, a] = 0.0
-
-
-@variants
-def _vshift_for(kernel_id, dim, interface):
-    @lazy_kernel
-    def run(x, v, rho, mass, atype, status, mask, groupbit, nlocal, nall, pairs, h, pre_w, shift_type, vshift, rho0):
-        _vshift_body(kernel_id, dim, interface, x, v, rho, mass, atype, status, mask, groupbit, nlocal, nall, pairs, h,
-                     pre_w, shift_type, vshift, rho0)
-    return run
-
-
-_NONE1 = np.zeros(1)
-
-
-def vshift(*, pairs, x, v, rho, mass, atype, status, mask, groupbit, nlocal, dim, shift_type, vshift, rho0=None):
+def vshift(*, pairs, x, v, rho, mass, atype, status, mask, groupbit, nlocal, dim, shift_type, vshift, interface=None):
     """Pass 1 of the module docstring over the pair table ``pairs``
     (:class:`pshell.kernels.sph.pairs.PairTable` with W stored).
 
     x (nall, 3) length; v (nall, 3) length/time; rho (nall,) mass/length^dim; mass (nall,) per row;
     atype, status int32 (nall,); mask int64 (nall,) group bits; shift_type int32 (ntypes+1,): 1 if the
-    type shifts (0 for ``exclude/type`` types); vshift (nall, 3) output.  ``rho0`` (ntypes+1,): with
-    ``interface/reconstruct``, the reference densities, and the volumes use the corrected densities
-    of :func:`pshell.kernels.sph.interface.pair_rho`."""
-    pairs.require_w("vshift")
-    interface = rho0 is not None
-    _vshift_for(pairs.kernel_id, dim, interface)(x, v, rho, mass, atype, status, mask, groupbit, nlocal, x.shape[0],
-                                                 pairs.arrays(), pairs.h, pairs.pre_w, shift_type, vshift,
-                                                 rho0 if interface else _NONE1)
+    type shifts (0 for ``exclude/type`` types); vshift (nall, 3) output.  ``interface``: None, or the
+    :meth:`pshell.styles.rheo_sph.RheoSPH.interface_args` tuple of ``interface/reconstruct``: the
+    volumes then use the corrected densities of :func:`pshell.kernels.sph.interface.pair_rho`.  The
+    loop is :func:`pshell.kernels.sph.pair_sums.pair_sums`, which also forms it together with the
+    gradients and the divergence."""
+    pair_sums(pairs=pairs, x=x, v=v, rho=rho, mass=mass, nlocal=nlocal, dim=dim,
+              vshift=(atype, status, mask, groupbit, shift_type, vshift), interface=interface)
 
 
 @numba.njit(inline="always", fastmath=False)

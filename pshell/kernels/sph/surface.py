@@ -26,62 +26,10 @@ the volumes of :func:`divergence` use the corrected densities.
 
 import math
 
-import numba
-
 from ...state.status import BULK, PHASECHECK, SPLASH, SURFACE, SURFACEMASK
-from ..jit import kernel, lazy_kernel, variants
+from ..jit import kernel
 from .binder import by_name
-from .interface import NO_INTERFACE, pair_volumes
-from .smoothing import QUINTIC, WENDLAND_C4, prefactors, wp_quintic
-
-
-_PAIRS = "int64[::1], int32[::1], int64[::1], int32[::1]"
-
-
-@numba.njit(inline="always", fastmath=False)
-def _divergence_body(kernel_id, interface, x, rho, mass, nlocal, nall, pairs, h, pre_wp_quintic, divr, gradc, status,
-                     atype, rho0):
-    tstart, tmid, pj, tr, tw, twp, twpr, dwi, dwj = pairs
-    for i in range(nall):
-        divr[i] = 0.0
-        gradc[i, 0] = 0.0
-        gradc[i, 1] = 0.0
-        gradc[i, 2] = 0.0
-    for i in range(nlocal):
-        voli = mass[i] / rho[i]
-        mid = tmid[i]
-        for kk in range(tstart[i], tstart[i + 1]):
-            j = pj[kk]
-            d0 = x[i, 0] - x[j, 0]
-            d1 = x[i, 1] - x[j, 1]
-            d2 = x[i, 2] - x[j, 2]
-            # the table's W'/r is the quintic's unless the scene's kernel is Wendland
-            g = wp_quintic(tr[kk], h, pre_wp_quintic) / tr[kk] if kernel_id == WENDLAND_C4 else twpr[kk]
-            w0 = d0 * g
-            w1 = d1 * g
-            w2 = d2 * g
-            dwdx = w0 * d0 + w1 * d1 + w2 * d2
-            voli, volj = pair_volumes(interface, i, j, (status[i] & PHASECHECK) == 0, (status[j] & PHASECHECK) == 0,
-                                      voli, rho, mass, atype, rho0)
-            divr[i] -= dwdx * volj
-            gradc[i, 0] += w0 * volj
-            gradc[i, 1] += w1 * volj
-            gradc[i, 2] += w2 * volj
-            if kk < mid:
-                # divr_j += (dW_ji . dx) V_i with dW_ji = -dW_ij (dx stays x_i - x_j)
-                divr[j] -= dwdx * voli
-                gradc[j, 0] -= w0 * voli
-                gradc[j, 1] -= w1 * voli
-                gradc[j, 2] -= w2 * voli
-
-
-@variants
-def _divergence_for(kernel_id, interface):
-    @lazy_kernel
-    def run(x, rho, mass, nlocal, nall, pairs, h, pre_wp_quintic, divr, gradc, status, atype, rho0):
-        _divergence_body(kernel_id, interface, x, rho, mass, nlocal, nall, pairs, h, pre_wp_quintic, divr, gradc,
-                         status, atype, rho0)
-    return run
+from .pair_sums import pair_sums
 
 
 def divergence(*, pairs, x, rho, mass, nlocal, divr, gradc, interface=None):
@@ -89,11 +37,11 @@ def divergence(*, pairs, x, rho, mass, nlocal, divr, gradc, interface=None):
     (:class:`pshell.kernels.sph.pairs.PairTable`), complete on owned rows; x (nall, 3) length; rho,
     mass (nall,) per row.  ``interface``: None, or the correction tuple of ``interface/reconstruct``
     (:meth:`pshell.styles.rheo_sph.RheoSPH.interface_args`): the volumes then use the corrected
-    densities (:func:`pshell.kernels.sph.interface.pair_rho`)."""
-    pre_wp = prefactors(QUINTIC, pairs.h, pairs.dim)[1]
-    status, atype, _, rho0, _, _ = interface or NO_INTERFACE
-    _divergence_for(pairs.kernel_id, interface is not None)(x, rho, mass, nlocal, x.shape[0], pairs.arrays(), pairs.h,
-                                                            pre_wp, divr, gradc, status, atype, rho0)
+    densities (:func:`pshell.kernels.sph.interface.pair_rho`).  The loop is
+    :func:`pshell.kernels.sph.pair_sums.pair_sums`, which also forms them together with the gradients
+    and the shifting velocity."""
+    pair_sums(pairs=pairs, x=x, v=x, rho=rho, mass=mass, nlocal=nlocal, dim=pairs.dim, divergence=(divr, gradc),
+              interface=interface)
 
 
 @kernel("void(float64[::1], int32[::1], int64[::1], int64, int64, float64, int64, float64, int32[::1], "

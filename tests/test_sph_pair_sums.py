@@ -1,0 +1,86 @@
+"""pshell.kernels.sph.pair_sums: fix rheo's pre_force forms the gradients, the shifting velocity and
+the divergence in one walk of the pair table.  Each part alone is checked against independent
+references in test_sph_kernels.py (gradients) and test_sph_shift_surface.py (vshift, divergence);
+here the fused walk must give exactly their bits (same terms, same order per output), on one rank of
+a two-rank split (half list, owned-ghost complement, ghost rows), in 2D and 3D, for the plain, the
+Wendland and the RK1 kernels, and with the corrections of interface/reconstruct."""
+
+import numpy as np
+import pytest
+
+from pshell.kernels.sph import gradients, pair_sums, pairs as sph_pairs, rk, shift, smoothing, surface
+from sph_reference import cloud, split_lists
+
+H = 2.6
+SOLID, NO_SHIFT = 1, 64
+
+
+def _scene(dim, kernel_id, seed):
+    rng = np.random.default_rng(seed)
+    x = cloud(8 if dim == 2 else 4, dim, seed)
+    n = len(x)
+    owned = np.sort(rng.choice(n, n // 2, replace=False))
+    rows, nlocal, s1, n1, s2, n2 = split_lists(x, owned, H, H + 0.4)
+    x = np.ascontiguousarray(x[rows])
+    v = np.zeros((n, 3))
+    v[:, :dim] = rng.uniform(-0.3, 0.3, (n, dim))
+    status = np.zeros(n, np.int32)
+    status[rng.random(n) < 0.2] |= SOLID
+    status[rng.random(n) < 0.2] |= NO_SHIFT
+    s = dict(x=x, v=v, rho=rng.uniform(0.9, 1.1, n), mass=rng.uniform(0.8, 1.2, n),
+             atype=rng.integers(1, 3, n).astype(np.int32), status=status,
+             mask=np.where(rng.random(n) < 0.85, 3, 1).astype(np.int64), nlocal=nlocal)
+    lists = dict(start=s1, nbr=n1, start2=s2, nbr2=n2)
+    corrections = None
+    if kernel_id == smoothing.RK1:
+        # corrections of every row (ghost rows as if sent by their owner): any finite values will do here
+        corrections = rk.KernelCorrections.allocate(kernel_id, n, dim)
+        corrections.cmat[:] = rng.uniform(-0.2, 0.2, corrections.cmat.shape)
+        corrections.cmat[:, 0] += 1.0
+        corrections.corrected[:] = (rng.random(n) < 0.8).astype(corrections.corrected.dtype)
+    s["pairs"] = sph_pairs.from_lists(kernel_id=kernel_id, x=x, nlocal=nlocal, h=H, dim=dim,
+                                      corrections=corrections, **lists)
+    s["iface"] = (status, s["atype"], rng.uniform(0.0, 1.0, n), np.array([0.0, 1.0, 0.95]), H,
+                  np.sqrt(3.0) / 12.0 * H)
+    return s
+
+
+# each case compiles four variants (about 4 s each on a cold cache), so the cases cover each switch once
+# rather than every combination: interface/reconstruct is refused with the RK kernels anyway
+@pytest.mark.parametrize("dim, kernel_id, with_interface", [(2, smoothing.QUINTIC, True), (3, smoothing.QUINTIC, False),
+                                                            (2, smoothing.WENDLAND_C4, False), (3, smoothing.RK1, False)])
+def test_fused_walk_gives_the_bits_of_the_separate_passes(dim, kernel_id, with_interface):
+    s = _scene(dim, kernel_id, seed=7 + dim)
+    n, nlocal = len(s["x"]), s["nlocal"]
+    iface = s["iface"] if with_interface else None
+    shift_type = np.array([1, 1, 0], np.int32)          # type 2 excluded from shifting
+    common = dict(pairs=s["pairs"], x=s["x"], rho=s["rho"], mass=s["mass"], nlocal=nlocal, interface=iface)
+
+    def fresh(*shape):
+        return np.full(shape, np.nan)
+
+    sep = dict(gv=fresh(n, dim * dim), gr=fresh(n, dim), vs=fresh(n, 3), dv=fresh(n), gc=fresh(n, 3))
+    gradients.gradients(v=s["v"], dim=dim, gradv=sep["gv"], gradr=sep["gr"], **common)
+    shift.vshift(v=s["v"], atype=s["atype"], status=s["status"], mask=s["mask"], groupbit=2, dim=dim,
+                 shift_type=shift_type, vshift=sep["vs"], **common)
+    surface.divergence(divr=sep["dv"], gradc=sep["gc"], **common)
+
+    fus = {k: fresh(*a.shape) for k, a in sep.items()}
+    pair_sums.pair_sums(v=s["v"], dim=dim, gradients=(fus["gv"], fus["gr"]),
+                        vshift=(s["atype"], s["status"], s["mask"], 2, shift_type, fus["vs"]),
+                        divergence=(fus["dv"], fus["gc"]), **common)
+    for k in sep:
+        assert np.array_equal(fus[k], sep[k]), k
+        # the comparison means something: the owned rows carry sums, not the zeros they start from
+        assert np.count_nonzero(sep[k][:nlocal]) > nlocal // 2, k
+    # the excluded type's owned rows were zeroed, the others shift
+    assert not sep["vs"][:nlocal][s["atype"][:nlocal] == 2].any()
+
+
+def test_mask_of_rows_is_for_the_gradients_alone():
+    s = _scene(2, smoothing.QUINTIC, seed=3)
+    n = len(s["x"])
+    with pytest.raises(ValueError, match="need= masks the gradients only"):
+        pair_sums.pair_sums(pairs=s["pairs"], x=s["x"], v=s["v"], rho=s["rho"], mass=s["mass"], nlocal=s["nlocal"],
+                            dim=2, gradients=(np.zeros((n, 4)), np.zeros((n, 2))), need=np.ones(n, np.uint8),
+                            divergence=(np.zeros(n), np.zeros((n, 3))))
