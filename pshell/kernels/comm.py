@@ -210,6 +210,65 @@ def unpack_cols(arr, first, n, buf, c0):
             arr[first + i, c] = buf[i, c0 + c]
 
 
+@lazy_kernel
+def pack_f64_fields(fields, offs, xcol, idx, shift, buf):
+    """buf[i, offs[c]:offs[c] + k_c] = fields[c][idx[i]] for every float64 field of a multi-field message
+    (``fields`` a tuple of 2-D views), with ``shift`` (3,) added to field ``xcol`` (the positions; -1:
+    none): one call for what :func:`pack_cols` did field by field, the same values."""
+    n = len(idx)
+    c = 0
+    for a in fields:
+        c0 = offs[c]
+        k = a.shape[1]
+        if c == xcol:
+            for i in range(n):
+                j = idx[i]
+                for q in range(k):
+                    buf[i, c0 + q] = a[j, q] + shift[q]
+        else:
+            for i in range(n):
+                j = idx[i]
+                for q in range(k):
+                    buf[i, c0 + q] = a[j, q]
+        c += 1
+
+
+@lazy_kernel
+def unpack_f64_fields(fields, offs, first, n, buf):
+    """fields[c][first + i] = buf[i, offs[c]:offs[c] + k_c] for i < n: :func:`unpack_cols` for every
+    float64 field of a message in one call."""
+    c = 0
+    for a in fields:
+        c0 = offs[c]
+        k = a.shape[1]
+        for i in range(n):
+            for q in range(k):
+                a[first + i, q] = buf[i, c0 + q]
+        c += 1
+
+
+@lazy_kernel
+def forward_f64_fields(fields, xcol, idx, offsets, first, shift):
+    """:func:`forward_f64` for every float64 field of a message in one call (field ``xcol`` shifted by
+    ``shift[s]``; -1: none).  Each field reads only its own rows, so copying them field by field in
+    one call gives what one call per field gave."""
+    c = 0
+    for a in fields:
+        k = a.shape[1]
+        for s in range(len(first)):
+            g = first[s]
+            for kk in range(offsets[s], offsets[s + 1]):
+                src = idx[kk]
+                if c == xcol:
+                    for q in range(k):
+                        a[g, q] = a[src, q] + shift[s, q]
+                else:
+                    for q in range(k):
+                        a[g, q] = a[src, q]
+                g += 1
+        c += 1
+
+
 @kernel("void(int32[::1], int64[::1], float64[:, ::1], int64)")
 def pack_col_i32(arr, idx, buf, c):
     """buf[i, c] = arr[idx[i]]; an int32 is exact in a float64."""

@@ -344,7 +344,11 @@ class Exchange:
                 raise TypeError(f"forward communication of field '{name}' ({arr.dtype}, {arr.ndim}-D) is not "
                                 f"supported (float64 fields and 1-D int32 fields)")
         pair = len(cols) == 2 and cols[0][2] is None and cols[1][1].ndim == 1
-        return cols, k, pair
+        f64 = [c for c in cols if c[2] is not None]
+        fields = FieldColumns(tuple(c[2] for c in f64), np.array([c[3] for c in f64], dtype=np.int64),
+                              next((m for m, c in enumerate(f64) if c[0] == "x"), -1),
+                              [(c[1], c[3]) for c in cols if c[2] is None])
+        return cols, k, pair, fields
 
     def forward_changing(self, names, may_change):
         """Forward fields ``names`` (a tuple, as :meth:`forward`) and make the plan for :meth:`refresh`,
@@ -442,40 +446,50 @@ class Exchange:
         self._reverse(k, pack, scatter, self_run)
 
 
+class FieldColumns:
+    """The fields of a multi-field message as its kernels take them: ``f64`` a tuple of the float64
+    fields' 2-D views and ``offs`` their first columns (one kernel call packs, unpacks or self-copies
+    them all), ``xcol`` which of them is ``x`` (shifted; -1: none), ``i32`` [(1-D int32 field, column)]
+    (one call each)."""
+
+    __slots__ = ("f64", "offs", "xcol", "i32")
+
+    def __init__(self, f64, offs, xcol, i32):
+        self.f64, self.offs, self.xcol, self.i32 = f64, offs, xcol, i32
+
+
 def _pack(columns, s, buf):
     """Fill ``buf`` with the columns (see :meth:`Exchange._columns`) of swap ``s``'s send rows."""
-    cols, _, pair = columns
+    cols, _, pair, fc = columns
     if pair:
         kcomm.pack_i32_f64(cols[0][1], cols[1][1], s.sendlist, buf)
         return
-    for name, arr, a, c0 in cols:
-        if a is None:
-            kcomm.pack_col_i32(arr, s.sendlist, buf, c0)
-        else:
-            kcomm.pack_cols(a, s.sendlist, buf, c0)
-            if name == "x":
-                buf[:len(s.sendlist), c0:c0 + 3] += s.shift
+    if fc.f64:
+        kcomm.pack_f64_fields(fc.f64, fc.offs, fc.xcol, s.sendlist, s.shift, buf)
+    for arr, c0 in fc.i32:
+        kcomm.pack_col_i32(arr, s.sendlist, buf, c0)
 
 
 def _unpack(columns, s, buf, n):
-    cols, _, pair = columns
+    cols, _, pair, fc = columns
     if pair:
         kcomm.unpack_i32_f64(cols[0][1], cols[1][1], s.first, n, buf)
         return
-    for _, arr, a, c0 in cols:
-        if a is None:
-            kcomm.unpack_col_i32(arr, s.first, n, buf, c0)
-        else:
-            kcomm.unpack_cols(a, s.first, n, buf, c0)
+    if fc.f64:
+        kcomm.unpack_f64_fields(fc.f64, fc.offs, s.first, n, buf)
+    for arr, c0 in fc.i32:
+        kcomm.unpack_col_i32(arr, s.first, n, buf, c0)
 
 
 def _self_forward(columns, run):
-    cols, _, pair = columns
+    cols, _, pair, fc = columns
     if pair:
         kcomm.forward_i32_f64(cols[0][1], cols[1][1], run.idx, run.offsets, run.first)
         return
-    for name, arr, _, _ in cols:
-        run.forward(arr, name == "x")
+    if fc.f64:
+        kcomm.forward_f64_fields(fc.f64, fc.xcol, run.idx, run.offsets, run.first, run.shift)
+    for arr, _ in fc.i32:
+        run.forward(arr, False)
 
 
 OPS = {"sum": 0, "min": 1, "max": 2}
