@@ -2,10 +2,10 @@
 
 Three passes, in LAMMPS's order:
 
-1. :func:`vshift` (pre_force, after the gradients): over the half list and the owned-ghost
-   complement (package conventions), for pairs with ``r^2 < h^2`` except solid-solid and
-   NO_SHIFT-NO_SHIFT pairs, with ``w = W(r)``, ``wp = W'(r)`` (uncorrected, :func:`smoothing.w_of`,
-   :func:`smoothing.wp_of`), ``w0 = W(h/3)``, ``w4 = w^4/w0^4`` and
+1. :func:`vshift` (pre_force, in the gradients' walk of the pair table, :mod:`.pair_sums`): over the
+   half list and the owned-ghost complement (package conventions), for pairs with ``r^2 < h^2``
+   except solid-solid and NO_SHIFT-NO_SHIFT pairs, with ``w = W(r)``, ``wp = W'(r)`` (uncorrected,
+   :func:`smoothing.w_of`, :func:`smoothing.wp_of`), ``w0 = W(h/3)``, ``w4 = w^4/w0^4`` and
    ``dr = -2 (h/3) (1 + 0.2 w4) wp / r``: ``vshift_i += |v_i| V_j dr dx`` and
    ``vshift_j -= |v_j| V_i dr dx`` for ends in the group that are fluid; ``V = m/rho``.  Then rows of
    types excluded by ``exclude/type`` are zeroed.  ``|v|`` is taken over the first ``dim`` components

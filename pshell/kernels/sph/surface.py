@@ -10,7 +10,8 @@ for both tests):
 
 * :func:`divergence`: ``divr_i = -sum_j (dW_ij . dx) V_j`` (dimensionless, = dim in the bulk) and the
   colour gradient ``gradc_i = sum_j dW_ij V_j`` (1/length), always with the plain quintic
-  ``dW = dx W'/r`` (never RK), over the half list and owned-ghost complement, complete on owned rows;
+  ``dW = dx W'/r`` (never RK), over the half list and owned-ghost complement, complete on owned rows
+  (fix rheo forms it in the gradients' walk of the pair table, :mod:`.pair_sums`);
 * :func:`classify_divergence`: the class for ``divergence dr zsplash``: a fluid in the group with
   ``divr < dr`` is SPLASH if its coordination is ``< zsplash``, else SURFACE (rsurface 0); every other
   group row is BULK with ``rsurface = h``.  Only the surface-class bits of status change (phase and
