@@ -47,8 +47,9 @@ def _scene(dim, kernel_id, seed):
 
 # each case compiles four variants (about 4 s each on a cold cache), so the cases cover each switch once
 # rather than every combination: interface/reconstruct is refused with the RK kernels anyway
-@pytest.mark.parametrize("dim, kernel_id, with_interface", [(2, smoothing.QUINTIC, True), (3, smoothing.QUINTIC, False),
-                                                            (2, smoothing.WENDLAND_C4, False), (3, smoothing.RK1, False)])
+@pytest.mark.parametrize("dim, kernel_id, with_interface", [
+    (2, smoothing.QUINTIC, True), (3, smoothing.QUINTIC, False), (2, smoothing.WENDLAND_C4, False),
+    (3, smoothing.RK1, False)])
 def test_fused_walk_gives_the_bits_of_the_separate_passes(dim, kernel_id, with_interface):
     s = _scene(dim, kernel_id, seed=7 + dim)
     n, nlocal = len(s["x"]), s["nlocal"]
