@@ -191,30 +191,11 @@ def _scatter_for(ncol, op):
     return run
 
 
-@kernel("void(float64[:, ::1], int64[::1], float64[:, ::1], int64)")
-def pack_cols(arr, idx, buf, c0):
-    """buf[i, c0:c0 + k] = arr[idx[i]] (k = arr's width): one field's columns of a multi-field message."""
-    k = arr.shape[1]
-    for i in range(len(idx)):
-        j = idx[i]
-        for c in range(k):
-            buf[i, c0 + c] = arr[j, c]
-
-
-@kernel("void(float64[:, ::1], int64, int64, float64[:, ::1], int64)")
-def unpack_cols(arr, first, n, buf, c0):
-    """arr[first + i] = buf[i, c0:c0 + k] for i < n."""
-    k = arr.shape[1]
-    for i in range(n):
-        for c in range(k):
-            arr[first + i, c] = buf[i, c0 + c]
-
-
 @lazy_kernel
 def pack_f64_fields(fields, offs, xcol, idx, shift, buf):
     """buf[i, offs[c]:offs[c] + k_c] = fields[c][idx[i]] for every float64 field of a multi-field message
     (``fields`` a tuple of 2-D views), with ``shift`` (3,) added to field ``xcol`` (the positions; -1:
-    none): one call for what :func:`pack_cols` did field by field, the same values."""
+    none): one call for the whole message."""
     n = len(idx)
     c = 0
     for a in fields:
@@ -235,8 +216,8 @@ def pack_f64_fields(fields, offs, xcol, idx, shift, buf):
 
 @lazy_kernel
 def unpack_f64_fields(fields, offs, first, n, buf):
-    """fields[c][first + i] = buf[i, offs[c]:offs[c] + k_c] for i < n: :func:`unpack_cols` for every
-    float64 field of a message in one call."""
+    """fields[c][first + i] = buf[i, offs[c]:offs[c] + k_c] for i < n, for every float64 field of a
+    message in one call."""
     c = 0
     for a in fields:
         c0 = offs[c]
@@ -254,18 +235,7 @@ def forward_f64_fields(fields, xcol, idx, offsets, first, shift):
     one call gives what one call per field gave."""
     c = 0
     for a in fields:
-        k = a.shape[1]
-        for s in range(len(first)):
-            g = first[s]
-            for kk in range(offsets[s], offsets[s + 1]):
-                src = idx[kk]
-                if c == xcol:
-                    for q in range(k):
-                        a[g, q] = a[src, q] + shift[s, q]
-                else:
-                    for q in range(k):
-                        a[g, q] = a[src, q]
-                g += 1
+        forward_f64(a, idx, offsets, first, shift, 1 if c == xcol else 0)
         c += 1
 
 
