@@ -273,7 +273,9 @@ def pair_sums(*, pairs, x, v, rho, mass, nlocal, dim, gradients=None, need=None,
         shift_in, shift_out = vshift[:5], vshift[5]
     else:
         shift_in, shift_out = _NO_SHIFT_IN, _NO_VSHIFT
-    pre_wp_quintic = prefactors(QUINTIC, pairs.h, pairs.dim)[1] if divergence is not None else 0.0
+    # the divergence's plain quintic W'/r is the table's own unless the table is Wendland's
+    wendland_div = divergence is not None and pairs.kernel_id == WENDLAND_C4
+    pre_wp_quintic = prefactors(QUINTIC, pairs.h, pairs.dim)[1] if wendland_div else 0.0
     run = _pair_sums_for(pairs.kernel_id, dim, masked, interface is not None, gradients is not None,
                          vshift is not None, divergence is not None)
     run(x, v, rho, mass, nlocal, x.shape[0], pairs.arrays(), need if masked else _ALL_ROWS, gradients or _NO_GRAD,
