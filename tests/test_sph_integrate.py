@@ -1,5 +1,6 @@
-"""fix rheo integration pieces (pshell.kernels.sph.integrate) in the RHEO_SPEC 2.1 sequence, and
-pair rheo/solid (pshell.kernels.sph.pair_rheo_solid) against its formula."""
+"""fix rheo integration pieces (pshell.kernels.sph.integrate.advance, one part at a time) in the
+RHEO_SPEC 2.1 sequence, the parts run together against the same parts run one by one, and pair
+rheo/solid (pshell.kernels.sph.pair_rheo_solid) against its formula."""
 
 import importlib.util
 import math
@@ -14,6 +15,18 @@ from sph_reference import cloud, pairs, split_lists, wp_quintic
 H = 3.0
 NO_SHIFT, NO_INTEGRATION, SOLID = 64, 128, 1
 BLACKBOX = "/work/shared/ref/lammps/rheo/blackbox"
+PARTS = ("kick", "drift", "continuity", "shift")
+
+
+def advance(n, dim=2, groupbit=1, dtf=0.0, dt=0.0, rho_sum=False, check=False, kick=False, drift=False,
+            continuity=False, shift=False, **arrays):
+    """integrate.advance on n owned rows with the given parts; arrays not given are neutral stand-ins."""
+    args = dict(x=np.zeros((n, 3)), v=np.zeros((n, 3)), f=np.zeros((n, 3)), mass=np.ones(n), rho=np.ones(n),
+                drho=np.zeros(n), vshift=np.zeros((n, 3)), gradv=np.zeros((n, dim * dim)), gradr=np.zeros((n, dim)),
+                status=np.zeros(n, np.int32), mask=np.ones(n, np.int64))
+    args.update(arrays)
+    return integrate.advance(**args, groupbit=groupbit, nlocal=n, dim=dim, dtf=dtf, dt=dt, kick=kick, drift=drift,
+                             continuity=continuity, shift=shift, rho_sum=rho_sum, check=check)
 
 
 def _grad(x, v, rho, mass, dim):
@@ -62,18 +75,18 @@ def _state(seed, dim=2):
 
 def _step_pieces(x, v, rho, mass, f, vs, status, dim, dt, rho_sum=False, drho=None):
     """initial_integrate with the pshell kernels: kick, grad (reference), drift, continuity (the
-    test's own, density.py is not under test here), shift."""
+    test's own; test_continuity_update checks advance's), shift."""
     n = len(x)
     mask = np.ones(n, np.int64)
-    integrate.half_kick(v=v, f=f, mass=mass, status=status, mask=mask, groupbit=1, nlocal=n, dtf=0.5 * dt)
+    advance(n, v=v, f=f, mass=mass, status=status, mask=mask, dtf=0.5 * dt, kick=True)
     gv, gr = _grad(x, v, rho, mass, dim)
-    integrate.drift(x=x, v=v, status=status, mask=mask, groupbit=1, nlocal=n, dtv=dt)
+    advance(n, x=x, v=v, status=status, mask=mask, dt=dt, drift=True)
     if not rho_sum:
         divu = gv[:, 0] + gv[:, dim * dim - 1] + (gv[:, 4] if dim == 3 else 0.0)
         ok = (status & (NO_INTEGRATION | 3)) == 0
         rho[ok] += 0.5 * dt * ((0.0 if drho is None else drho[ok]) - rho[ok] * divu[ok])
-    integrate.apply_shift(x=x, v=v, rho=rho, vshift=vs, gradv=gv, gradr=gr, status=status, mask=mask,
-                          groupbit=1, nlocal=n, dim=dim, dt=dt, rho_sum=rho_sum)
+    advance(n, dim=dim, x=x, v=v, rho=rho, vshift=vs, gradv=gv, gradr=gr, status=status, mask=mask, dt=dt,
+            rho_sum=rho_sum, shift=True)
 
 
 @pytest.mark.parametrize("dim", [2, 3])
@@ -121,12 +134,11 @@ def test_status_bits():
     mask[4] = 2
     dt = 0.1
     x0, v0, r0 = x.copy(), v.copy(), rho.copy()
-    integrate.half_kick(v=v, f=f, mass=mass, status=status, mask=mask, groupbit=1, nlocal=n, dtf=0.05)
+    advance(n, v=v, f=f, mass=mass, status=status, mask=mask, dtf=0.05, kick=True)
     kicked = v.copy()
-    integrate.drift(x=x, v=v, status=status, mask=mask, groupbit=1, nlocal=n, dtv=dt)
+    advance(n, x=x, v=v, status=status, mask=mask, dt=dt, drift=True)
     drifted = x.copy()
-    integrate.apply_shift(x=x, v=v, rho=rho, vshift=vs, gradv=gv, gradr=gr, status=status, mask=mask, groupbit=1,
-                          nlocal=n, dim=2, dt=dt, rho_sum=False)
+    advance(n, x=x, v=v, rho=rho, vshift=vs, gradv=gv, gradr=gr, status=status, mask=mask, dt=dt, shift=True)
     for i in (0, 3, 4):
         assert np.array_equal(kicked[i], v0[i]) and np.array_equal(drifted[i], x0[i])
     for i in (1, 2, 5):
@@ -138,9 +150,80 @@ def test_status_bits():
     np.testing.assert_allclose(x[5], drifted[5] + dt * vs[5], rtol=1e-15)
     np.testing.assert_allclose(rho[5], r0[5] + dt * (vs[5, :2] @ gr[5]), rtol=1e-15)
     rho2 = r0.copy()
-    integrate.apply_shift(x=x.copy(), v=v.copy(), rho=rho2, vshift=vs, gradv=gv, gradr=gr, status=status,
-                          mask=mask, groupbit=1, nlocal=n, dim=2, dt=dt, rho_sum=True)
+    advance(n, x=x.copy(), v=v.copy(), rho=rho2, vshift=vs, gradv=gv, gradr=gr, status=status, mask=mask, dt=dt,
+            rho_sum=True, shift=True)
     assert np.array_equal(rho2, r0)
+
+
+def test_continuity_update_skips_solid_and_no_integration():
+    n, dim = 6, 2
+    rho = np.linspace(0.95, 1.05, n)
+    drho = np.linspace(-0.1, 0.1, n)
+    gradv = np.random.default_rng(4).normal(size=(n, 4))
+    status = np.array([0, 1, 2, 128, 4 | 16, 0], np.int32)      # fluid, solid, phase bit 2, NO_INTEGRATION, surface
+    mask = np.array([1, 1, 1, 1, 1, 2], np.int64)                # the last atom is outside the group
+    got = rho.copy()
+    advance(n, rho=got, drho=drho, gradv=gradv, status=status, mask=mask, dtf=0.05, continuity=True)
+    want = rho.copy()
+    for i in (0, 4):
+        want[i] += 0.05 * (drho[i] - rho[i] * (gradv[i, 0] + gradv[i, 3]))
+    assert np.array_equal(got, want)
+
+
+def _mixed_state(dim, seed=7, n=40):
+    """Random rows with every combination of the status bits the parts test, and some outside the group."""
+    rng = np.random.default_rng(seed)
+    st = dict(x=rng.normal(size=(n, 3)), v=rng.normal(size=(n, 3)), f=rng.normal(size=(n, 3)),
+              mass=rng.uniform(0.5, 2.0, n), rho=rng.uniform(0.9, 1.1, n), drho=rng.normal(size=n),
+              vshift=rng.normal(size=(n, 3)), gradv=rng.normal(size=(n, dim * dim)), gradr=rng.normal(size=(n, dim)),
+              status=rng.choice(np.array([0, 1, 2, NO_SHIFT, NO_INTEGRATION, NO_SHIFT | NO_INTEGRATION, 1 | NO_SHIFT],
+                                         np.int32), n),
+              mask=rng.choice(np.array([1, 3, 2], np.int64), n))
+    return st
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("rho_sum", [False, True])
+@pytest.mark.parametrize("parts", [PARTS, ("drift", "continuity", "shift"), ("kick", "continuity"),
+                                   ("kick", "shift")])
+def test_parts_together_give_the_bits_of_parts_one_by_one(dim, rho_sum, parts):
+    """One row pass with several parts on is bitwise the same parts as consecutive calls, in the order
+    kick, drift, continuity, shift (LAMMPS's loops): each part reads and writes only its own row."""
+    ref = _mixed_state(dim)
+    n = len(ref["rho"])
+    got = {k: a.copy() for k, a in ref.items()}
+    for part in PARTS:
+        if part in parts:
+            advance(n, dim=dim, dtf=0.05, dt=0.1, rho_sum=rho_sum, **{part: True}, **ref)
+    advance(n, dim=dim, dtf=0.05, dt=0.1, rho_sum=rho_sum, **{part: True for part in parts}, **got)
+    for k in ("x", "v", "rho"):
+        assert np.array_equal(got[k], ref[k]), k
+    fresh = _mixed_state(dim)
+    for part in parts:                              # every part did change its field
+        field = {"kick": "v", "drift": "x", "continuity": "rho", "shift": "x"}[part]
+        assert not np.array_equal(ref[field], fresh[field]), part
+
+
+def test_density_check_returns_the_first_row_not_positive():
+    """check=True: the first owned row (whatever its group) whose rho is zero, negative or NaN after
+    the parts; rows past nlocal are not looked at."""
+    n = 8
+    rho = np.ones(n)
+    assert advance(n, rho=rho.copy(), check=True) == -1
+    assert advance(n, rho=rho.copy(), check=False) == -1
+    for bad, value in ((5, 0.0), (2, -1e-300), (3, np.nan)):
+        r = rho.copy()
+        r[bad] = value
+        r[6] = -1.0
+        mask = np.full(n, 2, np.int64)                  # no row in the group: the check still sees them
+        assert advance(n, rho=r, mask=mask, check=True) == bad
+    r = rho.copy()
+    r[7] = -1.0
+    assert advance(7, rho=r, check=True) == -1
+    # continuity drives row 1 negative in the same pass: the check sees the updated value
+    r = rho.copy()
+    assert advance(n, rho=r, drho=np.full(n, -30.0) * (np.arange(n) == 1), dtf=0.05, continuity=True,
+                   check=True) == 1
 
 
 def _load_blackbox():
@@ -186,16 +269,15 @@ def test_three_steps_against_blackbox_run():
     vs = _vshift(x, v, r, mass, status, 2)
     f, drho, _ = forces()
     for _ in range(steps):
-        integrate.half_kick(v=v, f=f, mass=mass, status=status, mask=mask, groupbit=1, nlocal=n, dtf=0.5 * dt)
+        advance(n, v=v, f=f, mass=mass, status=status, mask=mask, dtf=0.5 * dt, kick=True)
         g1v, g1r = bb.grad(x[:, :2], v[:, :2], r, mass, H)
-        integrate.drift(x=x, v=v, status=status, mask=mask, groupbit=1, nlocal=n, dtv=dt)
+        advance(n, x=x, v=v, status=status, mask=mask, dt=dt, drift=True)
         r += 0.5 * dt * (drho - r * np.trace(g1v, axis1=1, axis2=2))
-        integrate.apply_shift(x=x, v=v, rho=r, vshift=vs, gradv=np.ascontiguousarray(g1v.reshape(n, 4)),
-                              gradr=np.ascontiguousarray(g1r), status=status, mask=mask, groupbit=1, nlocal=n,
-                              dim=2, dt=dt, rho_sum=False)
+        advance(n, x=x, v=v, rho=r, vshift=vs, gradv=np.ascontiguousarray(g1v.reshape(n, 4)),
+                gradr=np.ascontiguousarray(g1r), status=status, mask=mask, dt=dt, shift=True)
         vs = _vshift(x, v, r, mass, status, 2)
         f, drho, gv = forces()
-        integrate.half_kick(v=v, f=f, mass=mass, status=status, mask=mask, groupbit=1, nlocal=n, dtf=0.5 * dt)
+        advance(n, v=v, f=f, mass=mass, status=status, mask=mask, dtf=0.5 * dt, kick=True)
         r += 0.5 * dt * (drho - r * np.trace(gv, axis1=1, axis2=2))
     # 3 steps of the same arithmetic in a different summation order (einsum vs term by term, the
     # kernel's pair order): round-off, the size run_all.py reports between the oracle and LAMMPS

@@ -346,22 +346,6 @@ def test_rho_sum_matches_reference(dim, kern, self_mass):
     np.testing.assert_allclose(got, want, rtol=1e-14)      # same sum, W from a different formula
 
 
-def test_continuity_update_skips_solid_and_no_integration():
-    n, dim = 6, 2
-    rho = np.linspace(0.95, 1.05, n)
-    drho = np.linspace(-0.1, 0.1, n)
-    gradv = np.random.default_rng(4).normal(size=(n, 4))
-    status = np.array([0, 1, 2, 128, 4 | 16, 0], np.int32)      # fluid, solid, phase bit 2, NO_INTEGRATION, surface
-    mask = np.array([1, 1, 1, 1, 1, 2], np.int64)                # the last atom is outside the group
-    got = rho.copy()
-    density.continuity(rho=got, drho=drho, gradv=gradv, status=status, mask=mask, groupbit=1, nlocal=n, dim=dim,
-                       dtf=0.05)
-    want = rho.copy()
-    for i in (0, 4):
-        want[i] += 0.05 * (drho[i] - rho[i] * (gradv[i, 0] + gradv[i, 3]))
-    assert np.array_equal(got, want)
-
-
 # ---------------------------------------------------------------- ghost rows and the complement list
 
 def split_with_ghosts(x, dim, nowned):

@@ -8,7 +8,11 @@
 * ``pre_force``: coordination, rho/sum, kernel corrections (RK), gradients at the new positions (to
   the ghosts), vshift (with ``scale/cross/type`` its correction at interfaces between atom types),
   clearing the temporary status bits, surface detection and the surface correction of vshift;
-* ``final_integrate``: half kick and continuity with the pre_force gradients and the new drho.
+* ``final_integrate``: half kick and continuity with the pre_force gradients and the new drho, and
+  the density check.
+
+The row updates (kick, drift, continuity, shift, check) are parts of one kernel,
+:func:`pshell.kernels.sph.integrate.advance`, called with the parts that run back to back.
 
 Per-atom state that lives from one step to the next (kernel corrections ``rk_c``/``rk_c0``/``rk_ok``,
 ``vshift``) is kept in the particle store, so it migrates with its atoms and is restarted: a run
@@ -40,8 +44,8 @@ from ..state.status import OPTIONSMASK
 KERNEL = "fluid kernel"          # coordination, rho/sum, RK corrections
 GRADIENTS = "fluid gradients"
 SURFACE = "fluid surface"        # divergence, labels, normals
-SHIFT = "fluid shifting"
-INTEGRATE = "fluid integrate"    # half kicks, drift, continuity
+SHIFT = "fluid shifting"         # scale/cross/type (the shift itself is a part of the integration pass)
+INTEGRATE = "fluid integrate"    # half kicks, drift, continuity, shifting, the density check
 COMM = "fluid comm"              # fix rheo's own ghost messages (the step's x/v/status/rho message is "comm")
 
 
@@ -219,14 +223,26 @@ class RheoSPH:
                           self_mass=fix.self_mass, rho=p.rho)
             sim.exchange.forward("rho")
 
+    def _advance(self, sim, dtf, kick=False, drift=False, continuity=False, shift=False, check=False):
+        """The switched-on parts of :func:`pshell.kernels.sph.integrate.advance` on the owned rows."""
+        fix, p = self.fix, sim.particles
+        return kint.advance(x=p.x, v=p.v, f=p.f, mass=p.mass, rho=p.rho, drho=p.drho,
+                            vshift=p.vshift if fix.shift else kint.NO_VSHIFT, gradv=p.gradv, gradr=p.gradr,
+                            status=p.status, mask=p.mask, groupbit=fix.groupbit, nlocal=p.nlocal, dim=self.dim,
+                            dtf=dtf, dt=sim.dt, kick=kick, drift=drift, continuity=continuity, shift=shift,
+                            rho_sum=fix.rho_sum, check=check)
+
     def initial_integrate(self, sim):
-        fix, p, t = self.fix, sim.particles, sim.timers
-        n, g = p.nlocal, fix.groupbit
+        """Half kick, the early gradients and reconstruction, then drift, continuity and shifting in one
+        row pass (with the kick too when nothing runs between them).  Shifting is timed with the
+        integration: it is part of that pass."""
+        fix, t = self.fix, sim.timers
         dtf = 0.5 * sim.dt * sim.units.ftm2v
-        t.start(INTEGRATE)
-        kint.half_kick(v=p.v, f=p.f, mass=p.mass, status=p.status, mask=p.mask, groupbit=g, nlocal=n, dtf=dtf)
-        t.stop(INTEGRATE)
-        if self.early_gradients or fix.interface:
+        kick_first = self.early_gradients or fix.interface
+        if kick_first:
+            t.start(INTEGRATE)
+            self._advance(sim, dtf, kick=True)
+            t.stop(INTEGRATE)
             t.start(COMM)
             sim.exchange.forward(self.early_fields)
             t.stop(COMM)
@@ -242,17 +258,8 @@ class RheoSPH:
                 self.energy_gradient(sim)
             t.stop(GRADIENTS)
         t.start(INTEGRATE)
-        kint.drift(x=p.x, v=p.v, status=p.status, mask=p.mask, groupbit=g, nlocal=n, dtv=sim.dt)
-        if not fix.rho_sum:
-            kdens.continuity(rho=p.rho, drho=p.drho, gradv=p.gradv, status=p.status, mask=p.mask, groupbit=g,
-                             nlocal=n, dim=self.dim, dtf=dtf)
+        self._advance(sim, dtf, kick=not kick_first, drift=True, continuity=not fix.rho_sum, shift=fix.shift)
         t.stop(INTEGRATE)
-        if fix.shift:
-            t.start(SHIFT)
-            kint.apply_shift(x=p.x, v=p.v, rho=p.rho, vshift=p.vshift, gradv=p.gradv, gradr=p.gradr,
-                             status=p.status, mask=p.mask, groupbit=g, nlocal=n, dim=self.dim, dt=sim.dt,
-                             rho_sum=fix.rho_sum)
-            t.stop(SHIFT)
 
     def pre_force(self, sim):
         fix, p, ex, t = self.fix, sim.particles, sim.exchange, sim.timers
@@ -328,16 +335,11 @@ class RheoSPH:
                                     nlocal=n, dim=self.dim, vshift=p.vshift)
 
     def final_integrate(self, sim):
+        """Half kick, continuity and the density check in one row pass."""
         fix, p = self.fix, sim.particles
-        n, g = p.nlocal, fix.groupbit
-        dtf = 0.5 * sim.dt * sim.units.ftm2v
         sim.timers.start(INTEGRATE)
-        kint.half_kick(v=p.v, f=p.f, mass=p.mass, status=p.status, mask=p.mask, groupbit=g, nlocal=n, dtf=dtf)
-        if not fix.rho_sum:
-            kdens.continuity(rho=p.rho, drho=p.drho, gradv=p.gradv, status=p.status, mask=p.mask, groupbit=g,
-                             nlocal=n, dim=self.dim, dtf=dtf)
+        bad = self._advance(sim, 0.5 * sim.dt * sim.units.ftm2v, kick=True, continuity=not fix.rho_sum, check=True)
         sim.timers.stop(INTEGRATE)
-        bad = kdens.first_not_positive(p.rho, n)
         if bad >= 0 and sim.local_error is None:
             # raised on every rank with the step's flags: no extra collective
             sim.local_error = (f"fix {fix.id} rheo: density {p.rho[bad]:g} of atom {int(p.tag[bad])} at step "

@@ -1,4 +1,5 @@
-"""Density of the RHEO fluid (RHEO_SPEC 3.4): ``rho/sum`` and the continuity update of ``fix rheo``.
+"""Density of the RHEO fluid (RHEO_SPEC 3.4): ``rho/sum`` (the continuity update of ``fix rheo`` and
+the density check are parts of :func:`pshell.kernels.sph.integrate.advance`).
 
 Rank-local arrays (package conventions).  Densities are mass/length^dim, ``drho`` mass/length^dim/time.
 
@@ -7,15 +8,11 @@ Rank-local arrays (package conventions).  Densities are mass/length^dim, ``drho`
   documented ``rho/sum self/mass``, unreachable in LAMMPS 22Jul2025u4, item 6) every term uses the
   atom's own mass: ``rho_i = m_i (W(0) + sum_j W_ij)``.  Ghost rows are zeroed and collect partial sums
   nothing reads; the caller forwards rho.
-- :func:`continuity`: ``rho_i += dtf (drho_i - rho_i sum_a gradv_i[a(1+dim)])`` for owned rows in the
-  group, skipping solid (``status & PHASECHECK``) and NO_INTEGRATION atoms.
-- :func:`first_not_positive`: the step's stability check of the densities.
 """
 
 import numba
 
-from ...state.status import NO_INTEGRATION, PHASECHECK
-from ..jit import kernel, lazy_kernel, variants
+from ..jit import lazy_kernel, variants
 from .smoothing import w_of
 
 
@@ -57,32 +54,3 @@ def rho_sum(*, pairs, mass, nlocal, nall, self_mass, rho):
     with W); ``mass`` (nall,) per-atom mass."""
     pairs.require_w("rho_sum")
     _rho_sum_for(pairs.kernel_id, bool(self_mass))(mass, nlocal, nall, pairs.arrays(), pairs.h, pairs.pre_w, rho)
-
-
-@kernel("void(float64[::1], float64[::1], float64[:, ::1], int32[::1], int64[::1], int64, int64, int64, float64)")
-def _continuity(rho, drho, gradv, status, mask, groupbit, nlocal, dim, dtf):
-    for i in range(nlocal):
-        if not (mask[i] & groupbit):
-            continue
-        if status[i] & (PHASECHECK | NO_INTEGRATION):
-            continue
-        divu = 0.0
-        for a in range(dim):
-            divu += gradv[i, a * (1 + dim)]
-        rho[i] += dtf * (drho[i] - rho[i] * divu)
-
-
-def continuity(*, rho, drho, gradv, status, mask, groupbit, nlocal, dim, dtf):
-    """One continuity half-update of the owned rows: ``dtf`` is half the timestep (time), ``gradv``
-    (nall, dim*dim) from :func:`pshell.kernels.sph.gradients.gradients`, ``drho`` (nall,) from pair
-    rheo's rho/damp, ``status`` (nall,) int32 RHEO status bits, ``mask``/``groupbit`` the fix group."""
-    _continuity(rho, drho, gradv, status, mask, groupbit, nlocal, dim, float(dtf))
-
-
-@kernel("int64(float64[::1], int64)")
-def first_not_positive(rho, n):
-    """The first row in [0, n) whose density is not > 0 (zero, negative or NaN), or -1."""
-    for i in range(n):
-        if not rho[i] > 0.0:
-            return i
-    return -1
