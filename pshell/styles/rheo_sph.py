@@ -92,6 +92,13 @@ class RheoSPH:
         # the gradients at the old positions feed only continuity and shifting (RHEO_SPEC 2.1 step 1)
         self.early_gradients = fix.shift or not fix.rho_sum
         self.want_normals = fix.shift
+        # the integration's row passes: the kick alone when the early gradients (or the reconstruction)
+        # must see the kicked v, then drift, continuity and shift; after the forces kick, continuity, check
+        kick_first = bool(self.early_gradients or fix.interface)
+        shift, rho_sum = bool(fix.shift), bool(fix.rho_sum)
+        self._kick = kint.advance_for(dim, True, False, False, False, False, False) if kick_first else None
+        self._move = kint.advance_for(dim, not kick_first, True, not rho_sum, shift, shift and rho_sum, False)
+        self._final = kint.advance_for(dim, True, False, not rho_sum, False, False, True)
         self.early_fields = ("v", "rho")   # to the ghosts before the early gradients
         self.gradient_fields = ("gradv", "gradr")   # to the ghosts after pre_force's gradients (+ esph, thermal)
         self.energy_gradient = None        # fix rheo/thermal's grade pass, run with the early gradients
@@ -223,14 +230,12 @@ class RheoSPH:
                           self_mass=fix.self_mass, rho=p.rho)
             sim.exchange.forward("rho")
 
-    def _advance(self, sim, dtf, kick=False, drift=False, continuity=False, shift=False, check=False):
-        """The switched-on parts of :func:`pshell.kernels.sph.integrate.advance` on the owned rows."""
+    def _advance(self, sim, run, dtf):
+        """One of the integration's row passes (``run``, a variant of
+        :func:`pshell.kernels.sph.integrate.advance_for`) on the owned rows."""
         fix, p = self.fix, sim.particles
-        return kint.advance(x=p.x, v=p.v, f=p.f, mass=p.mass, rho=p.rho, drho=p.drho,
-                            vshift=p.vshift if fix.shift else kint.NO_VSHIFT, gradv=p.gradv, gradr=p.gradr,
-                            status=p.status, mask=p.mask, groupbit=fix.groupbit, nlocal=p.nlocal, dim=self.dim,
-                            dtf=dtf, dt=sim.dt, kick=kick, drift=drift, continuity=continuity, shift=shift,
-                            rho_sum=fix.rho_sum, check=check)
+        return run(p.x, p.v, p.f, p.mass, p.rho, p.drho, p.vshift if fix.shift else kint.NO_VSHIFT, p.gradv, p.gradr,
+                   p.status, p.mask, fix.groupbit, p.nlocal, dtf, float(sim.dt))
 
     def initial_integrate(self, sim):
         """Half kick, the early gradients and reconstruction, then drift, continuity and shifting in one
@@ -238,10 +243,9 @@ class RheoSPH:
         integration: it is part of that pass."""
         fix, t = self.fix, sim.timers
         dtf = 0.5 * sim.dt * sim.units.ftm2v
-        kick_first = self.early_gradients or fix.interface
-        if kick_first:
+        if self._kick is not None:
             t.start(INTEGRATE)
-            self._advance(sim, dtf, kick=True)
+            self._advance(sim, self._kick, dtf)
             t.stop(INTEGRATE)
             t.start(COMM)
             sim.exchange.forward(self.early_fields)
@@ -258,7 +262,7 @@ class RheoSPH:
                 self.energy_gradient(sim)
             t.stop(GRADIENTS)
         t.start(INTEGRATE)
-        self._advance(sim, dtf, kick=not kick_first, drift=True, continuity=not fix.rho_sum, shift=fix.shift)
+        self._advance(sim, self._move, dtf)
         t.stop(INTEGRATE)
 
     def pre_force(self, sim):
@@ -338,7 +342,7 @@ class RheoSPH:
         """Half kick, continuity and the density check in one row pass."""
         fix, p = self.fix, sim.particles
         sim.timers.start(INTEGRATE)
-        bad = self._advance(sim, 0.5 * sim.dt * sim.units.ftm2v, kick=True, continuity=not fix.rho_sum, check=True)
+        bad = self._advance(sim, self._final, 0.5 * sim.dt * sim.units.ftm2v)
         sim.timers.stop(INTEGRATE)
         if bad >= 0 and sim.local_error is None:
             # raised on every rank with the step's flags: no extra collective

@@ -5,9 +5,12 @@ In LAMMPS's order within a step: the half kick (initial_integrate), the gradient
 the drift, continuity, shifting; after the forces the half kick again, continuity and pshell's
 density check.  Each part reads and writes only its own row, so the parts LAMMPS runs as consecutive
 loops over the atoms give the same bits when one loop runs them in turn on each row: a step calls
-:func:`advance` twice or three times instead of making seven kernel calls.  Rows ``[0, nlocal)`` are
-owned (rank-local); status bits of RHEO_SPEC 3.1: PHASECHECK 3 (solid phase), NO_SHIFT 64,
-NO_INTEGRATION 128.
+it three times (twice with rho/sum and no shift) instead of making seven kernel calls.  The parts and
+dim are constants of the compiled variant (:func:`advance_for`): with them tested per row the loop
+ran 2x slower than with them decided at compile time (drift, continuity and shift of 100,000 2D rows:
+1.56 ms against 0.76 ms; the three separate kernels took 1.35 ms; docs/performance.md).  Rows
+``[0, nlocal)`` are owned (rank-local); status bits of RHEO_SPEC 3.1: PHASECHECK 3 (solid phase),
+NO_SHIFT 64, NO_INTEGRATION 128.
 
 * Kick: ``v += dtf/m f`` for group rows without NO_INTEGRATION, fluid and solid alike
   (dtf = dt/2 times the force-to-velocity factor, time).
@@ -21,18 +24,16 @@ NO_INTEGRATION 128.
 * Check: the first owned row (any group) whose density is not > 0 after the other parts, or -1.
 """
 
+import numba
 import numpy as np
 
 from ...state.status import NO_INTEGRATION, NO_SHIFT, PHASECHECK
-from ..jit import kernel
-from .binder import by_name
+from ..jit import lazy_kernel, variants
 
 
-@kernel("int64(float64[:, ::1], float64[:, ::1], float64[:, ::1], float64[::1], float64[::1], float64[::1], "
-        "float64[:, ::1], float64[:, ::1], float64[:, ::1], int32[::1], int64[::1], int64, int64, int64, "
-        "float64, float64, boolean, boolean, boolean, boolean, boolean, boolean)")
-def _advance(x, v, f, mass, rho, drho, vshift, gradv, gradr, status, mask, groupbit, nlocal, dim, dtf, dt,
-             kick, drift, continuity, shift, rho_sum, check):
+@numba.njit(inline="always", fastmath=False)
+def _advance_body(dim, kick, drift, continuity, shift, rho_sum, check, x, v, f, mass, rho, drho, vshift, gradv,
+                  gradr, status, mask, groupbit, nlocal, dtf, dt):
     bad = -1
     for i in range(nlocal):
         if mask[i] & groupbit:
@@ -65,14 +66,30 @@ def _advance(x, v, f, mass, rho, drho, vshift, gradv, gradr, status, mask, group
     return bad
 
 
-advance = by_name(_advance)
-advance.__doc__ = """advance(*, x, v, f, mass, rho, drho, vshift, gradv, gradr, status, mask, groupbit, nlocal, dim,
-dtf, dt, kick, drift, continuity, shift, rho_sum, check) -> int: the switched-on parts (module doc) on
-each owned row in turn; returns the check's row (or -1, also when ``check`` is off).
+@variants
+def advance_for(dim, kick, drift, continuity, shift, rho_sum, check):
+    """The compiled row pass with the given parts (bools) for ``dim`` 2 or 3:
+    ``run(x, v, f, mass, rho, drho, vshift, gradv, gradr, status, mask, groupbit, nlocal, dtf, dt) -> int``
+    (arguments as :func:`advance`'s).  A caller that calls every step keeps the variant."""
+    @lazy_kernel
+    def run(x, v, f, mass, rho, drho, vshift, gradv, gradr, status, mask, groupbit, nlocal, dtf, dt):
+        return _advance_body(dim, kick, drift, continuity, shift, rho_sum, check, x, v, f, mass, rho, drho, vshift,
+                             gradv, gradr, status, mask, groupbit, nlocal, dtf, dt)
+    return run
 
-x, v, f (nall, 3) length, length/time, force; mass, rho, drho (nall,) per row (mass, mass/length^dim,
-its rate); vshift (rows, 3) from :mod:`.shift`, any (1, 3) array when ``shift`` is off; gradv
-(rows, dim*dim), gradr (rows, dim); status int32, mask int64; dtf = dt/2 (times ftm2v), dt time;
-rho_sum (bool) leaves rho alone in the shift."""
+
+def advance(*, x, v, f, mass, rho, drho, vshift, gradv, gradr, status, mask, groupbit, nlocal, dim, dtf, dt, kick,
+            drift, continuity, shift, rho_sum, check):
+    """The switched-on parts (module doc) on each owned row in turn; returns the check's row (or -1, also
+    when ``check`` is off).
+
+    x, v, f (nall, 3) length, length/time, force; mass, rho, drho (nall,) per row (mass,
+    mass/length^dim, its rate); vshift (rows, 3) from :mod:`.shift`, any (1, 3) array when ``shift``
+    is off; gradv (rows, dim*dim), gradr (rows, dim); status int32, mask int64; dtf = dt/2 (times
+    ftm2v), dt time; rho_sum (bool) leaves rho alone in the shift."""
+    run = advance_for(int(dim), bool(kick), bool(drift), bool(continuity), bool(shift), bool(rho_sum), bool(check))
+    return run(x, v, f, mass, rho, drho, vshift, gradv, gradr, status, mask, int(groupbit), int(nlocal), float(dtf),
+               float(dt))
+
 
 NO_VSHIFT = np.zeros((1, 3))   # the vshift argument of a scene without shifting (never read)
