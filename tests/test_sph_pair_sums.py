@@ -78,10 +78,61 @@ def test_fused_walk_gives_the_bits_of_the_separate_passes(dim, kernel_id, with_i
     assert not sep["vs"][:nlocal][s["atype"][:nlocal] == 2].any()
 
 
-def test_mask_of_rows_is_for_the_gradients_alone():
-    s = _scene(2, smoothing.QUINTIC, seed=3)
-    n = len(s["x"])
-    with pytest.raises(ValueError, match="need= masks the gradients only"):
-        pair_sums.pair_sums(pairs=s["pairs"], x=s["x"], v=s["v"], rho=s["rho"], mass=s["mass"], nlocal=s["nlocal"],
-                            dim=2, gradients=(np.zeros((n, 4)), np.zeros((n, 2))), need=np.ones(n, np.uint8),
-                            divergence=(np.zeros(n), np.zeros((n, 3))))
+def _solid_block(s):
+    """Make every atom left of 70% of the cloud's width solid, so some solids have no fluid within h."""
+    x0 = s["x"][:, 0]
+    s["status"][:] = np.where(x0 < x0.min() + 0.7 * (x0.max() - x0.min()), SOLID, 0)
+
+
+def _adjacent_reference(s):
+    """need by numpy: owned fluid rows, and owned solids with a fluid partner within h (any row)."""
+    x, status, nlocal = s["x"], s["status"], s["nlocal"]
+    fluid = (status & 3) == 0
+    d = np.sqrt(((x[:nlocal, None, :] - x[None, :, :]) ** 2).sum(axis=2))
+    near = (d < H) & (d > 0)
+    need = np.zeros(len(x), np.uint8)
+    need[:nlocal] = fluid[:nlocal] | (near & fluid[None, :]).any(axis=1)
+    return need
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_fluid_adjacent_rows_against_distances(dim):
+    s = _scene(dim, smoothing.QUINTIC, seed=11 + dim)
+    _solid_block(s)
+    n, nlocal = len(s["x"]), s["nlocal"]
+    need = np.full(n, 7, np.uint8)
+    left = gradients.fluid_adjacent_rows(s["pairs"].start, s["pairs"].j, s["status"], nlocal, n, need)
+    want = _adjacent_reference(s)
+    assert np.array_equal(need[:n], want)
+    assert left == nlocal - int(want[:nlocal].sum()) and 0 < left < nlocal
+    s["status"][:] = 0                                       # no solid: nothing left out, need untouched
+    need[:] = 7
+    assert gradients.fluid_adjacent_rows(s["pairs"].start, s["pairs"].j, s["status"], nlocal, n, need) == 0
+    assert (need == 7).all()
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_masked_walk_keeps_every_sum_fix_rheo_reads(dim):
+    """With fix rheo's mask (solids with no fluid partner left out) the fused walk gives exactly the
+    unmasked bits for the gradients and divergence of every needed row and for vshift on every row."""
+    s = _scene(dim, smoothing.QUINTIC, seed=5 + dim)
+    n, nlocal = len(s["x"]), s["nlocal"]
+    _solid_block(s)
+    need = np.zeros(n, np.uint8)
+    assert gradients.fluid_adjacent_rows(s["pairs"].start, s["pairs"].j, s["status"], nlocal, n, need) > 0
+    shift_type = np.array([1, 1, 1], np.int32)
+    common = dict(pairs=s["pairs"], x=s["x"], v=s["v"], rho=s["rho"], mass=s["mass"], nlocal=nlocal, dim=dim)
+    out = {}
+    for tag, mask in (("all", None), ("masked", need)):
+        o = dict(gv=np.full((n, dim * dim), np.nan), gr=np.full((n, dim), np.nan), vs=np.full((n, 3), np.nan),
+                 dv=np.full(n, np.nan), gc=np.full((n, 3), np.nan))
+        pair_sums.pair_sums(gradients=(o["gv"], o["gr"]), need=mask,
+                            vshift=(s["atype"], s["status"], s["mask"], 2, shift_type, o["vs"]),
+                            divergence=(o["dv"], o["gc"]), **common)
+        out[tag] = o
+    rows = need[:nlocal] == 1
+    for k in ("gv", "gr", "dv", "gc"):
+        assert np.array_equal(out["masked"][k][:nlocal][rows], out["all"][k][:nlocal][rows]), k
+    assert np.array_equal(out["masked"]["vs"][:nlocal], out["all"]["vs"][:nlocal])
+    # the mask did leave something out: some unneeded row's divergence lacks pairs
+    assert not np.array_equal(out["masked"]["dv"][:nlocal][~rows], out["all"]["dv"][:nlocal][~rows])

@@ -104,6 +104,8 @@ class RheoSPH:
         self.energy_gradient = None        # fix rheo/thermal's grade pass, run with the early gradients
         self.early_all_rows = True         # set by init
         self._early_need = np.zeros(0, dtype=np.uint8)
+        self.late_all_rows = True          # set by init
+        self._late_need = np.zeros(0, dtype=np.uint8)
 
     def init(self, sim):
         """Which optional sums this scene reads: the divergence and normals of surface detection feed
@@ -120,6 +122,13 @@ class RheoSPH:
         asked = read_property(lambda a: a == "surface/divr" or a.startswith("surface/n/"))
         self.want_normals = fix.shift or asked or fix.detect == "divergence"
         self.early_all_rows = read_property(lambda a: a.startswith("grad/v"))
+        # pre_force's sums may leave out the solids with no fluid partner (_late_rows) unless something
+        # reads their gradients (a read grad/v, the power-law viscosity of every row), their divergence
+        # (divergence labels, a read surface/divr) or their normals (a read surface/n/*), or the
+        # reconstruction of interface/reconstruct needs the solid rows
+        visc = sim.fix_by_style("rheo/viscosity")
+        self.late_all_rows = (self.early_all_rows or asked or fix.detect == "divergence" or bool(fix.interface)
+                              or any(f.table.evolve for f in visc))
         if fix.interface:
             self.pressure_fix = sim.fix_by_style("rheo/pressure")[0]
             self.setforce_bits = 0
@@ -218,6 +227,20 @@ class RheoSPH:
         kgrad.fluid_rows(p.status, p.mask, self.fix.groupbit, p.nlocal, p.nall, self._early_need)
         return self._early_need
 
+    def _late_rows(self, sim):
+        """The rows pre_force's sums must complete: all (None) if init found a reader of a solid's sums
+        or no row can be left out; else every fluid row and every solid with a fluid partner
+        (:func:`pshell.kernels.sph.gradients.fluid_adjacent_rows`).  A pair of two solids left out
+        adds nothing to vshift, and nothing reads the gradients, divergence or normal of those rows,
+        so every value read is bitwise that of the full sums."""
+        if self.late_all_rows:
+            return None
+        p = sim.particles
+        if len(self._late_need) < p.nall:
+            self._late_need = np.zeros(p.capacity, dtype=np.uint8)
+        left = kgrad.fluid_adjacent_rows(self.pairs.start, self.pairs.j, p.status, p.nlocal, p.nall, self._late_need)
+        return self._late_need if left else None
+
     # ---- passes ----------------------------------------------------------------------------------------
     def setup(self, sim):
         """LAMMPS's FixRHEO::setup sums rho once more after the set-up forces (RHEO_SPEC 2.2); at the
@@ -300,7 +323,8 @@ class RheoSPH:
         shift = (p.type, p.status, p.mask, fix.groupbit, self._shift_type, p.vshift) if fix.shift else None
         div = (p.divr, p.gradc) if fix.detect and self.want_normals else None
         kpsums.pair_sums(pairs=self.pairs, x=p.x, v=p.v, rho=p.rho, mass=p.mass, nlocal=n, dim=dim,
-                         gradients=(p.gradv, p.gradr), vshift=shift, divergence=div, interface=self.interface_args(p))
+                         gradients=(p.gradv, p.gradr), need=self._late_rows(sim), vshift=shift, divergence=div,
+                         interface=self.interface_args(p))
         t.stop(GRADIENTS)
         if not fix.detect:
             t.start(COMM)

@@ -39,3 +39,38 @@ def fluid_rows(status, mask, groupbit, nlocal, nall, need):
         need[i] = 1 if (mask[i] & groupbit) and not (status[i] & PHASECHECK) else 0
     for i in range(nlocal, nall):
         need[i] = 0
+
+
+@kernel("int64(int64[::1], int32[::1], int32[::1], int64, int64, uint8[::1])")
+def fluid_adjacent_rows(start, partner, status, nlocal, nall, need):
+    """need[i] = 1 for the owned rows that are fluid (``status & PHASECHECK`` 0) or have a fluid partner
+    in the pair table (``start``, ``partner``: :class:`pshell.kernels.sph.pairs.PairTable`'s ``start``
+    and ``j``, every pair of an owned row), 0 for the other owned rows (solids inside a solid) and the
+    ghosts; returns how many owned rows are 0.  Those are the rows whose pre_force sums nothing reads
+    in a scene that reads no gradient, divergence or normal of a solid (fix rheo's pre_force).  With
+    no solid row at all it returns 0 at once (``need`` then unset)."""
+    solid = 0
+    for i in range(nall):
+        if status[i] & PHASECHECK:
+            solid += 1
+            break
+    if solid == 0:
+        return 0
+    for i in range(nlocal):
+        need[i] = 0 if status[i] & PHASECHECK else 1
+    for i in range(nlocal, nall):
+        need[i] = 0
+    for i in range(nlocal):
+        fluid_i = (status[i] & PHASECHECK) == 0
+        for kk in range(start[i], start[i + 1]):
+            j = partner[kk]
+            if fluid_i:
+                if j < nlocal:
+                    need[j] = 1
+            elif (status[j] & PHASECHECK) == 0:
+                need[i] = 1
+    left = 0
+    for i in range(nlocal):
+        if need[i] == 0:
+            left += 1
+    return left

@@ -93,7 +93,7 @@ def _pair_sums_body(kernel_id, dim, masked, interface, grad, shift, div, x, v, r
             j = tj[kk]
             both = kk < mid
             if masked and not (need_i or (both and need[j] != 0)):
-                continue        # a pair adds only to rows nobody reads (only the gradients run masked)
+                continue        # a pair of two unneeded rows adds only to sums nobody reads
             d0, d1, d2, wi0, wi1, wi2, wj0, wj1, wj2 = pair_gradient(kernel_id, x, i, j, kk, twpr, dwi, dwj)
             if interface:
                 fluid_i = (istatus[i] & PHASECHECK) == 0
@@ -255,8 +255,10 @@ def pair_sums(*, pairs, x, v, rho, mass, nlocal, dim, gradients=None, need=None,
     these positions and corrected), each part only if its outputs are given:
 
     * ``gradients``: (gradv (nall, dim*dim), gradr (nall, dim)); with ``need`` (uint8 (nall,), ghost
-      rows 0) only the owned rows with ``need`` are complete and pairs between two unneeded rows are
-      skipped (then no other part may be asked);
+      rows 0) only the owned rows with ``need`` are complete, and pairs between two unneeded rows are
+      skipped by every part: the vshift and divergence sums of the needed rows are complete too,
+      those of the others lack those pairs (fix rheo's mask, :func:`.gradients.fluid_adjacent_rows`,
+      leaves out only solids with no fluid partner: a pair of two solids adds nothing to vshift);
     * ``vshift``: (atype int32, status int32, mask int64 group bits, groupbit, shift_type int32
       (ntypes+1,) 1 if the type shifts, vshift (nall, 3) output); the table must hold W;
     * ``divergence``: (divr (nall,), gradc (nall, 3)).
@@ -266,8 +268,6 @@ def pair_sums(*, pairs, x, v, rho, mass, nlocal, dim, gradients=None, need=None,
     tuple (status, type, chi, rho0, h, wall_max): every part then uses the corrected densities, and
     the gradients the corrected velocities, of ``interface/reconstruct`` (:mod:`.interface`)."""
     masked = need is not None
-    if masked and (vshift is not None or divergence is not None):
-        raise ValueError("pair_sums: need= masks the gradients only")
     if vshift is not None:
         pairs.require_w("vshift")
         shift_in, shift_out = vshift[:5], vshift[5]
