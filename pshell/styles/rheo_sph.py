@@ -11,8 +11,8 @@
 * ``final_integrate``: half kick and continuity with the pre_force gradients and the new drho, and
   the density check.
 
-The row updates (kick, drift, continuity, shift, check) are parts of one kernel,
-:func:`pshell.kernels.sph.integrate.advance`, called with the parts that run back to back.
+The row updates (kick, drift, continuity, shift, check) are parts of one kernel, a variant of
+:func:`pshell.kernels.sph.integrate.advance_for` per group of parts that run back to back.
 
 Per-atom state that lives from one step to the next (kernel corrections ``rk_c``/``rk_c0``/``rk_ok``,
 ``vshift``) is kept in the particle store, so it migrates with its atoms and is restarted: a run
