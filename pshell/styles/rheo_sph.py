@@ -49,6 +49,12 @@ INTEGRATE = "fluid integrate"    # half kicks, drift, continuity, shifting, the 
 COMM = "fluid comm"              # fix rheo's own ghost messages (the step's x/v/status/rho message is "comm")
 
 
+def _row_mask(need, p):
+    """``need`` if it has a row for every owned and ghost atom, else a new uint8 mask of the store's
+    capacity (kept by the caller, so a mask is allocated only as the store grows)."""
+    return need if len(need) >= p.nall else np.zeros(p.capacity, dtype=np.uint8)
+
+
 class RheoSPH:
     """SPH passes of one ``fix rheo`` (settings from the fix, arrays in ``sim.particles``)."""
 
@@ -222,10 +228,9 @@ class RheoSPH:
         if self.early_all_rows:
             return None
         p = sim.particles
-        if len(self._early_need) < p.nall:
-            self._early_need = np.zeros(p.capacity, dtype=np.uint8)
-        kgrad.fluid_rows(p.status, p.mask, self.fix.groupbit, p.nlocal, p.nall, self._early_need)
-        return self._early_need
+        self._early_need = need = _row_mask(self._early_need, p)
+        kgrad.fluid_rows(p.status, p.mask, self.fix.groupbit, p.nlocal, p.nall, need)
+        return need
 
     def _late_rows(self, sim):
         """The rows pre_force's sums must complete: all (None) if init found a reader of a solid's sums
@@ -236,10 +241,9 @@ class RheoSPH:
         if self.late_all_rows:
             return None
         p = sim.particles
-        if len(self._late_need) < p.nall:
-            self._late_need = np.zeros(p.capacity, dtype=np.uint8)
-        left = kgrad.fluid_adjacent_rows(self.pairs.start, self.pairs.j, p.status, p.nlocal, p.nall, self._late_need)
-        return self._late_need if left else None
+        self._late_need = need = _row_mask(self._late_need, p)
+        left = kgrad.fluid_adjacent_rows(self.pairs.start, self.pairs.j, p.status, p.nlocal, p.nall, need)
+        return need if left else None
 
     # ---- passes ----------------------------------------------------------------------------------------
     def setup(self, sim):
@@ -257,7 +261,7 @@ class RheoSPH:
         """One of the integration's row passes (``run``, a variant of
         :func:`pshell.kernels.sph.integrate.advance_for`) on the owned rows."""
         fix, p = self.fix, sim.particles
-        return run(p.x, p.v, p.f, p.mass, p.rho, p.drho, p.vshift if fix.shift else kint.NO_VSHIFT, p.gradv, p.gradr,
+        return run(p.x, p.v, p.f, p.mass, p.rho, p.drho, p.vshift if fix.shift else kpsums.NO_VSHIFT, p.gradv, p.gradr,
                    p.status, p.mask, fix.groupbit, p.nlocal, dtf, float(sim.dt))
 
     def initial_integrate(self, sim):

@@ -25,7 +25,6 @@ NO_SHIFT 64, NO_INTEGRATION 128.
 """
 
 import numba
-import numpy as np
 
 from ...state.status import NO_INTEGRATION, NO_SHIFT, PHASECHECK
 from ..jit import lazy_kernel, variants
@@ -85,11 +84,9 @@ def advance(*, x, v, f, mass, rho, drho, vshift, gradv, gradr, status, mask, gro
 
     x, v, f (nall, 3) length, length/time, force; mass, rho, drho (nall,) per row (mass,
     mass/length^dim, its rate); vshift (rows, 3) from :mod:`.shift`, any (1, 3) array when ``shift``
-    is off; gradv (rows, dim*dim), gradr (rows, dim); status int32, mask int64; dtf = dt/2 (times
-    ftm2v), dt time; rho_sum (bool) leaves rho alone in the shift."""
+    is off (:data:`.pair_sums.NO_VSHIFT`); gradv (rows, dim*dim), gradr (rows, dim); status int32,
+    mask int64; dtf = dt/2 (times ftm2v), dt time; rho_sum (bool) leaves rho alone in the shift."""
     run = advance_for(int(dim), bool(kick), bool(drift), bool(continuity), bool(shift), bool(rho_sum), bool(check))
     return run(x, v, f, mass, rho, drho, vshift, gradv, gradr, status, mask, int(groupbit), int(nlocal), float(dtf),
                float(dt))
 
-
-NO_VSHIFT = np.zeros((1, 3))   # the vshift argument of a scene without shifting (never read)

@@ -245,7 +245,7 @@ _ALL_ROWS = np.zeros(0, dtype=np.uint8)
 _NO_GRAD = (np.zeros((1, 1)), np.zeros((1, 1)))
 _NO_SHIFT_IN = (np.zeros(1, dtype=np.int32), np.zeros(1, dtype=np.int32), np.zeros(1, dtype=np.int64), 0,
                 np.zeros(1, dtype=np.int32))
-_NO_VSHIFT = np.zeros((1, 3))
+NO_VSHIFT = np.zeros((1, 3))   # the vshift argument of a scene without shifting (never read)
 _NO_DIV = (np.zeros(1), np.zeros((1, 3)))
 
 
@@ -272,7 +272,7 @@ def pair_sums(*, pairs, x, v, rho, mass, nlocal, dim, gradients=None, need=None,
         pairs.require_w("vshift")
         shift_in, shift_out = vshift[:5], vshift[5]
     else:
-        shift_in, shift_out = _NO_SHIFT_IN, _NO_VSHIFT
+        shift_in, shift_out = _NO_SHIFT_IN, NO_VSHIFT
     # the divergence's plain quintic W'/r is the table's own unless the table is Wendland's
     wendland_div = divergence is not None and pairs.kernel_id == WENDLAND_C4
     pre_wp_quintic = prefactors(QUINTIC, pairs.h, pairs.dim)[1] if wendland_div else 0.0
