@@ -38,43 +38,55 @@ from .smoothing import RK0, RK1, RK2, prefactors, w_of, wp_of
 @numba.njit(inline="always", fastmath=False)
 def _fill_body(kernel_id, need_w, x, nlocal, nall, start, nbr, start2, nbr2, h, pre_w, pre_wp, coord, tstart, tmid,
                tj, tr, tw, twp, twpr):
+    """Two passes.  The first walks the lists and keeps the candidates within h without a branch on the
+    distance: it writes every candidate's row and r^2 at the next free slot and advances the slot only
+    for a kept one (a candidate beyond h is overwritten by the next), so the CPU has no jump to
+    mispredict on the third to half of the candidates that the skin brings in (which it otherwise
+    mispredicts often in a disordered fluid).  The kept test is ``not rsq >= h^2``, the old branch's,
+    NaN included.  The second pass takes r, W', W'/r and W of the kept pairs in one flat loop with no
+    branch, which LLVM vectorises (sqrt and the divisions are correctly rounded in a vector lane too).
+    The same values in the same slots as one pass with the branch: bitwise (docs/performance.md)."""
     hsq = h * h
     for i in range(nall):
         coord[i] = 0
     n = 0
     for i in range(nlocal):
         tstart[i] = n
-        c = 0
-        for pas in range(2):
-            if pas == 0:
-                k0 = start[i]
-                k1 = start[i + 1]
-            else:
-                tmid[i] = n
-                k0 = start2[i]
-                k1 = start2[i + 1]
-            for kk in range(k0, k1):
-                j = nbr[kk] if pas == 0 else nbr2[kk]
-                d0 = x[i, 0] - x[j, 0]
-                d1 = x[i, 1] - x[j, 1]
-                d2 = x[i, 2] - x[j, 2]
-                rsq = d0 * d0 + d1 * d1 + d2 * d2
-                if rsq >= hsq:
-                    continue
-                c += 1
-                if pas == 0:
-                    coord[j] += 1
-                r = math.sqrt(rsq)
-                wp = wp_of(kernel_id, r, h, pre_wp)
-                tj[n] = j
-                tr[n] = r
-                twp[n] = wp
-                twpr[n] = wp / r
-                if need_w:
-                    tw[n] = w_of(kernel_id, r, h, pre_w)
-                n += 1
-        coord[i] += c
+        n0 = n
+        xi0 = x[i, 0]
+        xi1 = x[i, 1]
+        xi2 = x[i, 2]
+        for kk in range(start[i], start[i + 1]):
+            j = nbr[kk]
+            d0 = xi0 - x[j, 0]
+            d1 = xi1 - x[j, 1]
+            d2 = xi2 - x[j, 2]
+            rsq = d0 * d0 + d1 * d1 + d2 * d2
+            tj[n] = j
+            tr[n] = rsq
+            kept = 0 if rsq >= hsq else 1
+            coord[j] += kept
+            n += kept
+        tmid[i] = n
+        for kk in range(start2[i], start2[i + 1]):
+            j = nbr2[kk]
+            d0 = xi0 - x[j, 0]
+            d1 = xi1 - x[j, 1]
+            d2 = xi2 - x[j, 2]
+            rsq = d0 * d0 + d1 * d1 + d2 * d2
+            tj[n] = j
+            tr[n] = rsq
+            n += 0 if rsq >= hsq else 1
+        coord[i] += n - n0
     tstart[nlocal] = n
+    for m in range(n):
+        r = math.sqrt(tr[m])
+        wp = wp_of(kernel_id, r, h, pre_wp)
+        tr[m] = r
+        twp[m] = wp
+        twpr[m] = wp / r
+        if need_w:
+            tw[m] = w_of(kernel_id, r, h, pre_w)
     return n
 
 
