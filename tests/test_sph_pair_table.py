@@ -69,9 +69,23 @@ def test_fill_keeps_the_pairs_within_h_in_list_order_with_their_kernel_values(di
     # the reference sums the terms in another order and takes powers: agreement to a few ulps of the
     # largest term (the terms cancel near the kernel's edge, so relative to W itself it can be looser)
     scale_w, scale_wp = w_ref(0.0, H, dim), abs(wp_ref(H / 3.0, H, dim))
+    w0 = w_ref(H / 3.0, H, dim)
     for m in range(n):
         assert abs(table.w[m] - w_ref(r[m], H, dim)) <= 1e-13 * scale_w
         assert abs(table.wp[m] - wp_ref(r[m], H, dim)) <= 1e-13 * scale_wp
+        # the shifting velocity's radial factor (RHEO_SPEC 3.9): the same tolerance through W and W'
+        ds = -2.0 * (H / 3.0) * (1.0 + 0.2 * (w_ref(r[m], H, dim) / w0) ** 4) * wp_ref(r[m], H, dim) / r[m]
+        assert abs(table.ds[m] - ds) <= 1e-12 * scale_wp / r[m]
+
+
+def test_a_pass_that_reads_a_column_the_table_left_out_is_stopped():
+    x, nlocal, s1, n1, s2, n2 = _split(2, seed=5)
+    table = sph_pairs.from_lists(kernel_id=smoothing.QUINTIC, x=x, nlocal=nlocal, start=s1, nbr=n1, start2=s2,
+                                 nbr2=n2, h=H, dim=2, need_w=False, need_shift=False)
+    with pytest.raises(ValueError, match="no W"):
+        table.require_w("rho_sum")
+    with pytest.raises(ValueError, match="no shift factor"):
+        table.require_shift("vshift")
 
 
 def test_fill_keeps_a_pair_whose_distance_is_nan():

@@ -89,8 +89,12 @@ class RheoSPH:
             p.add_field("fp_store", np.float64, (3,), border=True)
             for name in ("chi", "iface_norm", "iface_normwf"):
                 p.add_field(name, np.float64, migrate=False, restart=False)
+        # W is read by rho/sum, the RK corrections and scale/cross/type; the shift itself reads its own
+        # radial factor, which the fill takes in its vectorised pass
         self.pairs = PairTable(self.kernel_id, fix.h, dim,
-                               need_w=fix.shift or fix.rho_sum or self.kernel_id in (RK0, RK1, RK2))
+                               need_w=(fix.rho_sum or self.kernel_id in (RK0, RK1, RK2)
+                                       or fix.cross_type is not None),
+                               need_shift=fix.shift)
         self._shift_type = np.ones(sim.ntypes + 1, dtype=np.int32)
         for t in fix.shift_exclude:
             self._shift_type[t] = 0

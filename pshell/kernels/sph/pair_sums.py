@@ -26,25 +26,26 @@ from ...state.status import NO_SHIFT, PHASECHECK
 from ..jit import lazy_kernel, variants
 from .interface import NO_INTERFACE, pair_rho, pair_v
 from .pairs import pair_gradient
-from .smoothing import QUINTIC, WENDLAND_C4, prefactors, w_of, wp_quintic
+from .smoothing import QUINTIC, WENDLAND_C4, prefactors, wp_quintic
 
 
 @numba.njit(inline="always", fastmath=False)
 def _pair_sums_body(kernel_id, dim, masked, interface, grad, shift, div, x, v, rho, mass, nlocal, nall, pairs, need,
-                    grad_out, shift_in, shift_out, div_out, iface, consts):
+                    grad_out, shift_in, shift_out, div_out, iface, consts, tds):
     tstart, tmid, tj, tr, tw, twp, twpr, dwi, dwj = pairs
     gradv, gradr = grad_out
     atype, status, mask, groupbit, shift_type = shift_in
     vshift = shift_out
     divr, gradc = div_out
     istatus, itype, chi, rho0, ih, wall_max = iface
-    h, pre_w, pre_wp_quintic = consts
-    cutthird = h / 3.0
-    w0_4 = 1.0
-    if shift:
-        w0 = w_of(kernel_id, cutthird, h, pre_w)
-        w0_4 = w0 * w0 * w0 * w0
+    h, pre_wp_quintic = consts
     vmag = np.empty(nall if shift else 0)      # |v| of every row, once per call
+    # V = m / rho of every row, once per call instead of once per pair: the same division of the same
+    # operands, so the same bits (with interface/reconstruct a pair's densities are its own)
+    vol = np.empty(0 if interface else nall)
+    if not interface:
+        for i in range(nall):
+            vol[i] = mass[i] / rho[i]
     for i in range(nall):
         if grad:
             for k in range(dim * dim):
@@ -65,7 +66,7 @@ def _pair_sums_body(kernel_id, dim, masked, interface, grad, shift, div, x, v, r
             gradc[i, 1] = 0.0
             gradc[i, 2] = 0.0
     for i in range(nlocal):
-        voli = mass[i] / rho[i]
+        voli = mass[i] / rho[i] if interface else vol[i]
         # the owned row's gradient sums in registers, stored once after its pairs
         g00 = g01 = g02 = g10 = g11 = g12 = g20 = g21 = g22 = 0.0
         r0 = r1 = r2 = 0.0
@@ -103,7 +104,7 @@ def _pair_sums_body(kernel_id, dim, masked, interface, grad, shift, div, x, v, r
                 volj = mass[j] / rhoj
             else:
                 volp = voli
-                volj = mass[j] / rho[j]
+                volj = vol[j]
             if grad:
                 if interface:
                     vi0, vi1, vi2, vj0, vj1, vj2 = pair_v(i, j, fluid_i, fluid_j, v, chi, ih, wall_max)
@@ -179,10 +180,7 @@ def _pair_sums_body(kernel_id, dim, masked, interface, grad, shift, div, x, v, r
                 fluidj = (sj & PHASECHECK) == 0
                 # no shifting between two solids, nor between two NO_SHIFT atoms
                 if (fluidi or fluidj) and not ((si & NO_SHIFT) and (sj & NO_SHIFT)):
-                    rinv = 1 / tr[kk]
-                    w = tw[kk]
-                    w4 = w * w * w * w / w0_4
-                    dr = -2 * cutthird * (1 + 0.2 * w4) * twp[kk] * rinv
+                    dr = tds[kk]
                     if ini:
                         pre = vmi * volj * dr
                         vs0 += pre * d0
@@ -234,9 +232,9 @@ def _pair_sums_body(kernel_id, dim, masked, interface, grad, shift, div, x, v, r
 @variants
 def _pair_sums_for(kernel_id, dim, masked, interface, grad, shift, div):
     @lazy_kernel
-    def run(x, v, rho, mass, nlocal, nall, pairs, need, grad_out, shift_in, shift_out, div_out, iface, consts):
+    def run(x, v, rho, mass, nlocal, nall, pairs, need, grad_out, shift_in, shift_out, div_out, iface, consts, tds):
         _pair_sums_body(kernel_id, dim, masked, interface, grad, shift, div, x, v, rho, mass, nlocal, nall, pairs,
-                        need, grad_out, shift_in, shift_out, div_out, iface, consts)
+                        need, grad_out, shift_in, shift_out, div_out, iface, consts, tds)
     return run
 
 
@@ -260,7 +258,7 @@ def pair_sums(*, pairs, x, v, rho, mass, nlocal, dim, gradients=None, need=None,
       those of the others lack those pairs (fix rheo's mask, :func:`.gradients.fluid_adjacent_rows`,
       leaves out only solids with no fluid partner: a pair of two solids adds nothing to vshift);
     * ``vshift``: (atype int32, status int32, mask int64 group bits, groupbit, shift_type int32
-      (ntypes+1,) 1 if the type shifts, vshift (nall, 3) output); the table must hold W;
+      (ntypes+1,) 1 if the type shifts, vshift (nall, 3) output); the table must hold the shift factor;
     * ``divergence``: (divr (nall,), gradc (nall, 3)).
 
     x (nall, 3) length; v (nall, 3) length/time; rho (nall,) mass/length^dim; mass (nall,) per row;
@@ -269,7 +267,7 @@ def pair_sums(*, pairs, x, v, rho, mass, nlocal, dim, gradients=None, need=None,
     the gradients the corrected velocities, of ``interface/reconstruct`` (:mod:`.interface`)."""
     masked = need is not None
     if vshift is not None:
-        pairs.require_w("vshift")
+        pairs.require_shift("vshift")
         shift_in, shift_out = vshift[:5], vshift[5]
     else:
         shift_in, shift_out = _NO_SHIFT_IN, NO_VSHIFT
@@ -279,4 +277,5 @@ def pair_sums(*, pairs, x, v, rho, mass, nlocal, dim, gradients=None, need=None,
     run = _pair_sums_for(pairs.kernel_id, dim, masked, interface is not None, gradients is not None,
                          vshift is not None, divergence is not None)
     run(x, v, rho, mass, nlocal, x.shape[0], pairs.arrays(), need if masked else _ALL_ROWS, gradients or _NO_GRAD,
-        shift_in, shift_out, divergence or _NO_DIV, interface or NO_INTERFACE, (pairs.h, pairs.pre_w, pre_wp_quintic))
+        shift_in, shift_out, divergence or _NO_DIV, interface or NO_INTERFACE, (pairs.h, pre_wp_quintic),
+        pairs.ds)

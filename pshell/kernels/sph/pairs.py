@@ -14,7 +14,9 @@ Rank-local arrays (rows ``[0, nlocal)`` owned, ``[nlocal, nall)`` ghosts):
 
 * ``start`` (nlocal + 1,) int64, ``mid`` (nlocal,) int64, ``j`` (npairs,) int32 the partner's row;
 * ``r`` (length), ``wp = W'(r)`` (1/length^(dim+1)), ``wpr = W'/r`` (1/length^(dim+2)) of the
-  uncorrected kernel; ``w = W(r)`` (1/length^dim) when a pass needs it (rho/sum, shifting, RK);
+  uncorrected kernel; ``w = W(r)`` (1/length^dim) when a pass needs it (rho/sum, RK,
+  scale/cross/type); ``ds`` (1/length^(dim+1)), the shifting velocity's radial factor
+  (:func:`shift_factor`), with shifting;
 * for the RK kernels, ``dwi``/``dwj`` (npairs, 3): the corrected ``dW_ij``/``dW_ji``, filled by
   :meth:`PairTable.correct` once the corrections of the step are known.  For the other kernels a
   pass forms ``dW_ij = dx W'/r`` itself (:func:`pair_gradient`), as LAMMPS does.
@@ -36,8 +38,8 @@ from .smoothing import RK0, RK1, RK2, prefactors, w_of, wp_of
 
 
 @numba.njit(inline="always", fastmath=False)
-def _fill_body(kernel_id, need_w, x, nlocal, nall, start, nbr, start2, nbr2, h, pre_w, pre_wp, coord, tstart, tmid,
-               tj, tr, tw, twp, twpr):
+def _fill_body(kernel_id, need_w, need_shift, x, nlocal, nall, start, nbr, start2, nbr2, h, pre_w, pre_wp, coord,
+               tstart, tmid, tj, tr, tw, twp, twpr, tds):
     """Two passes.  The first walks the lists and keeps the candidates within h without a branch on the
     distance: it writes every candidate's row and r^2 at the next free slot and advances the slot only
     for a kept one (a candidate beyond h is overwritten by the next), so the CPU has no jump to
@@ -45,8 +47,12 @@ def _fill_body(kernel_id, need_w, x, nlocal, nall, start, nbr, start2, nbr2, h, 
     mispredicts often in a disordered fluid).  The kept test is ``not rsq >= h^2``, the old branch's,
     NaN included.  The second pass takes r, W', W'/r and W of the kept pairs in one flat loop with no
     branch, which LLVM vectorises (sqrt and the divisions are correctly rounded in a vector lane too).
-    The same values in the same slots as one pass with the branch: bitwise (docs/performance.md)."""
+    The same values in the same slots as one pass with the branch: bitwise (docs/performance.md).
+    With ``need_shift`` it also takes the shifting velocity's radial factor of each pair (:func:`shift_factor`)."""
     hsq = h * h
+    cutthird = h / 3.0
+    w0 = w_of(kernel_id, cutthird, h, pre_w)
+    w0_4 = w0 * w0 * w0 * w0
     for i in range(nall):
         coord[i] = 0
     n = 0
@@ -85,17 +91,32 @@ def _fill_body(kernel_id, need_w, x, nlocal, nall, start, nbr, start2, nbr2, h, 
         tr[m] = r
         twp[m] = wp
         twpr[m] = wp / r
-        if need_w:
-            tw[m] = w_of(kernel_id, r, h, pre_w)
+        if need_w or need_shift:
+            w = w_of(kernel_id, r, h, pre_w)
+            if need_w:
+                tw[m] = w
+            if need_shift:
+                tds[m] = shift_factor(w, wp, r, cutthird, w0_4)
     return n
 
 
+@numba.njit(inline="always", fastmath=False)
+def shift_factor(w, wp, r, cutthird, w0_4):
+    """The radial factor ``-2 (h/3) (1 + W^4 / (5 W(h/3)^4)) W' / r`` of a pair's term in the shifting
+    velocity (RHEO_SPEC 3.9 pass 1; 1/length^(dim+1)), in LAMMPS's operation order; ``w0_4`` is
+    W(h/3)^4."""
+    rinv = 1 / r
+    w4 = w * w * w * w / w0_4
+    return -2 * cutthird * (1 + 0.2 * w4) * wp * rinv
+
+
 @variants
-def _fill_for(kernel_id, need_w):
+def _fill_for(kernel_id, need_w, need_shift):
     @lazy_kernel
-    def run(x, nlocal, nall, start, nbr, start2, nbr2, h, pre_w, pre_wp, coord, tstart, tmid, tj, tr, tw, twp, twpr):
-        return _fill_body(kernel_id, need_w, x, nlocal, nall, start, nbr, start2, nbr2, h, pre_w, pre_wp, coord,
-                          tstart, tmid, tj, tr, tw, twp, twpr)
+    def run(x, nlocal, nall, start, nbr, start2, nbr2, h, pre_w, pre_wp, coord, tstart, tmid, tj, tr, tw, twp, twpr,
+            tds):
+        return _fill_body(kernel_id, need_w, need_shift, x, nlocal, nall, start, nbr, start2, nbr2, h, pre_w, pre_wp,
+                          coord, tstart, tmid, tj, tr, tw, twp, twpr, tds)
     return run
 
 
@@ -193,13 +214,15 @@ def add_virial(virial, k, w0, w1, w2, w3, w4, w5):
 
 class PairTable:
     """The pairs within h of one rank and one step (module doc).  ``kernel_id`` and ``dim`` of the
-    scene's fix rheo; ``need_w``: also store W(r)."""
+    scene's fix rheo; ``need_w``: also store W(r); ``need_shift``: also store the shifting velocity's
+    radial factor (:func:`shift_factor`)."""
 
-    def __init__(self, kernel_id, h, dim, need_w):
+    def __init__(self, kernel_id, h, dim, need_w, need_shift=False):
         self.kernel_id = kernel_id
         self.h = float(h)
         self.dim = dim
         self.need_w = bool(need_w)
+        self.need_shift = bool(need_shift)
         self.pre_w, self.pre_wp = prefactors(kernel_id, h, dim)
         self.corrects = kernel_id in (RK0, RK1, RK2)
         self.n = 0
@@ -216,6 +239,7 @@ class PairTable:
         self.wp = np.zeros(max(cap, 1))
         self.wpr = np.zeros(max(cap, 1))
         self.w = np.zeros(max(cap, 1) if self.need_w else 1)
+        self.ds = np.zeros(max(cap, 1) if self.need_shift else 1)
         shape = (max(cap, 1), 3) if self.corrects else (1, 3)
         self.dwi = np.zeros(shape)
         self.dwj = np.zeros(shape)
@@ -229,9 +253,9 @@ class PairTable:
         if self.start.shape[0] < nlocal + 1 or self.j.shape[0] < cap:
             # room for some growth, so that the table is not reallocated at every neighbour build
             self._alloc(max(int(1.2 * nlocal), self.start.shape[0] - 1), max(int(1.2 * cap), self.j.shape[0]))
-        run = _fill_for(self.kernel_id, self.need_w)
+        run = _fill_for(self.kernel_id, self.need_w, self.need_shift)
         self.n = int(run(x, nlocal, nall, start, nbr, start2, nbr2, self.h, self.pre_w, self.pre_wp, coord,
-                         self.start, self.mid, self.j, self.r, self.w, self.wp, self.wpr))
+                         self.start, self.mid, self.j, self.r, self.w, self.wp, self.wpr, self.ds))
         self.nlocal = nlocal
         self.nall = nall
         self.token = token
@@ -252,15 +276,21 @@ class PairTable:
         if not self.need_w:
             raise ValueError(f"{what}: the pair table has no W (PairTable(..., need_w=True))")
 
+    def require_shift(self, what):
+        """Stop a pass that reads the shift factor on a table filled without it (a programming error)."""
+        if not self.need_shift:
+            raise ValueError(f"{what}: the pair table has no shift factor (PairTable(..., need_shift=True))")
+
     def arrays(self):
         """(start, mid, j, r, w, wp, wpr, dwi, dwj): the tuple the pair passes take."""
         return (self.start, self.mid, self.j, self.r, self.w, self.wp, self.wpr, self.dwi, self.dwj)
 
 
-def from_lists(*, kernel_id, x, nlocal, start, nbr, start2, nbr2, h, dim, corrections=None, need_w=True):
+def from_lists(*, kernel_id, x, nlocal, start, nbr, start2, nbr2, h, dim, corrections=None, need_w=True,
+               need_shift=True):
     """A filled (and, with ``corrections``, corrected) table of rows [0, nlocal) of ``x`` (for tests and
     tools; the solver keeps one table per fix and refills it)."""
-    table = PairTable(kernel_id, h, dim, need_w)
+    table = PairTable(kernel_id, h, dim, need_w, need_shift)
     table.fill(x=x, nlocal=nlocal, nall=x.shape[0], start=start, nbr=nbr, start2=start2, nbr2=nbr2,
                coord=np.zeros(x.shape[0], dtype=np.int32), token=None)
     if corrections is not None:

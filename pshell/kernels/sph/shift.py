@@ -42,7 +42,7 @@ from .pairs import pair_gradient
 
 def vshift(*, pairs, x, v, rho, mass, atype, status, mask, groupbit, nlocal, dim, shift_type, vshift, interface=None):
     """Pass 1 of the module docstring over the pair table ``pairs``
-    (:class:`pshell.kernels.sph.pairs.PairTable` with W stored).
+    (:class:`pshell.kernels.sph.pairs.PairTable` with the shift factor stored).
 
     x (nall, 3) length; v (nall, 3) length/time; rho (nall,) mass/length^dim; mass (nall,) per row;
     atype, status int32 (nall,); mask int64 (nall,) group bits; shift_type int32 (ntypes+1,): 1 if the
