@@ -27,17 +27,22 @@ def _rho_sum_body(kernel_id, self_mass, mass, nlocal, nall, pairs, h, pre_w, rho
     for i in range(nlocal):
         mi = mass[i]
         mid = tmid[i]
+        # row i's sum in a register from what earlier rows added to it, stored after its pairs: no
+        # other term reaches row i meanwhile (j != i), so the additions are those of summing in memory
+        # in the same order, without a store and reload of rho[i] between consecutive pairs
+        ri = rho[i]
         for kk in range(tstart[i], mid):
             j = pj[kk]
             w = tw[kk]
             if self_mass:
-                rho[i] += w * mi
+                ri += w * mi
                 rho[j] += w * mass[j]
             else:
-                rho[i] += w * mass[j]
+                ri += w * mass[j]
                 rho[j] += w * mi
         for kk in range(mid, tstart[i + 1]):
-            rho[i] += tw[kk] * (mi if self_mass else mass[pj[kk]])
+            ri += tw[kk] * (mi if self_mass else mass[pj[kk]])
+        rho[i] = ri
 
 
 @variants
