@@ -220,10 +220,11 @@ def oxidation_candidates(x, tag, mask, status, rsurface, nlocal, start, nbr,
             continue
         for kk in range(start[i], start[i + 1]):
             j = nbr[kk]
-            if not (mask[j] & groupbit):
-                continue
+            # the phase first: from a solid row (most of them in a solid body) most partners are solid
             fluid_j = (status[j] & PHASECHECK) == 0
             if not fluid_i and not fluid_j:
+                continue
+            if not (mask[j] & groupbit):
                 continue
             if fluid_j and rsurface[j] > rsurf:
                 continue
