@@ -38,6 +38,27 @@ from .smoothing import RK0, RK1, RK2, prefactors, w_of, wp_of
 
 
 @numba.njit(inline="always", fastmath=False)
+def _keep_within(x, xi0, xi1, xi2, nbr, k0, k1, hsq, tj, tr, n, coord, count_partner):
+    """The first pass of :func:`_fill_body` over list entries [k0, k1) of the row at (xi0, xi1, xi2):
+    each entry's partner and r^2 go to slot ``n``, which advances only for an entry within h (``not
+    r^2 >= h^2``); with ``count_partner`` (the half list) a kept partner's coordination is counted
+    too.  Returns the next free slot."""
+    for kk in range(k0, k1):
+        j = nbr[kk]
+        d0 = xi0 - x[j, 0]
+        d1 = xi1 - x[j, 1]
+        d2 = xi2 - x[j, 2]
+        rsq = d0 * d0 + d1 * d1 + d2 * d2
+        tj[n] = j
+        tr[n] = rsq
+        kept = 0 if rsq >= hsq else 1
+        if count_partner:
+            coord[j] += kept
+        n += kept
+    return n
+
+
+@numba.njit(inline="always", fastmath=False)
 def _fill_body(kernel_id, need_w, need_shift, x, nlocal, nall, start, nbr, start2, nbr2, h, pre_w, pre_wp, coord,
                tstart, tmid, tj, tr, tw, twp, twpr, tds):
     """Two passes.  The first walks the lists and keeps the candidates within h without a branch on the
@@ -62,27 +83,9 @@ def _fill_body(kernel_id, need_w, need_shift, x, nlocal, nall, start, nbr, start
         xi0 = x[i, 0]
         xi1 = x[i, 1]
         xi2 = x[i, 2]
-        for kk in range(start[i], start[i + 1]):
-            j = nbr[kk]
-            d0 = xi0 - x[j, 0]
-            d1 = xi1 - x[j, 1]
-            d2 = xi2 - x[j, 2]
-            rsq = d0 * d0 + d1 * d1 + d2 * d2
-            tj[n] = j
-            tr[n] = rsq
-            kept = 0 if rsq >= hsq else 1
-            coord[j] += kept
-            n += kept
+        n = _keep_within(x, xi0, xi1, xi2, nbr, start[i], start[i + 1], hsq, tj, tr, n, coord, True)
         tmid[i] = n
-        for kk in range(start2[i], start2[i + 1]):
-            j = nbr2[kk]
-            d0 = xi0 - x[j, 0]
-            d1 = xi1 - x[j, 1]
-            d2 = xi2 - x[j, 2]
-            rsq = d0 * d0 + d1 * d1 + d2 * d2
-            tj[n] = j
-            tr[n] = rsq
-            n += 0 if rsq >= hsq else 1
+        n = _keep_within(x, xi0, xi1, xi2, nbr2, start2[i], start2[i + 1], hsq, tj, tr, n, coord, False)
         coord[i] += n - n0
     tstart[nlocal] = n
     for m in range(n):
