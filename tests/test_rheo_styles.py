@@ -47,6 +47,26 @@ def test_hybrid_overlay_rheo_solid_shift_surface_matches_lammps(rundir):
             assert err <= tol, f"step {step}: column {name} differs from LAMMPS by {err:.2e}"
 
 
+def test_2d_fluid_leaves_z_velocities_out_as_lammps(rundir):
+    """A 2D fluid without fix enforce2d, some atoms with v_z != 0 (tests/data/rheo_lammps/in.planar_vz):
+    LAMMPS's fix rheo kicks and drifts only the first dim components and pair rheo copies only v[a],
+    a < dim, so x_z stays 0, v_z keeps its set value and f_z is 0.  Before pshell did the same, its z
+    drift and viscous z forces put x 1.8e-4 off LAMMPS's after 20 steps; now every column agrees to
+    1e-13 (measured 1.8e-15) and z, v_z, f_z exactly."""
+    dumps = run_reference_deck("in.planar_vz", "dump.vz")
+    if dumps is None:
+        return
+    ours, ref = dumps
+    assert [s for s, _, _ in ours] == [s for s, _, _ in ref] == [0, 10, 20]
+    for (step, cols, a), (_, rcols, b) in zip(ours, ref):
+        assert cols == rcols
+        assert np.any(b[:, cols.index("vz")] != 0.0)
+        for k, name in enumerate(cols):
+            err = float(np.max(np.abs(a[:, k] - b[:, k])))
+            tol = 0.0 if name in ("id", "z", "vz", "fz", "c_p[2]", "c_p[3]") else 1e-13
+            assert err <= tol, f"step {step}: column {name} differs from LAMMPS by {err:.2e}"
+
+
 POISEUILLE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "lammps_shared", "rheo", "poiseuille",
                           "in.rheo.poiseuille.short")
 

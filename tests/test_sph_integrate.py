@@ -78,9 +78,9 @@ def _step_pieces(x, v, rho, mass, f, vs, status, dim, dt, rho_sum=False, drho=No
     test's own; test_continuity_update checks advance's), shift."""
     n = len(x)
     mask = np.ones(n, np.int64)
-    advance(n, v=v, f=f, mass=mass, status=status, mask=mask, dtf=0.5 * dt, kick=True)
+    advance(n, dim=dim, v=v, f=f, mass=mass, status=status, mask=mask, dtf=0.5 * dt, kick=True)
     gv, gr = _grad(x, v, rho, mass, dim)
-    advance(n, x=x, v=v, status=status, mask=mask, dt=dt, drift=True)
+    advance(n, dim=dim, x=x, v=v, status=status, mask=mask, dt=dt, drift=True)
     if not rho_sum:
         divu = gv[:, 0] + gv[:, dim * dim - 1] + (gv[:, 4] if dim == 3 else 0.0)
         ok = (status & (NO_INTEGRATION | 3)) == 0
@@ -115,6 +115,25 @@ def test_initial_integrate_sequence(dim):
     np.testing.assert_allclose(v[:, :dim], V, rtol=0, atol=1e-15)
     np.testing.assert_allclose(rho, R, rtol=0, atol=1e-15)
     assert (x[:, dim:] == 0).all() and (v[:, dim:] == 0).all()
+
+
+def test_2d_kick_and_drift_leave_z_alone():
+    """In 2D the kick and the drift act on x and y only, as fix_rheo.cpp's loops a < dim: a row with
+    v_z and f_z != 0 keeps x_z, v_z (f_z is not applied); x and y move by the plain formulas; in 3D
+    z moves too."""
+    for dim in (2, 3):
+        x, v, rho, mass, f = _state(6, 2)
+        n = len(x)
+        x[:, 2] = 0.25
+        v[:, 2] = 0.5
+        f[:, 2] = -0.75
+        x0, v0 = x.copy(), v.copy()
+        advance(n, dim=dim, x=x, v=v, f=f, mass=mass, dtf=0.05, dt=0.1, kick=True, drift=True)
+        moved = 3 if dim == 3 else 2
+        np.testing.assert_array_equal(v[:, :moved], v0[:, :moved] + 0.05 * f[:, :moved])
+        np.testing.assert_array_equal(x[:, :moved], x0[:, :moved] + 0.1 * v[:, :moved])
+        if dim == 2:
+            assert (x[:, 2] == 0.25).all() and (v[:, 2] == 0.5).all()
 
 
 def test_status_bits():

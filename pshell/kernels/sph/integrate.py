@@ -15,6 +15,8 @@ NO_SHIFT 64, NO_INTEGRATION 128.
 * Kick: ``v += dtf/m f`` for group rows without NO_INTEGRATION, fluid and solid alike
   (dtf = dt/2 times the force-to-velocity factor, time).
 * Drift: ``x += dt v`` for group rows without NO_INTEGRATION (P8: LAMMPS drifts them anyway).
+* Both act on the first ``dim`` components only, as LAMMPS's loops ``a < dim``: in 2D, x_z and v_z
+  are left as they are and f_z is not applied, with or without ``fix enforce2d``.
 * Continuity (RHEO_SPEC 3.4): ``rho += dtf (drho - rho sum_a gradv[a(1+dim)])`` for group rows that
   are neither solid nor NO_INTEGRATION; dtf is half the timestep (time).
 * Shifting, for fluid group rows without NO_SHIFT, with the previous pre_force's vshift (velocity)
@@ -42,11 +44,13 @@ def _advance_body(dim, kick, drift, continuity, shift, rho_sum, check, x, v, f, 
                 dtfm = dtf / mass[i]
                 v[i, 0] += dtfm * f[i, 0]
                 v[i, 1] += dtfm * f[i, 1]
-                v[i, 2] += dtfm * f[i, 2]
+                if dim == 3:
+                    v[i, 2] += dtfm * f[i, 2]
             if drift and moves:
                 x[i, 0] += dt * v[i, 0]
                 x[i, 1] += dt * v[i, 1]
-                x[i, 2] += dt * v[i, 2]
+                if dim == 3:
+                    x[i, 2] += dt * v[i, 2]
             if continuity and moves and not (s & PHASECHECK):
                 divu = 0.0
                 for a in range(dim):

@@ -8,7 +8,9 @@ collects a partial sum nothing reads), complement pairs to their owned end only,
 gradients come from the step's :class:`pshell.kernels.sph.pairs.PairTable`.  Every ghost row read
 (x, v, rho, mass, type, status, pressure, viscosity, gradv, gradr) must be current.
 
-Per pair (dx = x_i - x_j, r < h; fluid = not ``status & PHASECHECK``):
+Per pair (dx = x_i - x_j, r < h; fluid = not ``status & PHASECHECK``; in 2D the velocities' z
+components do not enter, as LAMMPS copies only ``v[a]``, ``a < dim``, into zeroed vectors, so
+``v_i - v_j`` and ``du`` have no z component and the viscous force none either):
 
 - force if either end is fluid.  ``fp = P_i + P_j``; with artificial/visc, ``du = v_i - v_j - 1/2 (gradv_i +
   gradv_j) dx``, ``mu = min(0, (du.dx)(3/h) / (r^2 (3/h)^2 + 0.01))``, ``fp += zeta (-2 cs_ave mu + mu^2)
@@ -111,7 +113,7 @@ def _pair_rheo_body(kernel_id, dim, interface, flags, x, v, rho, mass, type_, st
                 fp = p_i + p_j
                 dv0 = vi0 - vj0
                 dv1 = vi1 - vj1
-                dv2 = vi2 - vj2
+                dv2 = vi2 - vj2 if dim == 3 else 0.0
             else:
                 rhoi = rho[i]
                 rhoj = rho[j]
@@ -120,7 +122,7 @@ def _pair_rheo_body(kernel_id, dim, interface, flags, x, v, rho, mass, type_, st
                 fp = pressure[i] + pressure[j]
                 dv0 = v[i, 0] - v[j, 0]
                 dv1 = v[i, 1] - v[j, 1]
-                dv2 = v[i, 2] - v[j, 2]
+                dv2 = v[i, 2] - v[j, 2] if dim == 3 else 0.0
             if harmonic:
                 eta = 2.0 * viscosity[i] * viscosity[j] / (viscosity[i] + viscosity[j])
             else:
