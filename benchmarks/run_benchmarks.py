@@ -9,7 +9,11 @@ second.  Each case runs ``--repeat`` times (default 3), pshell and LAMMPS alike,
 counts: on a shared virtual machine a single run can lose a third of its speed to other guests,
 and the best of several is the figure that depends least on them.  With ``--lammps`` the same decks also run in the real LAMMPS
 (``pip install lammps==2025.7.22.4.0 mpich`` in a separate venv, docs/performance.md) on the same
-machine in the same session, so the ratios compare like with like.  The perf decks are LAMMPS's
+machine in the same session, so the ratios compare like with like.  In the fluid and bpm/spring
+tables the two codes alternate run by run, and besides the ratio of the two best runs the tables
+give the median and range of the ``repeat`` paired ratios (each pshell run over the LAMMPS run
+right after it): when the machine's speed drifts during the benchmark, the paired ratios follow it
+less than the best runs, which may come from different minutes.  The perf decks are LAMMPS's
 ``tests/data/lammps_shared/perf/in.perf_rheo`` and ``in.perf_bpm``, unchanged.  The fluid table
 (``--only fluid`` runs it alone) has LAMMPS's official RHEO fluid, oxidation and ice-cube decks and
 ``benchmarks/in.rheo_dam_break_3d`` (the official dam-break deck's commands in 3D, 100,896 atoms), each with
@@ -48,23 +52,39 @@ def run(cmd, cwd, env=None):
     return proc.stdout + proc.stderr, wall
 
 
-def best_rate(args, cmd, env=None, files=(), logs=None):
-    """(loop seconds, steps, atoms, atom-steps/s) of the fastest of ``args.repeat`` runs of ``cmd``,
-    each in a fresh scratch directory under ``args.work`` with copies of ``files``; the fastest run's
-    log text is appended to the list ``logs`` if given."""
-    best = None
+def best_rate(args, cmd, env=None):
+    """(loop seconds, steps, atoms, atom-steps/s) of the fastest of ``args.repeat`` runs of ``cmd``
+    (:func:`alternating` with one command)."""
+    return max(alternating(args, [(cmd, env)])[0], key=lambda res: res[3])[:4]
+
+
+def alternating(args, cmds, files=()):
+    """Run each ``(cmd, env)`` of ``cmds`` in turn, ``args.repeat`` rounds, each run in a fresh scratch
+    directory with copies of ``files``: a list per command of ``(loop seconds, steps, atoms,
+    atom-steps/s, log text)`` in round order."""
+    out = [[] for _ in cmds]
     for _ in range(args.repeat):
-        d = tempfile.mkdtemp(dir=args.work)
-        for f in files:
-            shutil.copy(f, d)
-        run(cmd, d, env)
-        log = open(os.path.join(d, "log.bench")).read()
-        res = loop_rate(log)
-        if best is None or res[3] > best[0][3]:
-            best = (res, log)
-    if logs is not None:
-        logs.append(best[1])
-    return best[0]
+        for k, (cmd, env) in enumerate(cmds):
+            d = tempfile.mkdtemp(dir=args.work)
+            for f in files:
+                shutil.copy(f, d)
+            run(cmd, d, env)
+            log = open(os.path.join(d, "log.bench")).read()
+            out[k].append(loop_rate(log) + (log,))
+    return out
+
+
+def paired(a, b):
+    """(median, min, max) of the ratios a[k] / b[k] of two equally long lists of rates."""
+    r = sorted(x / y for x, y in zip(a, b))
+    m = len(r) // 2
+    return (r[m] if len(r) % 2 else 0.5 * (r[m - 1] + r[m])), r[0], r[-1]
+
+
+def paired_cell(row):
+    """The table cell of a row's paired ratios: ``median (min-max)``."""
+    med, lo, hi = paired(row["pshell_runs"], row["lammps_runs"])
+    return f"{med:.2f}x ({lo:.2f}-{hi:.2f})"
 
 
 def neighbor_builds(log):
@@ -138,12 +158,14 @@ def bpm_table(args):
     for nx, ny, nz, nstep in sizes:
         v = dict(nx=nx, ny=ny, nz=nz, nstep=nstep if not args.quick else 100)
         for n in (1, 2):
-            row = {"ranks": n, "pshell": 0.0, "pshell_cpu": 0.0, "lammps": 0.0, "lammps_cpu": 0.0}
+            row = {"ranks": n, "pshell": 0.0, "pshell_cpu": 0.0, "lammps": 0.0, "lammps_cpu": 0.0,
+                   "pshell_runs": [], "lammps_runs": []}
             for _ in range(args.repeat):
                 d = tempfile.mkdtemp(dir=args.work)
                 run(pshell_cmd(n, deck, v), d)
                 log = open(os.path.join(d, "log.bench")).read()
                 wall, cpu = rates(log)
+                row["pshell_runs"].append(wall)
                 if wall > row["pshell"]:
                     _, row["steps"], row["atoms"], row["pshell"] = loop_rate(log)
                     row["parts"] = breakdown(log)
@@ -153,6 +175,7 @@ def bpm_table(args):
                     d = tempfile.mkdtemp(dir=args.work)
                     run(lammps_cmd(args.lammps, n, deck, v), d, env)
                     wall, cpu = rates(open(os.path.join(d, "log.bench")).read())
+                    row["lammps_runs"].append(wall)
                     row["lammps"] = max(row["lammps"], wall)
                     row["lammps_cpu"] = max(row["lammps_cpu"], cpu)
             rows.append(row)
@@ -165,15 +188,16 @@ def bpm_markdown(rows, args):
     head = "| atoms | ranks | steps | pshell atom-steps/s |"
     sep = "|---|---|---|---|"
     if args.lammps:
-        head += " LAMMPS bpm/spring | pshell / LAMMPS | the same per CPU second: pshell, LAMMPS, ratio |"
-        sep += "---|---|---|"
+        head += (" LAMMPS bpm/spring | pshell / LAMMPS | paired runs: median (range) |"
+                 " the same per CPU second: pshell, LAMMPS, ratio |")
+        sep += "---|---|---|---|"
     head += " pshell bond / comm / modify / neigh / other (ms per step) |"
     sep += "---|"
     out = ["### perf_bpm lattice (bond_style bpm/spring, LAMMPS's deck unchanged)", "", head, sep]
     for r in rows:
         line = f"| {r['atoms']:,} | {r['ranks']} | {r['steps']} | {r['pshell'] / 1e6:.2f} M |"
         if args.lammps:
-            line += (f" {r['lammps'] / 1e6:.2f} M | {r['pshell'] / r['lammps']:.2f}x |"
+            line += (f" {r['lammps'] / 1e6:.2f} M | {r['pshell'] / r['lammps']:.2f}x | {paired_cell(r)} |"
                      f" {r['pshell_cpu'] / 1e6:.2f} M, {r['lammps_cpu'] / 1e6:.2f} M, "
                      f"{r['pshell_cpu'] / r['lammps_cpu']:.2f}x |")
         p = r["parts"]
@@ -251,8 +275,9 @@ def breakdown(log):
 
 
 def fluid_table(args):
-    """pshell and LAMMPS atom-steps/s on the fluid decks of ``FLUID`` at 1 and 2 ranks (best of repeat),
-    with pshell's time breakdown; a deck pshell cannot run yet is reported as such."""
+    """pshell and LAMMPS atom-steps/s on the fluid decks of ``FLUID`` at 1 and 2 ranks (best of repeat,
+    the two codes alternating run by run), with pshell's time breakdown of its best run and the
+    per-round rates for the paired ratios; a deck pshell cannot run yet is reported as such."""
     rows = []
     for name, src, steps in FLUID:
         if args.quick:
@@ -263,19 +288,25 @@ def fluid_table(args):
         for n in (1, 2):
             row = {"case": name, "ranks": n, "steps": steps}
             files = FLUID_FILES.get(name, ())
+            cmds = [(pshell_cmd(n, path, {}), None)]
+            if args.lammps:
+                cmds.append((lammps_cmd(args.lammps, n, path, {}), {"LD_LIBRARY_PATH": os.path.join(args.lammps, "lib")}))
             try:
-                logs = []
-                res = best_rate(args, pshell_cmd(n, path, {}), files=files, logs=logs)
-                row["atoms"], row["pshell"], row["parts"] = res[2], res[3], breakdown(logs[0])
-                row["builds"] = neighbor_builds(logs[0])
+                runs = alternating(args, cmds, files)
             except RuntimeError as e:
                 row["error"] = str(e).strip().splitlines()[-1][:120]
+                if args.lammps:     # LAMMPS alone, for the table's reference column
+                    runs = [None] + alternating(args, cmds[1:], files)
+            if "error" not in row:
+                best = max(runs[0], key=lambda res: res[3])
+                row["atoms"], row["pshell"], row["parts"] = best[2], best[3], breakdown(best[4])
+                row["builds"] = neighbor_builds(best[4])
+                row["pshell_runs"] = [res[3] for res in runs[0]]
             if args.lammps:
-                env = {"LD_LIBRARY_PATH": os.path.join(args.lammps, "lib")}
-                logs = []
-                res = best_rate(args, lammps_cmd(args.lammps, n, path, {}), env, files=files, logs=logs)
-                row["lammps"], row["atoms"] = res[3], res[2]
-                row["lammps_builds"] = neighbor_builds(logs[0])
+                best = max(runs[1], key=lambda res: res[3])
+                row["lammps"], row["atoms"] = best[3], best[2]
+                row["lammps_builds"] = neighbor_builds(best[4])
+                row["lammps_runs"] = [res[3] for res in runs[1]]
             rows.append(row)
             print(f"  {name} {n} ranks: " + (f"{row['pshell'] / 1e3:.0f} k atom-steps/s" if "pshell" in row
                                               else f"does not run: {row['error']}"), flush=True)
@@ -286,8 +317,8 @@ def fluid_markdown(rows, args):
     head = "| deck | atoms | ranks | steps | pshell atom-steps/s |"
     sep = "|---|---|---|---|---|"
     if args.lammps:
-        head += " LAMMPS | pshell / LAMMPS |"
-        sep += "---|---|"
+        head += " LAMMPS | pshell / LAMMPS | paired runs: median (range) |"
+        sep += "---|---|---|"
     head += " pshell " + " / ".join(c for c, _ in FLUID_PARTS) + " / rest (s) | neighbour builds pshell" + \
         (" / LAMMPS |" if args.lammps else " |")
     sep += "---|---|"
@@ -297,11 +328,11 @@ def fluid_markdown(rows, args):
     for r in rows:
         if "pshell" not in r:
             out.append(f"| {r['case']} | {r.get('atoms', '')} | {r['ranks']} | {r['steps']} | does not run: "
-                       f"{r['error']} |" + (f" {r['lammps'] / 1e3:.0f} k | |" if args.lammps else "") + " | |")
+                       f"{r['error']} |" + (f" {r['lammps'] / 1e3:.0f} k | | |" if args.lammps else "") + " | |")
             continue
         line = f"| {r['case']} | {r['atoms']:,} | {r['ranks']} | {r['steps']} | {r['pshell'] / 1e3:.0f} k |"
         if args.lammps:
-            line += f" {r['lammps'] / 1e3:.0f} k | {r['pshell'] / r['lammps']:.2f}x |"
+            line += f" {r['lammps'] / 1e3:.0f} k | {r['pshell'] / r['lammps']:.2f}x | {paired_cell(r)} |"
         p = r["parts"]
         cols = [sum(p.get(k, 0.0) for k in keys) for _, keys in FLUID_PARTS]
         rest = sum(p.get(k, 0.0) for k in LOOP_SECTIONS) - sum(cols)     # integration, other fixes, lists, output
