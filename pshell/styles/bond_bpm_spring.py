@@ -163,6 +163,7 @@ class BondBpmSpring(BondStyle):
         if not sim.comm_vel:
             raise DeckError("bond_style bpm/spring needs ghost velocities (comm_modify vel yes)")
         from ..kernels import bpm as kbpm     # compiled only by scenes with this style
+        self._kbpm = kbpm                     # kept for the force calls (no import statement per step)
         # the kernel variant of this run's options (bond_coeff of a hybrid, which sets owns, comes between runs)
         self._bonds_kernel = kbpm.spring_bonds_for(int(self.flags["smooth"]), int(self.flags["normalize"]),
                                                    int(self.flags["break"]), int(self.flags["volume/factor"]),
@@ -186,7 +187,7 @@ class BondBpmSpring(BondStyle):
         store_all = 0 if self.r0_stored else 1
         self.r0_stored = True
         volume = self.flags["volume/factor"]
-        from ..kernels import bpm as kbpm     # compiled only by scenes with this style
+        kbpm = self._kbpm
         if volume:
             vol, vol0, dvol0 = p.bpm_vol, p.bpm_vol0, p.bpm_dvol0
             self._volumes(sim, kbpm, store_all)
@@ -215,9 +216,8 @@ class BondBpmSpring(BondStyle):
     def add_energy(self, sim):
         """LAMMPS 22Jul2025u4's E_bond of this style's live bonds, rank-local
         (:func:`pshell.kernels.bpm.bpm_spring_energy`)."""
-        from ..kernels import bpm as kbpm
         p, b = sim.particles, sim.bonds
-        sim.tally[7] += kbpm.bpm_spring_energy(p.x, b.i1, b.i2, b.btype, b.r0, b.n, self.owns, self.k,
+        sim.tally[7] += self._kbpm.bpm_spring_energy(p.x, b.i1, b.i2, b.btype, b.r0, b.n, self.owns, self.k,
                                                int(self.flags["normalize"]))
 
     def _volumes(self, sim, kbpm, store_all):

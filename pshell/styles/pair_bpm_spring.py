@@ -80,7 +80,8 @@ class PairBpmSpring(Pair):
     def init(self, sim):
         if not sim.comm_vel:
             raise DeckError("pair bpm/spring needs ghost velocities: use comm_modify vel yes")
-        from ..kernels import special
+        from ..kernels import bpm as kbpm, special     # compiled only by scenes with a bpm style
+        self._kbpm = kbpm
         types = special.special_bond_types(sim)
         if sim.special is None and types.any() and sim.special_lj[0] != 1.0:
             sim.special = special.SpecialWeights(types, sim.special_lj[0])
@@ -92,7 +93,7 @@ class PairBpmSpring(Pair):
                 k[m], ka[m], cut[m], cutsq[m], gamma[m] = kk, a, rc, rc * rc, g
 
     def compute(self, sim):
-        from ..kernels import bpm as kbpm     # compiled only by scenes with a bpm style
+        kbpm = self._kbpm
         p = sim.particles
         start, nbr = sim.neighbor_pairs()
         w, use = _EMPTY, 0
