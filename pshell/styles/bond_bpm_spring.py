@@ -218,7 +218,7 @@ class BondBpmSpring(BondStyle):
         (:func:`pshell.kernels.bpm.bpm_spring_energy`)."""
         p, b = sim.particles, sim.bonds
         sim.tally[7] += self._kbpm.bpm_spring_energy(p.x, b.i1, b.i2, b.btype, b.r0, b.n, self.owns, self.k,
-                                               int(self.flags["normalize"]))
+                                                     int(self.flags["normalize"]))
 
     def _volumes(self, sim, kbpm, store_all):
         """``bpm_vol`` of owned and ghost rows from the current positions, and ``bpm_vol0``: all of it
