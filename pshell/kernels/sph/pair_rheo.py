@@ -113,7 +113,7 @@ def _pair_rheo_body(kernel_id, dim, interface, flags, x, v, rho, mass, type_, st
                 fp = p_i + p_j
                 dv0 = vi0 - vj0
                 dv1 = vi1 - vj1
-                dv2 = vi2 - vj2 if dim == 3 else 0.0
+                dv2 = vi2 - vj2
             else:
                 rhoi = rho[i]
                 rhoj = rho[j]
@@ -122,7 +122,9 @@ def _pair_rheo_body(kernel_id, dim, interface, flags, x, v, rho, mass, type_, st
                 fp = pressure[i] + pressure[j]
                 dv0 = v[i, 0] - v[j, 0]
                 dv1 = v[i, 1] - v[j, 1]
-                dv2 = v[i, 2] - v[j, 2] if dim == 3 else 0.0
+                dv2 = v[i, 2] - v[j, 2]
+            if dim == 2:
+                dv2 = 0.0         # LAMMPS's v_i, v_j have no z in 2D (module doc)
             if harmonic:
                 eta = 2.0 * viscosity[i] * viscosity[j] / (viscosity[i] + viscosity[j])
             else:
