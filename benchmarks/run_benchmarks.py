@@ -158,26 +158,18 @@ def bpm_table(args):
     for nx, ny, nz, nstep in sizes:
         v = dict(nx=nx, ny=ny, nz=nz, nstep=nstep if not args.quick else 100)
         for n in (1, 2):
-            row = {"ranks": n, "pshell": 0.0, "pshell_cpu": 0.0, "lammps": 0.0, "lammps_cpu": 0.0,
-                   "pshell_runs": [], "lammps_runs": []}
-            for _ in range(args.repeat):
-                d = tempfile.mkdtemp(dir=args.work)
-                run(pshell_cmd(n, deck, v), d)
-                log = open(os.path.join(d, "log.bench")).read()
-                wall, cpu = rates(log)
-                row["pshell_runs"].append(wall)
-                if wall > row["pshell"]:
-                    _, row["steps"], row["atoms"], row["pshell"] = loop_rate(log)
-                    row["parts"] = breakdown(log)
-                row["pshell_cpu"] = max(row["pshell_cpu"], cpu)
-                if args.lammps:
-                    env = {"LD_LIBRARY_PATH": os.path.join(args.lammps, "lib")}
-                    d = tempfile.mkdtemp(dir=args.work)
-                    run(lammps_cmd(args.lammps, n, deck, v), d, env)
-                    wall, cpu = rates(open(os.path.join(d, "log.bench")).read())
-                    row["lammps_runs"].append(wall)
-                    row["lammps"] = max(row["lammps"], wall)
-                    row["lammps_cpu"] = max(row["lammps_cpu"], cpu)
+            cmds = [(pshell_cmd(n, deck, v), None)]
+            if args.lammps:
+                cmds.append((lammps_cmd(args.lammps, n, deck, v), {"LD_LIBRARY_PATH": os.path.join(args.lammps, "lib")}))
+            runs = alternating(args, cmds)
+            best = max(runs[0], key=lambda res: res[3])
+            row = {"ranks": n, "steps": best[1], "atoms": best[2], "pshell": best[3], "parts": breakdown(best[4]),
+                   "pshell_runs": [res[3] for res in runs[0]],
+                   "pshell_cpu": max(rates(res[4])[1] for res in runs[0])}
+            if args.lammps:
+                row["lammps_runs"] = [res[3] for res in runs[1]]
+                row["lammps"] = max(row["lammps_runs"])
+                row["lammps_cpu"] = max(rates(res[4])[1] for res in runs[1])
             rows.append(row)
             print(f"  perf_bpm {row['atoms']} atoms, {n} ranks: {row['pshell'] / 1e6:.2f} M atom-steps/s"
                   + (f", LAMMPS {row['lammps'] / 1e6:.2f} M" if args.lammps else ""), flush=True)
