@@ -39,7 +39,7 @@ import math
 import numba
 import numpy as np
 
-from .jit import kernel, lazy_kernel, variants
+from .jit import kernel, lazy_kernel, uidx, variants
 
 R0_UNSET = 1e-10   # r0 below this (or NaN) means "not stored yet" (LAMMPS's EPSILON)
 # |r - r0| <= (ecrit r0) SURELY_BELOW, both products rounded (2^-53 each, far inside the 2^-50 margin),
@@ -107,8 +107,9 @@ def _spring_bonds_body(smooth, normalize, breakable, volume, dim, owns_all, x, v
         if t <= 0:
             fbond[n] = 0.0
             continue
+        ut = uidx(t)
         if not owns_all:
-            if owns[t] == 0:
+            if owns[ut] == 0:
                 continue
         ia = i1[n]
         ib = i2[n]
@@ -133,7 +134,7 @@ def _spring_bonds_body(smooth, normalize, breakable, volume, dim, owns_all, x, v
         if store_all or not rr0 >= R0_UNSET:      # below R0_UNSET or NaN: not stored yet
             r0[n] = r
             rr0 = r
-        ec = ecrit[t]
+        ec = ecrit[ut]
         dr = r - rr0
         # LAMMPS's test |(r - r0) / r0| > ecrit, without the division for the bonds surely below it
         if breakable and abs(dr) > (ec * rr0) * SURELY_BELOW and abs(dr / rr0) > ec:
@@ -157,16 +158,16 @@ def _spring_bonds_body(smooth, normalize, breakable, volume, dim, owns_all, x, v
             continue
         rinv = 1.0 / r
         if normalize:
-            fb = -k[t] * (dr / rr0)
+            fb = -k[ut] * (dr / rr0)
         else:
-            fb = k[t] * (rr0 - r)
+            fb = k[ut] * (rr0 - r)
         if volume:
-            fb += av[t] * (((vol[ia] + vol[ib]) / (vol0[ia] + vol0[ib])) ** invdim - 1.0 - dr / rr0)
+            fb += av[ut] * (((vol[ia] + vol[ib]) / (vol0[ia] + vol0[ib])) ** invdim - 1.0 - dr / rr0)
         delvx = V[a] - V[b]
         delvy = V[a + one] - V[b + one]
         delvz = V[a + two] - V[b + two]
         dot = delx * delvx + dely * delvy + delz * delvz
-        fb -= gamma[t] * dot * rinv
+        fb -= gamma[ut] * dot * rinv
         fb *= rinv
         if smooth:
             s = dr / (rr0 * ec)
@@ -259,15 +260,16 @@ def bpm_spring_pairs(x, v, f, atype, nlocal, start, nbr, weight, use_weight, nty
         fi1 = f[i, 1]
         fi2 = f[i, 2]
         for kk in range(start[i], start[i + 1]):
-            w = weight[kk] if use_weight else 1.0
+            uk = uidx(kk)
+            w = weight[uk] if use_weight else 1.0
             if w == 0.0:
                 continue
-            j = nbr[kk]
-            delx = xi0 - x[j, 0]
-            dely = xi1 - x[j, 1]
-            delz = xi2 - x[j, 2]
+            uj = uidx(nbr[uk])
+            delx = xi0 - x[uj, 0]
+            dely = xi1 - x[uj, 1]
+            delz = xi2 - x[uj, 2]
             rsq = delx * delx + dely * dely + delz * delz
-            t = ti + atype[j]
+            t = uidx(ti + atype[uj])
             if rsq >= cutsq[t]:
                 continue
             r = math.sqrt(rsq)
@@ -283,15 +285,15 @@ def bpm_spring_pairs(x, v, f, atype, nlocal, start, nbr, weight, use_weight, nty
             smooth *= smooth
             smooth *= smooth
             smooth = 1.0 - smooth
-            dot = delx * (vi0 - v[j, 0]) + dely * (vi1 - v[j, 1]) + delz * (vi2 - v[j, 2])
+            dot = delx * (vi0 - v[uj, 0]) + dely * (vi1 - v[uj, 1]) + delz * (vi2 - v[uj, 2])
             fpair -= gamma[t] * dot * smooth * rinv
             fpair *= w * rinv
             fi0 += delx * fpair
             fi1 += dely * fpair
             fi2 += delz * fpair
-            f[j, 0] -= delx * fpair
-            f[j, 1] -= dely * fpair
-            f[j, 2] -= delz * fpair
+            f[uj, 0] -= delx * fpair
+            f[uj, 1] -= dely * fpair
+            f[uj, 2] -= delz * fpair
             eng += evdwl * w
             vxx += delx * delx * fpair
             vyy += dely * dely * fpair

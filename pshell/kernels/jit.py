@@ -23,6 +23,7 @@
 import functools
 
 import numba
+import numpy as np
 
 
 def kernel(signature):
@@ -40,3 +41,15 @@ def variants(factory):
     """Memoise ``factory(*switches) -> kernel`` (module doc): one kernel object per tuple of switches,
     which must be hashable plain values (ints, bools, floats)."""
     return functools.lru_cache(maxsize=None)(factory)
+
+
+@numba.njit(inline="always")
+def uidx(i):
+    """``i``, a row, slot or type index known to be >= 0, as an unsigned integer to index arrays with.
+
+    numba indexes an array with a signed integer through a wraparound select (``i < 0`` gives
+    ``i + n``), so every ``x[j]`` in a pair loop costs a sign test and keeps the array's length live
+    (in a pass over many arrays, spilled to the stack and reloaded per pair); an unsigned index has
+    neither.  The values and so the results are the same.  Compare and do arithmetic with the signed
+    value: numba types a mix of int64 and uint64 as float64."""
+    return np.uint64(i)

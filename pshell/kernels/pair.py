@@ -1,7 +1,7 @@
 """Pair-force kernels over the half neighbour list (each pair once; ghost forces folded back by
 reverse communication)."""
 
-from .jit import kernel
+from .jit import kernel, uidx
 
 
 @kernel("void(float64[:, ::1], float64[:, ::1], int32[::1], int64, int64[::1], int32[::1], int64, "
@@ -29,12 +29,12 @@ def lj_cut(x, f, atype, nlocal, start, nbr, ntypes, cutsq, lj1, lj2, lj3, lj4, o
         fi1 = 0.0
         fi2 = 0.0
         for k in range(start[i], start[i + 1]):
-            j = nbr[k]
-            delx = xi0 - x[j, 0]
-            dely = xi1 - x[j, 1]
-            delz = xi2 - x[j, 2]
+            uj = uidx(nbr[uidx(k)])
+            delx = xi0 - x[uj, 0]
+            dely = xi1 - x[uj, 1]
+            delz = xi2 - x[uj, 2]
             rsq = delx * delx + dely * dely + delz * delz
-            t = ti + atype[j]
+            t = uidx(ti + atype[uj])
             # branch-free: which neighbours lie inside the cutoff is irregular, and a mispredicted
             # branch per pair cost more than computing the pairs outside (measured: 33 vs 18 ms for
             # 1.25 million pairs); multiplying by 1.0 keeps the inside pairs' bits unchanged
@@ -46,9 +46,9 @@ def lj_cut(x, f, atype, nlocal, start, nbr, ntypes, cutsq, lj1, lj2, lj3, lj4, o
             fi0 += delx * fpair
             fi1 += dely * fpair
             fi2 += delz * fpair
-            f[j, 0] -= delx * fpair
-            f[j, 1] -= dely * fpair
-            f[j, 2] -= delz * fpair
+            f[uj, 0] -= delx * fpair
+            f[uj, 1] -= dely * fpair
+            f[uj, 2] -= delz * fpair
             eng += (r6inv * (lj3[t] * r6inv - lj4[t]) - offset[t]) * inside
             vxx += delx * delx * fpair
             vyy += dely * dely * fpair

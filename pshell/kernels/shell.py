@@ -28,7 +28,7 @@ import math
 import numpy as np
 
 from ..state.status import PHASECHECK
-from .jit import kernel
+from .jit import kernel, uidx
 
 TIMER_TOLERANCE = 1e-6  # fraction of dt by which the timer may fall short of t/form and still enable
 
@@ -64,10 +64,11 @@ def shell_bonds(x, v, f, status, rsurface, i1, i2, btype, r0, timer, enabled, fb
         if t <= 0:
             fbond[n] = 0.0
             continue
-        if owns[t] == 0:
+        ut = uidx(t)
+        if owns[ut] == 0:
             continue
-        a = i1[n]
-        b = i2[n]
+        a = uidx(i1[n])
+        b = uidx(i2[n])
         delx = x[a, 0] - x[b, 0]
         dely = x[a, 1] - x[b, 1]
         delz = x[a, 2] - x[b, 2]
@@ -80,8 +81,8 @@ def shell_bonds(x, v, f, status, rsurface, i1, i2, btype, r0, timer, enabled, fb
                 (status[a] & PHASECHECK) != 0 or (status[b] & PHASECHECK) != 0)
             if tick == 0 and not solid_end:
                 continue
-            ct = cut[t]
-            rs = rsurf[t]
+            ct = cut[ut]
+            rs = rsurf[ut]
             if solid_end or (ct >= 0.0 and r > ct) or (rs >= 0.0 and (
                     ((status[a] & PHASECHECK) == 0 and rsurface[a] > rs)
                     or ((status[b] & PHASECHECK) == 0 and rsurface[b] > rs))):
@@ -106,7 +107,7 @@ def shell_bonds(x, v, f, status, rsurface, i1, i2, btype, r0, timer, enabled, fb
                 first_coincident = n
             ncoincident += 1
             continue
-        ec = ecrit[t]
+        ec = ecrit[ut]
         e = (r - rr0) / rr0
         if abs(e) > ec:
             if tick:
@@ -118,14 +119,14 @@ def shell_bonds(x, v, f, status, rsurface, i1, i2, btype, r0, timer, enabled, fb
         rinv = 1.0 / r
         dr = r - rr0
         if law == 0:
-            fb = 2 * k[t] * (-dr + dr * dr * dr / (rr0 * rr0 * ec * ec))
+            fb = 2 * k[ut] * (-dr + dr * dr * dr / (rr0 * rr0 * ec * ec))
         else:
-            fb = 2 * k[t] * (-dr - dr * dr * dr / (rr0 * rr0 * ec * ec))
+            fb = 2 * k[ut] * (-dr - dr * dr * dr / (rr0 * rr0 * ec * ec))
         delvx = v[a, 0] - v[b, 0]
         delvy = v[a, 1] - v[b, 1]
         delvz = v[a, 2] - v[b, 2]
         dot = delx * delvx + dely * delvy + delz * delvz
-        fb -= gamma[t] * dot * rinv
+        fb -= gamma[ut] * dot * rinv
         fbond[n] = fb
         fb *= rinv
         f[a, 0] += delx * fb
@@ -219,23 +220,25 @@ def oxidation_candidates(x, tag, mask, status, rsurface, nlocal, start, nbr,
         if fluid_i and rsurface[i] > rsurf:
             continue
         for kk in range(start[i], start[i + 1]):
-            j = nbr[kk]
+            uk = uidx(kk)
+            j = nbr[uk]
+            uj = uidx(j)
             # the phase first: from a solid row (most of them in a solid body) most partners are solid
-            fluid_j = (status[j] & PHASECHECK) == 0
+            fluid_j = (status[uj] & PHASECHECK) == 0
             if not fluid_i and not fluid_j:
                 continue
-            if not (mask[j] & groupbit):
+            if not (mask[uj] & groupbit):
                 continue
-            if fluid_j and rsurface[j] > rsurf:
+            if fluid_j and rsurface[uj] > rsurf:
                 continue
-            if tag[i] == tag[j]:
+            if tag[i] == tag[uj]:
                 continue
-            d0 = x[i, 0] - x[j, 0]
-            d1 = x[i, 1] - x[j, 1]
-            d2 = x[i, 2] - x[j, 2]
+            d0 = x[i, 0] - x[uj, 0]
+            d1 = x[i, 1] - x[uj, 1]
+            d2 = x[i, 2] - x[uj, 2]
             if d0 * d0 + d1 * d1 + d2 * d2 > cutsq:
                 continue
-            if tag[i] < tag[j]:
+            if tag[i] < tag[uj]:
                 a = i
                 b = j
             else:

@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 from ..state.status import BULK, LAYER, PHASECHECK, SPLASH, SURFACE, SURFACEMASK
-from .jit import kernel
+from .jit import kernel, uidx
 
 
 @kernel("void(float64[:, ::1], int64, int64, int64[::1], int32[::1], int64[::1], int32[::1], float64, int32[::1])")
@@ -45,18 +45,22 @@ def coordination(x, nlocal, nall, start, nbr, start2, nbr2, h, coord):
         xi1 = x[i, 1]
         xi2 = x[i, 2]
         for kk in range(start[i], start[i + 1]):
-            j = nbr[kk]
-            d0 = xi0 - x[j, 0]
-            d1 = xi1 - x[j, 1]
-            d2 = xi2 - x[j, 2]
+            uk = uidx(kk)
+            j = nbr[uk]
+            uj = uidx(j)
+            d0 = xi0 - x[uj, 0]
+            d1 = xi1 - x[uj, 1]
+            d2 = xi2 - x[uj, 2]
             inside = np.int32(d0 * d0 + d1 * d1 + d2 * d2 < hsq)
             c += inside
-            coord[j] += inside
+            coord[uj] += inside
         for kk in range(start2[i], start2[i + 1]):
-            j = nbr2[kk]
-            d0 = xi0 - x[j, 0]
-            d1 = xi1 - x[j, 1]
-            d2 = xi2 - x[j, 2]
+            uk = uidx(kk)
+            j = nbr2[uk]
+            uj = uidx(j)
+            d0 = xi0 - x[uj, 0]
+            d1 = xi1 - x[uj, 1]
+            d2 = xi2 - x[uj, 2]
             c += np.int32(d0 * d0 + d1 * d1 + d2 * d2 < hsq)
         coord[i] += c
 
@@ -112,15 +116,17 @@ def surface_distance(x, nlocal, start, nbr, start2, nbr2, h, status, rsurface):
         open_i = (si & PHASECHECK) == 0 and (si & (BULK | LAYER)) != 0
         surf_i = (si & SURFACE) != 0
         for kk in range(start[i], start[i + 1]):
-            j = nbr[kk]
-            sj = status[j]
+            uk = uidx(kk)
+            j = nbr[uk]
+            uj = uidx(j)
+            sj = status[uj]
             upd_i = open_i and (sj & SURFACE) != 0
             upd_j = j < nlocal and surf_i and (sj & PHASECHECK) == 0 and (sj & (BULK | LAYER)) != 0
             if not (upd_i or upd_j):
                 continue
-            d0 = x[i, 0] - x[j, 0]
-            d1 = x[i, 1] - x[j, 1]
-            d2 = x[i, 2] - x[j, 2]
+            d0 = x[i, 0] - x[uj, 0]
+            d1 = x[i, 1] - x[uj, 1]
+            d2 = x[i, 2] - x[uj, 2]
             rsq = d0 * d0 + d1 * d1 + d2 * d2
             if rsq >= hsq:
                 continue
@@ -130,17 +136,19 @@ def surface_distance(x, nlocal, start, nbr, start2, nbr2, h, status, rsurface):
                 if r < rsurface[i]:
                     rsurface[i] = r
             if upd_j:
-                status[j] = (sj & SURFACEMASK) | LAYER
-                if r < rsurface[j]:
-                    rsurface[j] = r
+                status[uj] = (sj & SURFACEMASK) | LAYER
+                if r < rsurface[uj]:
+                    rsurface[uj] = r
         if open_i:
             for kk in range(start2[i], start2[i + 1]):
-                j = nbr2[kk]
-                if not (status[j] & SURFACE):
+                uk = uidx(kk)
+                j = nbr2[uk]
+                uj = uidx(j)
+                if not (status[uj] & SURFACE):
                     continue
-                d0 = x[i, 0] - x[j, 0]
-                d1 = x[i, 1] - x[j, 1]
-                d2 = x[i, 2] - x[j, 2]
+                d0 = x[i, 0] - x[uj, 0]
+                d1 = x[i, 1] - x[uj, 1]
+                d2 = x[i, 2] - x[uj, 2]
                 rsq = d0 * d0 + d1 * d1 + d2 * d2
                 if rsq >= hsq:
                     continue

@@ -12,7 +12,7 @@ Rank-local arrays (package conventions).  Densities are mass/length^dim, ``drho`
 
 import numba
 
-from ..jit import lazy_kernel, variants
+from ..jit import lazy_kernel, uidx, variants
 from .smoothing import w_of
 
 
@@ -32,8 +32,9 @@ def _rho_sum_body(kernel_id, self_mass, mass, nlocal, nall, pairs, h, pre_w, rho
         # in the same order, without a store and reload of rho[i] between consecutive pairs
         ri = rho[i]
         for kk in range(tstart[i], mid):
-            j = pj[kk]
-            w = tw[kk]
+            uk = uidx(kk)
+            j = uidx(pj[uk])
+            w = tw[uk]
             if self_mass:
                 ri += w * mi
                 rho[j] += w * mass[j]
@@ -41,7 +42,8 @@ def _rho_sum_body(kernel_id, self_mass, mass, nlocal, nall, pairs, h, pre_w, rho
                 ri += w * mass[j]
                 rho[j] += w * mi
         for kk in range(mid, tstart[i + 1]):
-            ri += tw[kk] * (mi if self_mass else mass[pj[kk]])
+            uk = uidx(kk)
+            ri += tw[uk] * (mi if self_mass else mass[uidx(pj[uk])])
         rho[i] = ri
 
 

@@ -13,7 +13,7 @@ the velocity and density of a solid end are corrected (:mod:`.interface`).
 """
 
 from ...state.status import PHASECHECK
-from ..jit import kernel
+from ..jit import kernel, uidx
 from .pair_sums import pair_sums
 
 
@@ -63,11 +63,12 @@ def fluid_adjacent_rows(start, partner, status, nlocal, nall, need):
     for i in range(nlocal):
         fluid_i = (status[i] & PHASECHECK) == 0
         for kk in range(start[i], start[i + 1]):
-            j = partner[kk]
+            j = partner[uidx(kk)]
+            uj = uidx(j)
             if fluid_i:
                 if j < nlocal:
-                    need[j] = 1
-            elif (status[j] & PHASECHECK) == 0:
+                    need[uj] = 1
+            elif (status[uj] & PHASECHECK) == 0:
                 need[i] = 1
     left = 0
     for i in range(nlocal):

@@ -28,7 +28,7 @@ import numba
 import numpy as np
 
 from ...state.status import PHASECHECK
-from ..jit import kernel, lazy_kernel
+from ..jit import kernel, lazy_kernel, uidx
 from .binder import by_name
 from .smoothing import w_quintic
 
@@ -131,32 +131,34 @@ def _reconstruct(x, status, rho, pnow, fp_store, nlocal, nall, pairs, h, pre_w, 
         fluidi = (status[i] & PHASECHECK) == 0
         mid = tmid[i]
         for kk in range(tstart[i], tstart[i + 1]):
-            j = pj[kk]
-            fluidj = (status[j] & PHASECHECK) == 0
-            d0 = x[i, 0] - x[j, 0]
-            d1 = x[i, 1] - x[j, 1]
-            d2 = x[i, 2] - x[j, 2]
-            w = w_quintic(tr[kk], h, pre_w)
+            uk = uidx(kk)
+            j = pj[uk]
+            uj = uidx(j)
+            fluidj = (status[uj] & PHASECHECK) == 0
+            d0 = x[i, 0] - x[uj, 0]
+            d1 = x[i, 1] - x[uj, 1]
+            d2 = x[i, 2] - x[uj, 2]
+            w = w_quintic(tr[uk], h, pre_w)
             norm[i] += w
             match = fluidi == fluidj
             if match:
                 chi[i] += w
             elif not fluidi:
-                dot = (-fp_store[j, 0] + fp_store[i, 0]) * d0
-                dot += (-fp_store[j, 1] + fp_store[i, 1]) * d1
-                dot += (-fp_store[j, 2] + fp_store[i, 2]) * d2
-                rho[i] += w * (pnow[j] - rho[j] * dot)
+                dot = (-fp_store[uj, 0] + fp_store[i, 0]) * d0
+                dot += (-fp_store[uj, 1] + fp_store[i, 1]) * d1
+                dot += (-fp_store[uj, 2] + fp_store[i, 2]) * d2
+                rho[i] += w * (pnow[uj] - rho[uj] * dot)
                 normwf[i] += w
             if kk < mid:
-                norm[j] += w
+                norm[uj] += w
                 if match:
-                    chi[j] += w
+                    chi[uj] += w
                 elif not fluidj:
-                    dot = (-fp_store[i, 0] + fp_store[j, 0]) * d0
-                    dot += (-fp_store[i, 1] + fp_store[j, 1]) * d1
-                    dot += (-fp_store[i, 2] + fp_store[j, 2]) * d2
-                    rho[j] += w * (pnow[i] + rho[i] * dot)
-                    normwf[j] += w
+                    dot = (-fp_store[i, 0] + fp_store[uj, 0]) * d0
+                    dot += (-fp_store[i, 1] + fp_store[uj, 1]) * d1
+                    dot += (-fp_store[i, 2] + fp_store[uj, 2]) * d2
+                    rho[uj] += w * (pnow[i] + rho[i] * dot)
+                    normwf[uj] += w
     for i in range(nlocal):
         if norm[i] != 0.0:
             chi[i] /= norm[i]

@@ -53,7 +53,7 @@ import numba
 import numpy as np
 
 from ...state.status import PHASECHECK
-from ..jit import lazy_kernel, variants
+from ..jit import lazy_kernel, uidx, variants
 from .interface import NO_INTERFACE, pair_rho, pair_v
 from .pairs import add_virial, pair_gradient
 from .smoothing import RK1, RK2
@@ -74,31 +74,33 @@ def _pair_rheo_body(kernel_id, dim, interface, flags, x, v, rho, mass, type_, st
     # the virial in registers (stored into ``virial`` at the end): slots 0-5 pshell's form, 6-11 LAMMPS's
     w0 = w1 = w2 = w3 = w4 = w5 = w6 = w7 = w8 = w9 = w10 = w11 = 0.0
     for i in range(nlocal):
-        ti = type_[i]
+        ti = uidx(type_[i])
         fluid_i = (status[i] & PHASECHECK) == 0
         voli = mass[i] / rho[i]
         cs_i = math.sqrt(csq_atom[i]) if variable_csq else cs_type[ti]
         mid = tmid[i]
         for kk in range(tstart[i], tstart[i + 1]):
-            j = pj[kk]
+            uk = uidx(kk)
+            j = pj[uk]
+            uj = uidx(j)
             both = kk < mid
-            tj = type_[j]
-            fluid_j = (status[j] & PHASECHECK) == 0
+            tj = uidx(type_[uj])
+            fluid_j = (status[uj] & PHASECHECK) == 0
             if not (fluid_i or fluid_j):      # solid-solid: no force, no rho/damp
                 continue
-            d0, d1, d2, wi0, wi1, wi2, wj0, wj1, wj2 = pair_gradient(kernel_id, x, i, j, kk, twpr, dwi, dwj)
-            r = tr[kk]
+            d0, d1, d2, wi0, wi1, wi2, wj0, wj1, wj2 = pair_gradient(kernel_id, x, i, uj, uk, twpr, dwi, dwj)
+            r = tr[uk]
             rsq = d0 * d0 + d1 * d1 + d2 * d2
             rinv = 1.0 / r
             dotij = d0 * wi0 + d1 * wi1 + d2 * wi2
             dotji = d0 * wj0 + d1 * wj1 + d2 * wj2
             if interface:
                 # the solid end's v, rho and p as the fluid end sees them, and the wall repulsion fmag
-                vi0, vi1, vi2, vj0, vj1, vj2 = pair_v(i, j, fluid_i, fluid_j, v, chi, h, wall_max)
-                rhoi, rhoj = pair_rho(i, j, fluid_i, fluid_j, rho, type_, rho0)
+                vi0, vi1, vi2, vj0, vj1, vj2 = pair_v(i, uj, fluid_i, fluid_j, v, chi, h, wall_max)
+                rhoi, rhoj = pair_rho(i, uj, fluid_i, fluid_j, rho, type_, rho0)
                 p_i = pressure[i] if fluid_i else pcorr[i]
-                p_j = pressure[j] if fluid_j else pcorr[j]
-                cs_j = math.sqrt(csq_atom[j]) if variable_csq else cs_type[tj]
+                p_j = pressure[uj] if fluid_j else pcorr[uj]
+                cs_j = math.sqrt(csq_atom[uj]) if variable_csq else cs_type[tj]
                 cs_ave = 0.5 * (cs_i + cs_j)
                 csq_ave = cs_ave * cs_ave
                 fmag = 0.0
@@ -109,39 +111,39 @@ def _pair_rheo_body(kernel_id, dim, interface, flags, x, v, rho, mass, type_, st
                 fs1 = fmag * d1
                 fs2 = fmag * d2
                 volp = mass[i] / rhoi
-                volj = mass[j] / rhoj
+                volj = mass[uj] / rhoj
                 fp = p_i + p_j
                 dv0 = vi0 - vj0
                 dv1 = vi1 - vj1
                 dv2 = vi2 - vj2
             else:
                 rhoi = rho[i]
-                rhoj = rho[j]
+                rhoj = rho[uj]
                 volp = voli
-                volj = mass[j] / rho[j]
-                fp = pressure[i] + pressure[j]
-                dv0 = v[i, 0] - v[j, 0]
-                dv1 = v[i, 1] - v[j, 1]
-                dv2 = v[i, 2] - v[j, 2]
+                volj = mass[uj] / rho[uj]
+                fp = pressure[i] + pressure[uj]
+                dv0 = v[i, 0] - v[uj, 0]
+                dv1 = v[i, 1] - v[uj, 1]
+                dv2 = v[i, 2] - v[uj, 2]
             if dim == 2:
                 dv2 = 0.0         # LAMMPS's v_i, v_j have no z in 2D (module doc)
             if harmonic:
-                eta = 2.0 * viscosity[i] * viscosity[j] / (viscosity[i] + viscosity[j])
+                eta = 2.0 * viscosity[i] * viscosity[uj] / (viscosity[i] + viscosity[uj])
             else:
-                eta = 0.5 * (viscosity[i] + viscosity[j])
+                eta = 0.5 * (viscosity[i] + viscosity[uj])
             # with interface/reconstruct no artificial viscosity between a fluid and a solid
             if do_av and (not interface or (fluid_i and fluid_j)):
-                cs_j = math.sqrt(csq_atom[j]) if variable_csq else cs_type[tj]
+                cs_j = math.sqrt(csq_atom[uj]) if variable_csq else cs_type[tj]
                 cs_ave = 0.5 * (cs_i + cs_j)
                 du0 = dv0
                 du1 = dv1
                 du2 = dv2
                 for b in range(dim):
                     db = d0 if b == 0 else (d1 if b == 1 else d2)
-                    du0 -= 0.5 * (gradv[i, b] + gradv[j, b]) * db
-                    du1 -= 0.5 * (gradv[i, dim + b] + gradv[j, dim + b]) * db
+                    du0 -= 0.5 * (gradv[i, b] + gradv[uj, b]) * db
+                    du1 -= 0.5 * (gradv[i, dim + b] + gradv[uj, dim + b]) * db
                     if dim == 3:
-                        du2 -= 0.5 * (gradv[i, 6 + b] + gradv[j, 6 + b]) * db
+                        du2 -= 0.5 * (gradv[i, 6 + b] + gradv[uj, 6 + b]) * db
                 mu = (du0 * d0 + du1 * d1 + du2 * d2) * hinv3
                 mu /= rsq * hinv3 * hinv3 + EPSILON
                 mu = min(0.0, mu)
@@ -178,9 +180,9 @@ def _pair_rheo_body(kernel_id, dim, interface, flags, x, v, rho, mass, type_, st
                     fp_store[i, 1] += s1 * wi1
                     fp_store[i, 2] += s1 * wi2
                     if both:
-                        fp_store[j, 0] -= t1 * wj0
-                        fp_store[j, 1] -= t1 * wj1
-                        fp_store[j, 2] -= t1 * wj2
+                        fp_store[uj, 0] -= t1 * wj0
+                        fp_store[uj, 1] -= t1 * wj1
+                        fp_store[uj, 2] -= t1 * wj2
                     fi0 = fs0 + fi0
                     fi1 = fs1 + fi1
                     fi2 = fs2 + fi2
@@ -191,9 +193,9 @@ def _pair_rheo_body(kernel_id, dim, interface, flags, x, v, rho, mass, type_, st
             f[i, 1] += fi1
             f[i, 2] += fi2
             if both:
-                f[j, 0] += fj0
-                f[j, 1] += fj1
-                f[j, 2] += fj2
+                f[uj, 0] += fj0
+                f[uj, 1] += fj1
+                f[uj, 2] += fj2
             if do_virial:
                 w0 += 0.5 * d0 * fi0
                 w1 += 0.5 * d1 * fi1
@@ -229,18 +231,18 @@ def _pair_rheo_body(kernel_id, dim, interface, flags, x, v, rho, mass, type_, st
                     gsum = 0.0
                     for a in range(dim):
                         da = d0 if a == 0 else (d1 if a == 1 else d2)
-                        gsum += (gradr[i, a] + gradr[j, a]) * da
+                        gsum += (gradr[i, a] + gradr[uj, a]) * da
                     psi = rhoj - rhoi + 0.5 * gsum
                     fij = -rinv * rinv * dotij
                     drho[i] += 2.0 * rho_damp * psi * fij * volj
                     if both:
                         fji = rinv * rinv * dotji
-                        drho[j] += 2.0 * rho_damp * (-psi) * fji * volp
+                        drho[uj] += 2.0 * rho_damp * (-psi) * fji * volp
                 else:
-                    dd = 2.0 * rho_damp * ((rhoj - rho0[tj]) - (rhoi - rho0[ti])) * rinv * twp[kk]
+                    dd = 2.0 * rho_damp * ((rhoj - rho0[tj]) - (rhoi - rho0[ti])) * rinv * twp[uk]
                     drho[i] -= dd * volj
                     if both:
-                        drho[j] += dd * volp
+                        drho[uj] += dd * volp
     if do_virial:
         add_virial(virial, 0, w0, w1, w2, w3, w4, w5)
     if do_virial_lammps:

@@ -18,7 +18,7 @@ import numba
 import numpy as np
 
 from ...state.status import SOLID
-from ..jit import kernel, lazy_kernel, variants
+from ..jit import kernel, lazy_kernel, uidx, variants
 from .pairs import add_virial
 
 
@@ -77,32 +77,34 @@ def _compute_body(do_virial, x, v, atype, status, nlocal, start, nbr, start2, nb
             lo = start[i] if half == 0 else start2[i]
             hi = start[i + 1] if half == 0 else start2[i + 1]
             for kk in range(lo, hi):
-                j = nbr[kk] if half == 0 else nbr2[kk]
-                if not (status[j] & SOLID):
+                uk = uidx(kk)
+                j = nbr[uk] if half == 0 else nbr2[uk]
+                uj = uidx(j)
+                if not (status[uj] & SOLID):
                     continue
                 factor = 1.0
                 if half == 0 and special_lj.shape[0] > 0:
-                    factor = special_lj[kk]
+                    factor = special_lj[uk]
                 elif half == 1 and special_lj2.shape[0] > 0:
-                    factor = special_lj2[kk]
+                    factor = special_lj2[uk]
                 if factor == 0.0:
                     continue
-                d0 = x[i, 0] - x[j, 0]
-                d1 = x[i, 1] - x[j, 1]
-                d2 = x[i, 2] - x[j, 2]
+                d0 = x[i, 0] - x[uj, 0]
+                d1 = x[i, 1] - x[uj, 1]
+                d2 = x[i, 2] - x[uj, 2]
                 rsq = d0 * d0 + d1 * d1 + d2 * d2
-                tij = ti + atype[j]
+                tij = uidx(ti + atype[uj])
                 if rsq >= cutsq[tij]:
                     continue
-                dxdv = d0 * (v[i, 0] - v[j, 0]) + d1 * (v[i, 1] - v[j, 1]) + d2 * (v[i, 2] - v[j, 2])
+                dxdv = d0 * (v[i, 0] - v[uj, 0]) + d1 * (v[i, 1] - v[uj, 1]) + d2 * (v[i, 2] - v[uj, 2])
                 fp = fpair_of(rsq, dxdv, k[tij], cut[tij], gamma[tij], factor)
                 f[i, 0] += d0 * fp
                 f[i, 1] += d1 * fp
                 f[i, 2] += d2 * fp
                 if half == 0:
-                    f[j, 0] -= d0 * fp
-                    f[j, 1] -= d1 * fp
-                    f[j, 2] -= d2 * fp
+                    f[uj, 0] -= d0 * fp
+                    f[uj, 1] -= d1 * fp
+                    f[uj, 2] -= d2 * fp
                     if do_virial:
                         w0 += d0 * d0 * fp
                         w1 += d1 * d1 * fp

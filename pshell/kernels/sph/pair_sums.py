@@ -23,7 +23,7 @@ import numba
 import numpy as np
 
 from ...state.status import NO_SHIFT, PHASECHECK
-from ..jit import lazy_kernel, variants
+from ..jit import lazy_kernel, uidx, variants
 from .interface import NO_INTERFACE, pair_rho, pair_v
 from .pairs import pair_gradient
 from .smoothing import QUINTIC, WENDLAND_C4, prefactors, wp_quintic
@@ -91,32 +91,33 @@ def _pair_sums_body(kernel_id, dim, masked, interface, grad, shift, div, x, v, r
             gc1 = gradc[i, 1]
             gc2 = gradc[i, 2]
         for kk in range(tstart[i], tstart[i + 1]):
-            j = tj[kk]
+            uk = uidx(kk)
+            uj = uidx(tj[uk])
             both = kk < mid
-            if masked and not (need_i or (both and need[j] != 0)):
+            if masked and not (need_i or (both and need[uj] != 0)):
                 continue        # a pair of two unneeded rows adds only to sums nobody reads
-            d0, d1, d2, wi0, wi1, wi2, wj0, wj1, wj2 = pair_gradient(kernel_id, x, i, j, kk, twpr, dwi, dwj)
+            d0, d1, d2, wi0, wi1, wi2, wj0, wj1, wj2 = pair_gradient(kernel_id, x, i, uj, uk, twpr, dwi, dwj)
             if interface:
                 fluid_i = (istatus[i] & PHASECHECK) == 0
-                fluid_j = (istatus[j] & PHASECHECK) == 0
-                rhoi, rhoj = pair_rho(i, j, fluid_i, fluid_j, rho, itype, rho0)
+                fluid_j = (istatus[uj] & PHASECHECK) == 0
+                rhoi, rhoj = pair_rho(i, uj, fluid_i, fluid_j, rho, itype, rho0)
                 volp = mass[i] / rhoi
-                volj = mass[j] / rhoj
+                volj = mass[uj] / rhoj
             else:
                 volp = voli
-                volj = vol[j]
+                volj = vol[uj]
             if grad:
                 if interface:
-                    vi0, vi1, vi2, vj0, vj1, vj2 = pair_v(i, j, fluid_i, fluid_j, v, chi, ih, wall_max)
+                    vi0, vi1, vi2, vj0, vj1, vj2 = pair_v(i, uj, fluid_i, fluid_j, v, chi, ih, wall_max)
                     dv0 = vi0 - vj0
                     dv1 = vi1 - vj1
                     dv2 = vi2 - vj2
                     drho = rhoi - rhoj
                 else:
-                    dv0 = v[i, 0] - v[j, 0]
-                    dv1 = v[i, 1] - v[j, 1]
-                    dv2 = v[i, 2] - v[j, 2]
-                    drho = rho[i] - rho[j]
+                    dv0 = v[i, 0] - v[uj, 0]
+                    dv1 = v[i, 1] - v[uj, 1]
+                    dv2 = v[i, 2] - v[uj, 2]
+                    drho = rho[i] - rho[uj]
                 s0 = dv0 * volj
                 s1 = dv1 * volj
                 g00 -= s0 * wi0
@@ -134,33 +135,33 @@ def _pair_sums_body(kernel_id, dim, masked, interface, grad, shift, div, x, v, r
                     g21 -= s2 * wi1
                     g22 -= s2 * wi2
                     r2 -= sr * wi2
-                if both and not (masked and need[j] == 0):
+                if both and not (masked and need[uj] == 0):
                     t0 = dv0 * volp
                     t1 = dv1 * volp
                     if dim == 2:
-                        gradv[j, 0] += t0 * wj0
-                        gradv[j, 1] += t0 * wj1
-                        gradv[j, 2] += t1 * wj0
-                        gradv[j, 3] += t1 * wj1
+                        gradv[uj, 0] += t0 * wj0
+                        gradv[uj, 1] += t0 * wj1
+                        gradv[uj, 2] += t1 * wj0
+                        gradv[uj, 3] += t1 * wj1
                     else:
                         t2 = dv2 * volp
-                        gradv[j, 0] += t0 * wj0
-                        gradv[j, 1] += t0 * wj1
-                        gradv[j, 2] += t0 * wj2
-                        gradv[j, 3] += t1 * wj0
-                        gradv[j, 4] += t1 * wj1
-                        gradv[j, 5] += t1 * wj2
-                        gradv[j, 6] += t2 * wj0
-                        gradv[j, 7] += t2 * wj1
-                        gradv[j, 8] += t2 * wj2
+                        gradv[uj, 0] += t0 * wj0
+                        gradv[uj, 1] += t0 * wj1
+                        gradv[uj, 2] += t0 * wj2
+                        gradv[uj, 3] += t1 * wj0
+                        gradv[uj, 4] += t1 * wj1
+                        gradv[uj, 5] += t1 * wj2
+                        gradv[uj, 6] += t2 * wj0
+                        gradv[uj, 7] += t2 * wj1
+                        gradv[uj, 8] += t2 * wj2
                     tr_ = drho * volp
-                    gradr[j, 0] += tr_ * wj0
-                    gradr[j, 1] += tr_ * wj1
+                    gradr[uj, 0] += tr_ * wj0
+                    gradr[uj, 1] += tr_ * wj1
                     if dim == 3:
-                        gradr[j, 2] += tr_ * wj2
+                        gradr[uj, 2] += tr_ * wj2
             if div:
                 # always the plain quintic dW = dx W'/r, never RK: the table's W'/r unless it is Wendland's
-                g = wp_quintic(tr[kk], h, pre_wp_quintic) / tr[kk] if kernel_id == WENDLAND_C4 else twpr[kk]
+                g = wp_quintic(tr[uk], h, pre_wp_quintic) / tr[uk] if kernel_id == WENDLAND_C4 else twpr[uk]
                 c0 = d0 * g
                 c1 = d1 * g
                 c2 = d2 * g
@@ -171,26 +172,26 @@ def _pair_sums_body(kernel_id, dim, masked, interface, grad, shift, div, x, v, r
                 gc2 += c2 * volj
                 if both:
                     # divr_j += (dW_ji . dx) V_i with dW_ji = -dW_ij (dx stays x_i - x_j)
-                    divr[j] -= dwdx * volp
-                    gradc[j, 0] -= c0 * volp
-                    gradc[j, 1] -= c1 * volp
-                    gradc[j, 2] -= c2 * volp
+                    divr[uj] -= dwdx * volp
+                    gradc[uj, 0] -= c0 * volp
+                    gradc[uj, 1] -= c1 * volp
+                    gradc[uj, 2] -= c2 * volp
             if shift:
-                sj = status[j]
+                sj = status[uj]
                 fluidj = (sj & PHASECHECK) == 0
                 # no shifting between two solids, nor between two NO_SHIFT atoms
                 if (fluidi or fluidj) and not ((si & NO_SHIFT) and (sj & NO_SHIFT)):
-                    dr = tds[kk]
+                    dr = tds[uk]
                     if ini:
                         pre = vmi * volj * dr
                         vs0 += pre * d0
                         vs1 += pre * d1
                         vs2 += pre * d2
-                    if both and fluidj and (mask[j] & groupbit):
-                        pre = vmag[j] * volp * dr
-                        vshift[j, 0] -= pre * d0
-                        vshift[j, 1] -= pre * d1
-                        vshift[j, 2] -= pre * d2
+                    if both and fluidj and (mask[uj] & groupbit):
+                        pre = vmag[uj] * volp * dr
+                        vshift[uj, 0] -= pre * d0
+                        vshift[uj, 1] -= pre * d1
+                        vshift[uj, 2] -= pre * d2
         if shift:
             vshift[i, 0] = vs0
             vshift[i, 1] = vs1

@@ -32,7 +32,7 @@ import math
 import numba
 import numpy as np
 
-from ..jit import lazy_kernel, variants
+from ..jit import lazy_kernel, uidx, variants
 from .rk import basis, cdot
 from .smoothing import RK0, RK1, RK2, prefactors, w_of, wp_of
 
@@ -44,16 +44,18 @@ def _keep_within(x, xi0, xi1, xi2, nbr, k0, k1, hsq, tj, tr, n, coord, count_par
     r^2 >= h^2``); with ``count_partner`` (the half list) a kept partner's coordination is counted
     too.  Returns the next free slot."""
     for kk in range(k0, k1):
-        j = nbr[kk]
-        d0 = xi0 - x[j, 0]
-        d1 = xi1 - x[j, 1]
-        d2 = xi2 - x[j, 2]
+        j = nbr[uidx(kk)]
+        uj = uidx(j)
+        d0 = xi0 - x[uj, 0]
+        d1 = xi1 - x[uj, 1]
+        d2 = xi2 - x[uj, 2]
         rsq = d0 * d0 + d1 * d1 + d2 * d2
-        tj[n] = j
-        tr[n] = rsq
+        un = uidx(n)
+        tj[un] = j
+        tr[un] = rsq
         kept = 0 if rsq >= hsq else 1
         if count_partner:
-            coord[j] += kept
+            coord[uj] += kept
         n += kept
     return n
 
@@ -138,18 +140,20 @@ def _correct_body(kernel_id, dim, x, nlocal, tstart, tj, tw, twpr, h, cmat, c0, 
     for i in range(nlocal):
         ci = corrected[i] != 0
         for kk in range(tstart[i], tstart[i + 1]):
-            j = tj[kk]
-            d0 = x[i, 0] - x[j, 0]
-            d1 = x[i, 1] - x[j, 1]
-            d2 = x[i, 2] - x[j, 2]
-            g = twpr[kk]
+            uk = uidx(kk)
+            j = tj[uk]
+            uj = uidx(j)
+            d0 = x[i, 0] - x[uj, 0]
+            d1 = x[i, 1] - x[uj, 1]
+            d2 = x[i, 2] - x[uj, 2]
+            g = twpr[uk]
             a0 = d0 * g
             a1 = d1 * g
             a2 = d2 * g
             b0 = -d0 * g
             b1 = -d1 * g
             b2 = -d2 * g
-            cj = corrected[j] != 0
+            cj = corrected[uj] != 0
             if kernel_id == RK0:
                 if ci:
                     c = c0[i]
@@ -157,12 +161,12 @@ def _correct_body(kernel_id, dim, x, nlocal, tstart, tj, tw, twpr, h, cmat, c0, 
                     a1 = c * a1
                     a2 = c * a2
                 if cj:
-                    c = c0[j]
+                    c = c0[uj]
                     b0 = c * b0
                     b1 = c * b1
                     b2 = c * b2
             elif ci or cj:
-                w = tw[kk]
+                w = tw[uk]
                 if ci:
                     hb = basis(order, dim, d0, d1, d2, hinv, hsqinv)
                     a0 = cdot(cmat, i, 1, hb, mdim) * w
@@ -173,12 +177,12 @@ def _correct_body(kernel_id, dim, x, nlocal, tstart, tj, tw, twpr, h, cmat, c0, 
                     b0 = cdot(cmat, j, 1, hb, mdim) * w
                     b1 = cdot(cmat, j, 2, hb, mdim) * w
                     b2 = cdot(cmat, j, 3, hb, mdim) * w if dim == 3 else 0.0
-            dwi[kk, 0] = a0
-            dwi[kk, 1] = a1
-            dwi[kk, 2] = a2
-            dwj[kk, 0] = b0
-            dwj[kk, 1] = b1
-            dwj[kk, 2] = b2
+            dwi[uk, 0] = a0
+            dwi[uk, 1] = a1
+            dwi[uk, 2] = a2
+            dwj[uk, 0] = b0
+            dwj[uk, 1] = b1
+            dwj[uk, 2] = b2
 
 
 @variants

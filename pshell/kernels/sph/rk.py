@@ -30,7 +30,7 @@ import math
 import numba
 import numpy as np
 
-from ..jit import lazy_kernel, variants
+from ..jit import lazy_kernel, uidx, variants
 from .smoothing import QUINTIC, RK0, RK1, RK2, WENDLAND_C4
 
 MDIM_MAX = 10
@@ -206,18 +206,20 @@ def _rk_coefficients_body(kernel_id, dim, x, rho, mass, nlocal, nall, pairs, h, 
         vi = mass[i] / rho[i]
         mid = tmid[i]
         for kk in range(tstart[i], tstart[i + 1]):
-            j = pj[kk]
-            w = tw[kk]
-            vj = mass[j] / rho[j]
+            uk = uidx(kk)
+            j = pj[uk]
+            uj = uidx(j)
+            w = tw[uk]
+            vj = mass[uj] / rho[uj]
             both = kk < mid
             if order == 0:
                 mom[i, 0] += w * vj
                 if both:
-                    mom[j, 0] += w * vi
+                    mom[uj, 0] += w * vi
             else:
-                d0 = x[i, 0] - x[j, 0]
-                d1 = x[i, 1] - x[j, 1]
-                d2 = x[i, 2] - x[j, 2]
+                d0 = x[i, 0] - x[uj, 0]
+                d1 = x[i, 1] - x[uj, 1]
+                d2 = x[i, 2] - x[uj, 2]
                 _moment_add(mom, i, basis(order, dim, d0, d1, d2, hinv, hsqinv), mdim, w, vj)
                 if both:
                     _moment_add(mom, j, basis(order, dim, -d0, -d1, -d2, hinv, hsqinv), mdim, w, vi)

@@ -34,7 +34,7 @@ import math
 import numba
 
 from ...state.status import PHASECHECK, SPLASH, SURFACE
-from ..jit import kernel, lazy_kernel, variants
+from ..jit import kernel, lazy_kernel, uidx, variants
 from .binder import by_name
 from .pair_sums import pair_sums
 from .pairs import pair_gradient
@@ -70,26 +70,28 @@ def _cross_type_body(kernel_id, dim, x, rho, mass, atype, nlocal, nall, pairs, s
         voli = mass[i] / rho[i]
         mid = tmid[i]
         for kk in range(tstart[i], tstart[i + 1]):
-            j = pj[kk]
-            w = tw[kk]
-            if atype[j] != ti:
-                volj = mass[j] / rho[j]
-                d0, d1, d2, wi0, wi1, wi2, wj0, wj1, wj2 = pair_gradient(kernel_id, x, i, j, kk, twpr, dwi, dwj)
+            uk = uidx(kk)
+            j = pj[uk]
+            uj = uidx(j)
+            w = tw[uk]
+            if atype[uj] != ti:
+                volj = mass[uj] / rho[uj]
+                d0, d1, d2, wi0, wi1, wi2, wj0, wj1, wj2 = pair_gradient(kernel_id, x, i, uj, uk, twpr, dwi, dwj)
                 ct[i] += volj * w
                 cgradt[i, 0] -= volj * wi0
                 cgradt[i, 1] -= volj * wi1
                 if dim == 3:
                     cgradt[i, 2] -= volj * wi2
                 if kk < mid:
-                    ct[j] += voli * w
-                    cgradt[j, 0] -= voli * wj0
-                    cgradt[j, 1] -= voli * wj1
+                    ct[uj] += voli * w
+                    cgradt[uj, 0] -= voli * wj0
+                    cgradt[uj, 1] -= voli * wj1
                     if dim == 3:
-                        cgradt[j, 2] -= voli * wj2
+                        cgradt[uj, 2] -= voli * wj2
             else:
-                wsame[i] += w * tr[kk]
+                wsame[i] += w * tr[uk]
                 if kk < mid:
-                    wsame[j] += w * tr[kk]
+                    wsame[uj] += w * tr[uk]
     for i in range(nlocal):
         if wsame[i] < wmin:
             for a in range(dim):

@@ -32,7 +32,7 @@ import numba
 import numpy as np
 
 from ...state.status import FREEZING, MELTING, NO_INTEGRATION, NO_SHIFT, PHASECHECK, PHASEMASK, SOLID
-from ..jit import kernel, lazy_kernel, variants
+from ..jit import kernel, lazy_kernel, uidx, variants
 from .binder import by_name
 from .interface import NO_INTERFACE, pair_volumes
 from .pairs import pair_gradient
@@ -119,15 +119,17 @@ def _energy_gradient_body(kernel_id, dim, interface, x, esph, rho, mass, nlocal,
         voli = mass[i] / rho[i]
         mid = tmid[i]
         for kk in range(tstart[i], tstart[i + 1]):
-            j = pj[kk]
+            uk = uidx(kk)
+            j = pj[uk]
+            uj = uidx(j)
             both = kk < mid
             # a pair adds nothing to rows nobody reads, nor where the energies are equal
-            if not (need[i] or (both and need[j])) or esph[i] == esph[j]:
+            if not (need[i] or (both and need[uj])) or esph[i] == esph[uj]:
                 continue
-            d0, d1, d2, wi0, wi1, wi2, wj0, wj1, wj2 = pair_gradient(kernel_id, x, i, j, kk, twpr, dwi, dwj)
-            voli, volj = pair_volumes(interface, i, j, (status[i] & PHASECHECK) == 0, (status[j] & PHASECHECK) == 0,
+            d0, d1, d2, wi0, wi1, wi2, wj0, wj1, wj2 = pair_gradient(kernel_id, x, i, uj, uk, twpr, dwi, dwj)
+            voli, volj = pair_volumes(interface, i, uj, (status[i] & PHASECHECK) == 0, (status[uj] & PHASECHECK) == 0,
                                       voli, rho, mass, atype, rho0)
-            de = esph[i] - esph[j]
+            de = esph[i] - esph[uj]
             se = de * volj
             grade[i, 0] -= se * wi0
             grade[i, 1] -= se * wi1
@@ -136,10 +138,10 @@ def _energy_gradient_body(kernel_id, dim, interface, x, esph, rho, mass, nlocal,
             if not both:
                 continue
             te = de * voli
-            grade[j, 0] += te * wj0
-            grade[j, 1] += te * wj1
+            grade[uj, 0] += te * wj0
+            grade[uj, 1] += te * wj1
             if dim == 3:
-                grade[j, 2] += te * wj2
+                grade[uj, 2] += te * wj2
 
 
 @numba.njit(inline="always", fastmath=False)
@@ -147,31 +149,33 @@ def _conduction_body(kernel_id, dim, harmonic, interface, x, rho, mass, temperat
                      heatflow, status, rho0):
     tstart, tmid, pj, tr, tw, twp, twpr, dwi, dwj = pairs
     for i in range(nlocal):
-        ti = atype[i]
+        ti = uidx(atype[i])
         voli = mass[i] / rho[i]
         mcvi = mass[i] * cv[ti]
         ai = alpha[i]
         mid = tmid[i]
         for kk in range(tstart[i], tstart[i + 1]):
-            j = pj[kk]
-            if temperature[i] == temperature[j]:      # q = 0: both ends gain exactly nothing
+            uk = uidx(kk)
+            j = pj[uk]
+            uj = uidx(j)
+            if temperature[i] == temperature[uj]:      # q = 0: both ends gain exactly nothing
                 continue
-            d0, d1, d2, wi0, wi1, wi2, wj0, wj1, wj2 = pair_gradient(kernel_id, x, i, j, kk, twpr, dwi, dwj)
-            rinv = 1.0 / tr[kk]
-            tj = atype[j]
-            voli, volj = pair_volumes(interface, i, j, (status[i] & PHASECHECK) == 0, (status[j] & PHASECHECK) == 0,
+            d0, d1, d2, wi0, wi1, wi2, wj0, wj1, wj2 = pair_gradient(kernel_id, x, i, uj, uk, twpr, dwi, dwj)
+            rinv = 1.0 / tr[uk]
+            tj = uidx(atype[uj])
+            voli, volj = pair_volumes(interface, i, uj, (status[i] & PHASECHECK) == 0, (status[uj] & PHASECHECK) == 0,
                                       voli, rho, mass, atype, rho0)
             dotij = d0 * wi0 + d1 * wi1 + d2 * wi2
-            aj = alpha[j]
+            aj = alpha[uj]
             if harmonic:
                 aave = 2.0 * ai * aj / (ai + aj)
             else:
                 aave = 0.5 * (ai + aj)
-            q = 2.0 * aave * (temperature[i] - temperature[j]) * rinv * rinv
+            q = 2.0 * aave * (temperature[i] - temperature[uj]) * rinv * rinv
             heatflow[i] += dotij * q * volj * mcvi
             if kk < mid:
                 dotji = d0 * wj0 + d1 * wj1 + d2 * wj2
-                heatflow[j] += dotji * q * voli * (mass[j] * cv[tj])
+                heatflow[uj] += dotji * q * voli * (mass[uj] * cv[tj])
 
 
 @variants
