@@ -10,7 +10,7 @@ an earlier one created, exactly as the swap-by-swap exchange does.
 import numba
 import numpy as np
 
-from .jit import kernel, lazy_kernel, variants
+from .jit import kernel, lazy_kernel, uidx, variants
 
 
 @numba.njit(inline="always")
@@ -27,17 +27,18 @@ def _fold(old, new, op):
 def forward_f64(arr, idx, offsets, first, shift, use_shift):
     """arr[first[s] + k] = arr[idx[offsets[s] + k]] (+ shift[s]) for every swap s of the run."""
     ncol = arr.shape[1]
+    one = np.uint64(1)
     for s in range(len(first)):
-        g = first[s]
+        g = uidx(first[s])
         for k in range(offsets[s], offsets[s + 1]):
-            src = idx[k]
+            src = uidx(idx[uidx(k)])
             if use_shift:
                 for c in range(ncol):
                     arr[g, c] = arr[src, c] + shift[s, c]
             else:
                 for c in range(ncol):
                     arr[g, c] = arr[src, c]
-            g += 1
+            g += one
 
 
 @kernel("void(float64[:, ::1], float64[:, ::1], int64[::1], int64[::1], int64[::1], float64[:, ::1])")
@@ -69,47 +70,52 @@ def forward_xv(x, v, idx, offsets, first, shift):
 @kernel("void(float64[::1], int64[::1], int64[::1], int64[::1])")
 def forward_f64_1d(arr, idx, offsets, first):
     """:func:`forward_f64` for a 1-D field (half the time of its 2-D loop over one column)."""
+    one = np.uint64(1)
     for s in range(len(first)):
-        g = first[s]
+        g = uidx(first[s])
         for k in range(offsets[s], offsets[s + 1]):
-            arr[g] = arr[idx[k]]
-            g += 1
+            arr[g] = arr[uidx(idx[uidx(k)])]
+            g += one
 
 
 @kernel("void(int32[::1], float64[::1], int64[::1], int64[::1], int64[::1])")
 def forward_i32_f64(a, b, idx, offsets, first):
     """A 1-D int32 and a 1-D float64 field of a run in one pass (e.g. a status word with a distance)."""
+    one = np.uint64(1)
     for s in range(len(first)):
-        g = first[s]
+        g = uidx(first[s])
         for k in range(offsets[s], offsets[s + 1]):
-            src = idx[k]
+            src = uidx(idx[uidx(k)])
             a[g] = a[src]
             b[g] = b[src]
-            g += 1
+            g += one
 
 
 @kernel("void(int32[::1], float64[::1], int64[::1], float64[:, ::1])")
 def pack_i32_f64(a, b, idx, buf):
     """buf[i] = (a[idx[i]], b[idx[i]]): a 1-D int32 (exact in a float64) and a 1-D float64 field."""
     for i in range(len(idx)):
-        buf[i, 0] = a[idx[i]]
-        buf[i, 1] = b[idx[i]]
+        j = uidx(idx[i])
+        buf[i, 0] = a[j]
+        buf[i, 1] = b[j]
 
 
 @kernel("void(int32[::1], float64[::1], int64, int64, float64[:, ::1])")
 def unpack_i32_f64(a, b, first, n, buf):
     for i in range(n):
-        a[first + i] = np.int32(buf[i, 0])
-        b[first + i] = buf[i, 1]
+        g = uidx(first + i)
+        a[g] = np.int32(buf[i, 0])
+        b[g] = buf[i, 1]
 
 
 @kernel("void(int32[::1], int64[::1], int64[::1], int64[::1])")
 def forward_i32(arr, idx, offsets, first):
+    one = np.uint64(1)
     for s in range(len(first)):
-        g = first[s]
+        g = uidx(first[s])
         for k in range(offsets[s], offsets[s + 1]):
-            arr[g] = arr[idx[k]]
-            g += 1
+            arr[g] = arr[uidx(idx[uidx(k)])]
+            g += one
 
 
 def reverse_f64(arr, idx, offsets, first, op):
@@ -141,7 +147,7 @@ def _reverse_for(ncol, op):
 def pack_xv(x, v, idx, shift, buf):
     """buf[i] = (x[idx[i]] + shift, v[idx[i]]) (6 columns)."""
     for i in range(len(idx)):
-        j = idx[i]
+        j = uidx(idx[i])
         buf[i, 0] = x[j, 0] + shift[0]
         buf[i, 1] = x[j, 1] + shift[1]
         buf[i, 2] = x[j, 2] + shift[2]
@@ -153,7 +159,7 @@ def pack_xv(x, v, idx, shift, buf):
 @kernel("void(float64[:, ::1], float64[:, ::1], int64, float64[:, ::1])")
 def unpack_xv(x, v, first, buf):
     for i in range(buf.shape[0]):
-        g = first + i
+        g = uidx(first + i)
         x[g, 0] = buf[i, 0]
         x[g, 1] = buf[i, 1]
         x[g, 2] = buf[i, 2]
@@ -167,7 +173,7 @@ def pack_rows(arr, idx, shift, buf):
     """buf[i] = arr[idx[i]] + shift (shift has arr's width; zeros for no shift)."""
     k = arr.shape[1]
     for i in range(len(idx)):
-        j = idx[i]
+        j = uidx(idx[i])
         for c in range(k):
             buf[i, c] = arr[j, c] + shift[c]
 
@@ -203,12 +209,12 @@ def pack_f64_fields(fields, offs, xcol, idx, shift, buf):
         k = a.shape[1]
         if c == xcol:
             for i in range(n):
-                j = idx[i]
+                j = uidx(idx[i])
                 for q in range(k):
                     buf[i, c0 + q] = a[j, q] + shift[q]
         else:
             for i in range(n):
-                j = idx[i]
+                j = uidx(idx[i])
                 for q in range(k):
                     buf[i, c0 + q] = a[j, q]
         c += 1
@@ -223,8 +229,9 @@ def unpack_f64_fields(fields, offs, first, n, buf):
         c0 = offs[c]
         k = a.shape[1]
         for i in range(n):
+            g = uidx(first + i)
             for q in range(k):
-                a[first + i, q] = buf[i, c0 + q]
+                a[g, q] = buf[i, c0 + q]
         c += 1
 
 
@@ -243,10 +250,10 @@ def forward_f64_fields(fields, xcol, idx, offsets, first, shift):
 def pack_col_i32(arr, idx, buf, c):
     """buf[i, c] = arr[idx[i]]; an int32 is exact in a float64."""
     for i in range(len(idx)):
-        buf[i, c] = arr[idx[i]]
+        buf[i, c] = arr[uidx(idx[i])]
 
 
 @kernel("void(int32[::1], int64, int64, float64[:, ::1], int64)")
 def unpack_col_i32(arr, first, n, buf, c):
     for i in range(n):
-        arr[first + i] = np.int32(buf[i, c])
+        arr[uidx(first + i)] = np.int32(buf[i, c])
