@@ -33,7 +33,8 @@ class Pair:
     def ghost_forces(self):
         """Whether :meth:`compute` may leave force contributions in ghost rows for the reverse pass to
         sum onto their owners (True unless the style says otherwise: a style whose owned rows are
-        complete without the reverse pass, and whose ghost rows are left zero, returns False)."""
+        complete without the reverse pass returns False; the partial sums it may leave in ghost
+        rows are then read by nothing)."""
         return True
 
     def same_settings(self, other):

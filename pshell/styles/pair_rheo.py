@@ -80,7 +80,8 @@ class PairRheo(Pair):
 
     def ghost_forces(self):
         """The owned rows are complete (the pair table's complement pairs) and the ghost rows are put
-        back as they were (:class:`GhostRows`): nothing for the reverse pass."""
+        back as they were when another style's ghost forces are reversed (:class:`GhostRows`):
+        nothing for the reverse pass."""
         return False
 
     def cutoff(self):
@@ -125,7 +126,7 @@ class PairRheo(Pair):
             pcorr = fix.sph.solid_pressure(sim)
             fp_store = p.fp_store
             fp_store[:p.nall] = 0.0
-        keep = GhostRows(p, ("f", "drho"))
+        keep = GhostRows(sim, ("f", "drho"))
         pair_rheo(pairs=fix.sph.current_pairs(sim), x=p.x, v=p.v, rho=p.rho, mass=p.mass, type=p.type,
                   status=p.status, pressure=p.pressure, viscosity=p.viscosity, rho0=fix.rho0, csq=fix.csq,
                   gradv=p.gradv, gradr=p.gradr, nlocal=p.nlocal, dim=sim.box.dimension, f=p.f, drho=p.drho,
@@ -141,11 +142,15 @@ class PairRheo(Pair):
 
 class GhostRows:
     """The ghost rows of some fields, saved before a style whose owned sums are complete writes partial
-    sums there, and put back after it, so the reverse pass adds only what other styles left."""
+    sums there, and put back after it, so the reverse pass adds only what other styles left.  When no
+    force style leaves forces on ghosts (``sim.ghost_forces()`` false) there is no reverse pass and
+    nothing reads those rows before the next force_clear: nothing is saved (the rows keep the partial
+    sums)."""
 
-    def __init__(self, p, names):
+    def __init__(self, sim, names):
+        p = sim.particles
         n, nall = p.nlocal, p.nall
-        self.saved = [(getattr(p, name), getattr(p, name)[n:nall].copy()) for name in names]
+        self.saved = [(getattr(p, name), getattr(p, name)[n:nall].copy()) for name in names] if sim.ghost_forces() else ()
         self.n, self.nall = n, nall
 
     def restore(self):

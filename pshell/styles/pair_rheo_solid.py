@@ -84,7 +84,7 @@ class PairRheoSolid(Pair):
         if sim.special is not None:
             sim.special.sync(sim)
             w, w2 = sim.special.half, sim.special.complement
-        keep = GhostRows(p, ("f",))
+        keep = GhostRows(sim, ("f",))
         ksolid.compute(x=p.x, v=p.v, atype=p.type, status=p.status, nlocal=p.nlocal, start=start, nbr=nbr,
                        start2=start2, nbr2=nbr2, special_lj=w, special_lj2=w2, ntypes=sim.ntypes, k=k,
                        cutsq=cutsq, cut=cut, gamma=gamma, f=p.f, virial=vir if sim.virial_wanted else None)
