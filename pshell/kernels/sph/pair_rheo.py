@@ -145,8 +145,14 @@ def _pair_rheo_body(kernel_id, dim, interface, flags, x, v, rho, mass, type_, st
                     if dim == 3:
                         du2 -= 0.5 * (gradv[i, 6 + b] + gradv[uj, 6 + b]) * db
                 mu = (du0 * d0 + du1 * d1 + du2 * d2) * hinv3
-                mu /= rsq * hinv3 * hinv3 + EPSILON
-                mu = min(0.0, mu)
+                # a pair moving apart (numerator >= 0, -0.0 included) has min(0, mu) = 0 whatever the
+                # positive denominator: no division then.  The same qav bits, as min(0.0, -0.0) and
+                # 0.0 give the same -2 cs mu + mu^2 = +0.0; a NaN numerator takes the full form.
+                if mu >= 0.0:
+                    mu = 0.0
+                else:
+                    mu /= rsq * hinv3 * hinv3 + EPSILON
+                    mu = min(0.0, mu)
                 qav = av * (-2.0 * cs_ave * mu + mu * mu)
                 fp += qav * (rhoj + rhoi)
             if conservative:
