@@ -11,6 +11,12 @@ in the one loop they share.  The formulas, units and shapes are those of
 loop with only their own part switched on.  Each output array receives the same terms in the same
 order as a loop of its own, so a fused call gives the same bits as the three separate ones.
 
+In 2D the z components of vshift and of the colour gradient are not summed (they stay 0), nor is
+dz in the divergence's dW.dx: LAMMPS's surface loops run over a < dim, and nothing reads a 2D vshift's
+z (fix rheo's drift and the velocity shift take a < dim; correct_surfaces zeroes it).  With every
+z equal, as LAMMPS's 2D decks have them, the terms left out are zeros, so the other components keep
+their bits.
+
 Rank-local arrays; every output is zeroed on all rows then summed, complete on the owned rows
 ``[0, nlocal)`` (ghost rows hold partial sums nothing reads).  The divergence reads no temporary
 status bit (only the phase, and only with ``interface/reconstruct``), so it is formed here, before
@@ -164,18 +170,22 @@ def _pair_sums_body(kernel_id, dim, masked, interface, grad, shift, div, x, v, r
                 g = wp_quintic(tr[uk], h, pre_wp_quintic) / tr[uk] if kernel_id == WENDLAND_C4 else twpr[uk]
                 c0 = d0 * g
                 c1 = d1 * g
-                c2 = d2 * g
-                dwdx = c0 * d0 + c1 * d1 + c2 * d2
+                dwdx = c0 * d0 + c1 * d1
+                if dim == 3:
+                    c2 = d2 * g
+                    dwdx += c2 * d2
                 dv -= dwdx * volj
                 gc0 += c0 * volj
                 gc1 += c1 * volj
-                gc2 += c2 * volj
+                if dim == 3:
+                    gc2 += c2 * volj
                 if both:
                     # divr_j += (dW_ji . dx) V_i with dW_ji = -dW_ij (dx stays x_i - x_j)
                     divr[uj] -= dwdx * volp
                     gradc[uj, 0] -= c0 * volp
                     gradc[uj, 1] -= c1 * volp
-                    gradc[uj, 2] -= c2 * volp
+                    if dim == 3:
+                        gradc[uj, 2] -= c2 * volp
             if shift:
                 sj = status[uj]
                 fluidj = (sj & PHASECHECK) == 0
@@ -186,12 +196,14 @@ def _pair_sums_body(kernel_id, dim, masked, interface, grad, shift, div, x, v, r
                         pre = vmi * volj * dr
                         vs0 += pre * d0
                         vs1 += pre * d1
-                        vs2 += pre * d2
+                        if dim == 3:
+                            vs2 += pre * d2
                     if both and fluidj and (mask[uj] & groupbit):
                         pre = vmag[uj] * volp * dr
                         vshift[uj, 0] -= pre * d0
                         vshift[uj, 1] -= pre * d1
-                        vshift[uj, 2] -= pre * d2
+                        if dim == 3:
+                            vshift[uj, 2] -= pre * d2
         if shift:
             vshift[i, 0] = vs0
             vshift[i, 1] = vs1
