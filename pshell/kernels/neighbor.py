@@ -10,7 +10,7 @@ ghosts are folded back by reverse communication.
 
 import numpy as np
 
-from .jit import kernel
+from .jit import kernel, uidx
 
 
 @kernel("int64(float64[:, ::1], int64[::1], int64, int64, float64, int64, float64[::1], float64[::1], "
@@ -89,34 +89,35 @@ def build_half_list(x, tag, nlocal, nall, cut, dimension, lo, hi, nbin_max, star
                         continue
                     bb = (bz * nb[1] + by) * nb[0] + bx
                     for k in range(count[bb], count[bb + 1]):
-                        j = order[k]
+                        j = order[uidx(k)]
+                        uj = uidx(j)
                         mine = True
                         if j < nlocal:
                             if j <= i:
                                 continue
                         else:
-                            tj = tag[j]
+                            tj = tag[uj]
                             if tj < ti:
                                 mine = False
                             elif tj == ti:
                                 # own periodic image: keep the one lying lexicographically above
-                                if x[j, 0] != xi0:
-                                    mine = x[j, 0] > xi0
-                                elif x[j, 1] != xi1:
-                                    mine = x[j, 1] > xi1
+                                if x[uj, 0] != xi0:
+                                    mine = x[uj, 0] > xi0
+                                elif x[uj, 1] != xi1:
+                                    mine = x[uj, 1] > xi1
                                 else:
-                                    mine = x[j, 2] > xi2
-                        d0 = xi0 - x[j, 0]
-                        d1 = xi1 - x[j, 1]
-                        d2 = xi2 - x[j, 2]
+                                    mine = x[uj, 2] > xi2
+                        d0 = xi0 - x[uj, 0]
+                        d1 = xi1 - x[uj, 1]
+                        d2 = xi2 - x[uj, 2]
                         if d0 * d0 + d1 * d1 + d2 * d2 < cutsq:
                             if mine:
                                 if npair < cap:
-                                    nbr[npair] = j
+                                    nbr[uidx(npair)] = j
                                 npair += 1
                             else:
                                 if npair2 < cap2:
-                                    nbr2[npair2] = j
+                                    nbr2[uidx(npair2)] = j
                                 npair2 += 1
     start[nlocal] = npair
     start2[nlocal] = npair2

@@ -15,7 +15,7 @@ Key of a pair: ``min(tag) * base + max(tag)`` with ``base = maxtag + 1`` (int64;
 
 import numpy as np
 
-from .jit import kernel
+from .jit import kernel, uidx
 
 _CSR = "int64[::1], int32[::1]"
 
@@ -28,7 +28,8 @@ def entry_weights(tag, nlocal, start, nbr, npair, keys, base, w12, out):
     for i in range(nlocal):
         ti = tag[i]
         for kk in range(start[i], start[i + 1]):
-            tj = tag[nbr[kk]]
+            uk = uidx(kk)
+            tj = tag[uidx(nbr[uk])]
             key = min(ti, tj) * base + max(ti, tj)
             w = 1.0
             if nk > 0:
@@ -36,13 +37,13 @@ def entry_weights(tag, nlocal, start, nbr, npair, keys, base, w12, out):
                 hi = nk
                 while lo < hi:
                     mid = (lo + hi) >> 1
-                    if keys[mid] < key:
+                    if keys[uidx(mid)] < key:
                         lo = mid + 1
                     else:
                         hi = mid
-                if lo < nk and keys[lo] == key:
+                if lo < nk and keys[uidx(lo)] == key:
                     w = w12
-            out[kk] = w
+            out[uk] = w
 
 
 @kernel("void(int64[::1], int64[::1], int64, " + _CSR + ", float64[::1], int64[::1], int64[::1], int64)")
