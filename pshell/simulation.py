@@ -642,8 +642,8 @@ class Simulation:
 
     def reverse_forces(self, tick=True):
         """Sum the ghosts' forces onto their owners, when a force style left any there (otherwise no
-        message, and the ghost rows of ``f`` hold nothing anyone reads), with the per-row sums of the fixes' ``force_reverse_rider``
-        in the same message; invariants after the forces (--check)."""
+        message, and the ghost rows of ``f`` hold nothing anyone reads), with the per-row sums of the
+        fixes' ``force_reverse_rider`` in the same message; invariants after the forces (--check)."""
         riders = tuple(f.force_reverse_rider(self) for f in self._force_riders)
         names = (("f",) if self.ghost_forces() else ()) + riders
         if names:

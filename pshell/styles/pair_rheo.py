@@ -150,7 +150,8 @@ class GhostRows:
     def __init__(self, sim, names):
         p = sim.particles
         n, nall = p.nlocal, p.nall
-        self.saved = [(getattr(p, name), getattr(p, name)[n:nall].copy()) for name in names] if sim.ghost_forces() else ()
+        self.saved = ([(getattr(p, name), getattr(p, name)[n:nall].copy()) for name in names]
+                      if sim.ghost_forces() else ())
         self.n, self.nall = n, nall
 
     def restore(self):
