@@ -136,3 +136,44 @@ def test_masked_walk_keeps_every_sum_fix_rheo_reads(dim):
     assert np.array_equal(out["masked"]["vs"][:nlocal], out["all"]["vs"][:nlocal])
     # the mask did leave something out: some unneeded row's divergence lacks pairs
     assert not np.array_equal(out["masked"]["dv"][:nlocal][~rows], out["all"]["dv"][:nlocal][~rows])
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_surface_rows_gradc_only_gives_the_normals_rows_their_bits(dim):
+    """With ``divergence_rows`` the walk forms only the colour gradient, and only of the masked rows:
+    those rows get exactly the full walk's bits (the surface normals read nothing else), divr is not
+    touched, and the other parts are unchanged.  The mask is the rows the coordination labels make
+    SURFACE (kernels.surface.surface_rows), checked against classify's labels."""
+    from pshell.kernels import surface as ksurf
+    s = _scene(dim, smoothing.QUINTIC, seed=21 + dim)
+    n, nlocal = len(s["x"]), s["nlocal"]
+    tab = s["pairs"]
+    x = s["x"]
+    d = np.sqrt(((x[:nlocal, None, :] - x[None, :, :]) ** 2).sum(axis=2))
+    coord = np.zeros(n, np.int32)
+    coord[:nlocal] = ((d < H) & (d > 0)).sum(axis=1)         # neighbours within h of each owned row
+    zsurf, zsplash = int(np.median(coord[:nlocal])) + 1, int(coord[:nlocal].min()) + 1
+    rows = np.full(n, 9, np.uint8)
+    ksurf.surface_rows(coord, s["status"], s["mask"], 2, nlocal, n, zsurf, zsplash, rows)
+    labels = s["status"].copy()
+    ksurf.classify(coord, s["mask"], 2, nlocal, zsurf, zsplash, H, labels, np.zeros(n))
+    assert np.array_equal(rows[:nlocal] == 1, (labels[:nlocal] & ksurf.SURFACE) != 0)
+    assert not rows[nlocal:].any() and 0 < rows[:nlocal].sum() < nlocal
+    shift_type = np.array([1, 1, 1], np.int32)
+    common = dict(pairs=tab, x=s["x"], v=s["v"], rho=s["rho"], mass=s["mass"], nlocal=nlocal, dim=dim)
+    out = {}
+    for tag, drows in (("all", None), ("rows", rows)):
+        o = dict(gv=np.full((n, dim * dim), np.nan), gr=np.full((n, dim), np.nan), vs=np.full((n, 3), np.nan),
+                 dv=np.full(n, 5.0), gc=np.full((n, 3), np.nan))
+        pair_sums.pair_sums(gradients=(o["gv"], o["gr"]), vshift=(s["atype"], s["status"], s["mask"], 2, shift_type,
+                                                                 o["vs"]),
+                            divergence=(o["dv"], o["gc"]), divergence_rows=drows, **common)
+        out[tag] = o
+    sel = rows[:nlocal] == 1
+    assert np.array_equal(out["rows"]["gc"][:nlocal][sel], out["all"]["gc"][:nlocal][sel])
+    assert np.count_nonzero(out["all"]["gc"][:nlocal][sel]) > 0
+    for k in ("gv", "gr", "vs"):
+        assert np.array_equal(out["rows"][k], out["all"][k]), k
+    assert (out["rows"]["dv"] == 0.0).all()                   # zeroed as before, then left alone
+    # the rows left out did lose their terms (the mask is what makes the walk cheaper)
+    assert not np.array_equal(out["rows"]["gc"][:nlocal][~sel], out["all"]["gc"][:nlocal][~sel])

@@ -90,6 +90,18 @@ def classify(coord, mask, groupbit, nlocal, zsurf, zsplash, h, status, rsurface)
     return nopen
 
 
+@kernel("void(int32[::1], int32[::1], int64[::1], int64, int64, int64, int64, int64, uint8[::1])")
+def surface_rows(coord, status, mask, groupbit, nlocal, nall, zsurf, zsplash, out):
+    """out[i] = 1 for the owned rows :func:`classify` will mark SURFACE from this coordination (in the
+    group, not solid, ``zsplash <= coord < zsurf``), 0 for the other owned rows and the ghosts: the
+    rows whose colour gradient the surface normals read."""
+    for i in range(nlocal):
+        c = coord[i]
+        out[i] = 1 if (mask[i] & groupbit) and not (status[i] & PHASECHECK) and zsplash <= c < zsurf else 0
+    for i in range(nlocal, nall):
+        out[i] = 0
+
+
 @kernel("int64(int32[::1], int64, int32)")
 def count_with_bits(status, n, bits):
     """Number of rows [0, n) whose status has any of ``bits``."""

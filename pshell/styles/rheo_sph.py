@@ -27,6 +27,7 @@ style, so a shell-only scene compiles and allocates none of it.
 
 import numpy as np
 
+from ..kernels import surface as ksurf
 from ..kernels.sph import density as kdens
 from ..kernels.sph import eos as keos
 from ..kernels.sph import gradients as kgrad
@@ -116,6 +117,8 @@ class RheoSPH:
         self._early_need = np.zeros(0, dtype=np.uint8)
         self.late_all_rows = True          # set by init
         self._late_need = np.zeros(0, dtype=np.uint8)
+        self.surface_gradc_only = False    # set by init
+        self._surface_need = np.zeros(0, dtype=np.uint8)
 
     def init(self, sim):
         """Which optional sums this scene reads: the divergence and normals of surface detection feed
@@ -131,6 +134,10 @@ class RheoSPH:
 
         asked = read_property(lambda a: a == "surface/divr" or a.startswith("surface/n/"))
         self.want_normals = fix.shift or asked or fix.detect == "divergence"
+        # with coordination labels and no reader of divr or of every normal, the normals of the
+        # SURFACE rows (shifting's correction) are all the divergence part is for: only their colour
+        # gradient is summed (ksurf.surface_rows, from the coordination of the same pre_force)
+        self.surface_gradc_only = fix.detect == "coordination" and not asked
         self.early_all_rows = read_property(lambda a: a.startswith("grad/v"))
         # pre_force's sums may leave out the solids with no fluid partner (_late_rows) unless something
         # reads their gradients (a read grad/v, the power-law viscosity of every row), their divergence
@@ -249,6 +256,14 @@ class RheoSPH:
         left = kgrad.fluid_adjacent_rows(self.pairs.start, self.pairs.j, p.status, p.nlocal, p.nall, need)
         return need if left else None
 
+    def _surface_rows(self, sim):
+        """The owned rows the coordination labels will make SURFACE (:func:`pshell.kernels.surface.surface_rows`):
+        the rows whose normal, and so colour gradient, the shifting's surface correction reads."""
+        fix, p = self.fix, sim.particles
+        self._surface_need = need = _row_mask(self._surface_need, p)
+        ksurf.surface_rows(p.coord, p.status, p.mask, fix.groupbit, p.nlocal, p.nall, fix.zsurf, fix.zsplash, need)
+        return need
+
     # ---- passes ----------------------------------------------------------------------------------------
     def setup(self, sim):
         """LAMMPS's FixRHEO::setup sums rho once more after the set-up forces (RHEO_SPEC 2.2); at the
@@ -332,6 +347,7 @@ class RheoSPH:
         div = (p.divr, p.gradc) if fix.detect and self.want_normals else None
         kpsums.pair_sums(pairs=self.pairs, x=p.x, v=p.v, rho=p.rho, mass=p.mass, nlocal=n, dim=dim,
                          gradients=(p.gradv, p.gradr), need=self._late_rows(sim), vshift=shift, divergence=div,
+                         divergence_rows=self._surface_rows(sim) if div and self.surface_gradc_only else None,
                          interface=self.interface_args(p))
         t.stop(GRADIENTS)
         if not fix.detect:

@@ -34,15 +34,21 @@ from .interface import NO_INTERFACE, pair_rho, pair_v
 from .pairs import pair_gradient
 from .smoothing import QUINTIC, WENDLAND_C4, prefactors, wp_quintic
 
+# the divergence part's modes (a switch of the compiled variant): off; divr and gradc of every row; gradc
+# of the rows of a mask only (what the surface normals read)
+DIV_OFF, DIV_ALL, DIV_GRADC_ROWS = 0, 1, 2
+
 
 @numba.njit(inline="always", fastmath=False)
-def _pair_sums_body(kernel_id, dim, masked, interface, grad, shift, div, x, v, rho, mass, nlocal, nall, pairs, need,
-                    grad_out, shift_in, shift_out, div_out, iface, consts, tds):
+def _pair_sums_body(kernel_id, dim, masked, interface, grad, shift, div_mode, x, v, rho, mass, nlocal, nall, pairs,
+                    need, grad_out, shift_in, shift_out, div_out, iface, consts, tds):
+    div = div_mode != DIV_OFF
+    div_rows = div_mode == DIV_GRADC_ROWS
     tstart, tmid, tj, tr, tw, twp, twpr, dwi, dwj = pairs
     gradv, gradr = grad_out
     atype, status, mask, groupbit, shift_type = shift_in
     vshift = shift_out
-    divr, gradc = div_out
+    divr, gradc, drows = div_out
     istatus, itype, chi, rho0, ih, wall_max = iface
     h, pre_wp_quintic = consts
     vmag = np.empty(nall if shift else 0)      # |v| of every row, once per call
@@ -78,6 +84,7 @@ def _pair_sums_body(kernel_id, dim, masked, interface, grad, shift, div, x, v, r
         r0 = r1 = r2 = 0.0
         mid = tmid[i]
         need_i = need[i] != 0 if masked else True
+        div_i = div and (not div_rows or drows[i] != 0)
         si = status[i] if shift else 0
         fluidi = (si & PHASECHECK) == 0
         ini = shift and (mask[i] & groupbit) != 0 and fluidi
@@ -165,23 +172,29 @@ def _pair_sums_body(kernel_id, dim, masked, interface, grad, shift, div, x, v, r
                     gradr[uj, 1] += tr_ * wj1
                     if dim == 3:
                         gradr[uj, 2] += tr_ * wj2
-            if div:
+            # with div_rows only the colour gradient of the rows in drows: no divr, no other row's terms
+            div_j = both and (not div_rows or drows[uj] != 0)
+            if div and (div_i or div_j):
                 # always the plain quintic dW = dx W'/r, never RK: the table's W'/r unless it is Wendland's
                 g = wp_quintic(tr[uk], h, pre_wp_quintic) / tr[uk] if kernel_id == WENDLAND_C4 else twpr[uk]
                 c0 = d0 * g
                 c1 = d1 * g
-                dwdx = c0 * d0 + c1 * d1
                 if dim == 3:
                     c2 = d2 * g
-                    dwdx += c2 * d2
-                dv -= dwdx * volj
-                gc0 += c0 * volj
-                gc1 += c1 * volj
-                if dim == 3:
-                    gc2 += c2 * volj
-                if both:
+                if not div_rows:
+                    dwdx = c0 * d0 + c1 * d1
+                    if dim == 3:
+                        dwdx += c2 * d2
+                    dv -= dwdx * volj
+                if div_i:
+                    gc0 += c0 * volj
+                    gc1 += c1 * volj
+                    if dim == 3:
+                        gc2 += c2 * volj
+                if div_j:
                     # divr_j += (dW_ji . dx) V_i with dW_ji = -dW_ij (dx stays x_i - x_j)
-                    divr[uj] -= dwdx * volp
+                    if not div_rows:
+                        divr[uj] -= dwdx * volp
                     gradc[uj, 0] -= c0 * volp
                     gradc[uj, 1] -= c1 * volp
                     if dim == 3:
@@ -243,11 +256,11 @@ def _pair_sums_body(kernel_id, dim, masked, interface, grad, shift, div, x, v, r
 
 
 @variants
-def _pair_sums_for(kernel_id, dim, masked, interface, grad, shift, div):
+def _pair_sums_for(kernel_id, dim, masked, interface, grad, shift, div_mode):
     @lazy_kernel
     def run(x, v, rho, mass, nlocal, nall, pairs, need, grad_out, shift_in, shift_out, div_out, iface, consts, tds):
-        _pair_sums_body(kernel_id, dim, masked, interface, grad, shift, div, x, v, rho, mass, nlocal, nall, pairs,
-                        need, grad_out, shift_in, shift_out, div_out, iface, consts, tds)
+        _pair_sums_body(kernel_id, dim, masked, interface, grad, shift, div_mode, x, v, rho, mass, nlocal, nall,
+                        pairs, need, grad_out, shift_in, shift_out, div_out, iface, consts, tds)
     return run
 
 
@@ -257,11 +270,11 @@ _NO_GRAD = (np.zeros((1, 1)), np.zeros((1, 1)))
 _NO_SHIFT_IN = (np.zeros(1, dtype=np.int32), np.zeros(1, dtype=np.int32), np.zeros(1, dtype=np.int64), 0,
                 np.zeros(1, dtype=np.int32))
 NO_VSHIFT = np.zeros((1, 3))   # the vshift argument of a scene without shifting (never read)
-_NO_DIV = (np.zeros(1), np.zeros((1, 3)))
+_NO_DIV = (np.zeros(1), np.zeros((1, 3)), _ALL_ROWS)
 
 
 def pair_sums(*, pairs, x, v, rho, mass, nlocal, dim, gradients=None, need=None, vshift=None, divergence=None,
-              interface=None):
+              divergence_rows=None, interface=None):
     """The sums of the module doc over the pair table ``pairs`` (:class:`.pairs.PairTable`, filled at
     these positions and corrected), each part only if its outputs are given:
 
@@ -272,7 +285,10 @@ def pair_sums(*, pairs, x, v, rho, mass, nlocal, dim, gradients=None, need=None,
       leaves out only solids with no fluid partner: a pair of two solids adds nothing to vshift);
     * ``vshift``: (atype int32, status int32, mask int64 group bits, groupbit, shift_type int32
       (ntypes+1,) 1 if the type shifts, vshift (nall, 3) output); the table must hold the shift factor;
-    * ``divergence``: (divr (nall,), gradc (nall, 3)).
+    * ``divergence``: (divr (nall,), gradc (nall, 3)); with ``divergence_rows`` (uint8 (nall,), ghost
+      rows 0) only gradc, and only on the owned rows with ``divergence_rows`` (those rows' sums
+      complete, in the same order; the other rows 0 or partial), and divr is left 0: the part the
+      surface normals read (:func:`pshell.kernels.surface.surface_rows`).
 
     x (nall, 3) length; v (nall, 3) length/time; rho (nall,) mass/length^dim; mass (nall,) per row;
     ``dim`` 2 or 3.  ``interface``: None, or the :meth:`pshell.styles.rheo_sph.RheoSPH.interface_args`
@@ -287,8 +303,13 @@ def pair_sums(*, pairs, x, v, rho, mass, nlocal, dim, gradients=None, need=None,
     # the divergence's plain quintic W'/r is the table's own unless the table is Wendland's
     wendland_div = divergence is not None and pairs.kernel_id == WENDLAND_C4
     pre_wp_quintic = prefactors(QUINTIC, pairs.h, pairs.dim)[1] if wendland_div else 0.0
+    if divergence is None:
+        div_mode, div_out = DIV_OFF, _NO_DIV
+    elif divergence_rows is None:
+        div_mode, div_out = DIV_ALL, (divergence[0], divergence[1], _ALL_ROWS)
+    else:
+        div_mode, div_out = DIV_GRADC_ROWS, (divergence[0], divergence[1], divergence_rows)
     run = _pair_sums_for(pairs.kernel_id, dim, masked, interface is not None, gradients is not None,
-                         vshift is not None, divergence is not None)
+                         vshift is not None, div_mode)
     run(x, v, rho, mass, nlocal, x.shape[0], pairs.arrays(), need if masked else _ALL_ROWS, gradients or _NO_GRAD,
-        shift_in, shift_out, divergence or _NO_DIV, interface or NO_INTERFACE, (pairs.h, pre_wp_quintic),
-        pairs.ds)
+        shift_in, shift_out, div_out, interface or NO_INTERFACE, (pairs.h, pre_wp_quintic), pairs.ds)
