@@ -177,3 +177,24 @@ def test_surface_rows_gradc_only_gives_the_normals_rows_their_bits(dim):
     assert (out["rows"]["dv"] == 0.0).all()                   # zeroed as before, then left alone
     # the rows left out did lose their terms (the mask is what makes the walk cheaper)
     assert not np.array_equal(out["rows"]["gc"][:nlocal][~sel], out["all"]["gc"][:nlocal][~sel])
+
+
+def test_velocity_gradient_alone_leaves_gradr_and_keeps_the_bits():
+    """``density_gradient=False`` (fix rheo's pre_force for the kernels whose rho/damp reads no density
+    gradient): gradv and the other parts get exactly the bits of the full walk, gradr is not touched."""
+    s = _scene(2, smoothing.QUINTIC, seed=31)
+    n, nlocal = len(s["x"]), s["nlocal"]
+    shift_type = np.array([1, 1, 1], np.int32)
+    common = dict(pairs=s["pairs"], x=s["x"], v=s["v"], rho=s["rho"], mass=s["mass"], nlocal=nlocal, dim=2)
+    out = {}
+    for flag in (True, False):
+        o = dict(gv=np.full((n, 4), np.nan), gr=np.full((n, 2), 7.0), vs=np.full((n, 3), np.nan),
+                 dv=np.full(n, np.nan), gc=np.full((n, 3), np.nan))
+        pair_sums.pair_sums(gradients=(o["gv"], o["gr"]), density_gradient=flag,
+                            vshift=(s["atype"], s["status"], s["mask"], 2, shift_type, o["vs"]),
+                            divergence=(o["dv"], o["gc"]), **common)
+        out[flag] = o
+    for k in ("gv", "vs", "dv", "gc"):
+        assert np.array_equal(out[False][k], out[True][k]), k
+    assert (out[False]["gr"] == 7.0).all()
+    assert np.count_nonzero(out[True]["gr"][:nlocal] != 7.0) > nlocal // 2

@@ -111,7 +111,11 @@ class RheoSPH:
         self._move = kint.advance_for(dim, not kick_first, True, not rho_sum, shift, shift and rho_sum, False)
         self._final = kint.advance_for(dim, True, False, not rho_sum, False, False, True)
         self.early_fields = ("v", "rho")   # to the ghosts before the early gradients
-        self.gradient_fields = ("gradv", "gradr")   # to the ghosts after pre_force's gradients (+ esph, thermal)
+        # pre_force's density gradient is read only by pair rheo's rho/damp of order 1 (the RK1 and RK2
+        # kernels); the continuity and shift of the next step read the early gradients' own
+        self.late_gradr = self.kernel_id in (RK1, RK2)
+        # to the ghosts after pre_force's gradients (+ esph, thermal)
+        self.gradient_fields = ("gradv", "gradr") if self.late_gradr else ("gradv",)
         self.energy_gradient = None        # fix rheo/thermal's grade pass, run with the early gradients
         self.early_all_rows = True         # set by init
         self._early_need = np.zeros(0, dtype=np.uint8)
@@ -346,7 +350,8 @@ class RheoSPH:
         shift = (p.type, p.status, p.mask, fix.groupbit, self._shift_type, p.vshift) if fix.shift else None
         div = (p.divr, p.gradc) if fix.detect and self.want_normals else None
         kpsums.pair_sums(pairs=self.pairs, x=p.x, v=p.v, rho=p.rho, mass=p.mass, nlocal=n, dim=dim,
-                         gradients=(p.gradv, p.gradr), need=self._late_rows(sim), vshift=shift, divergence=div,
+                         gradients=(p.gradv, p.gradr), density_gradient=self.late_gradr, need=self._late_rows(sim),
+                         vshift=shift, divergence=div,
                          divergence_rows=self._surface_rows(sim) if div and self.surface_gradc_only else None,
                          interface=self.interface_args(p))
         t.stop(GRADIENTS)

@@ -35,13 +35,17 @@ from .pairs import pair_gradient
 from .smoothing import QUINTIC, WENDLAND_C4, prefactors, wp_quintic
 
 # the divergence part's modes (a switch of the compiled variant): off; divr and gradc of every row; gradc
-# of the rows of a mask only (what the surface normals read)
+# of the rows of a mask only (what the surface normals read); and the gradients': off, gradv and gradr,
+# gradv alone
 DIV_OFF, DIV_ALL, DIV_GRADC_ROWS = 0, 1, 2
+GRAD_OFF, GRAD_V_R, GRAD_V = 0, 1, 2
 
 
 @numba.njit(inline="always", fastmath=False)
-def _pair_sums_body(kernel_id, dim, masked, interface, grad, shift, div_mode, x, v, rho, mass, nlocal, nall, pairs,
-                    need, grad_out, shift_in, shift_out, div_out, iface, consts, tds):
+def _pair_sums_body(kernel_id, dim, masked, interface, grad_mode, shift, div_mode, x, v, rho, mass, nlocal, nall,
+                    pairs, need, grad_out, shift_in, shift_out, div_out, iface, consts, tds):
+    grad = grad_mode != GRAD_OFF
+    grad_r = grad_mode == GRAD_V_R
     div = div_mode != DIV_OFF
     div_rows = div_mode == DIV_GRADC_ROWS
     tstart, tmid, tj, tr, tw, twp, twpr, dwi, dwj = pairs
@@ -62,8 +66,9 @@ def _pair_sums_body(kernel_id, dim, masked, interface, grad, shift, div_mode, x,
         if grad:
             for k in range(dim * dim):
                 gradv[i, k] = 0.0
-            for a in range(dim):
-                gradr[i, a] = 0.0
+            if grad_r:
+                for a in range(dim):
+                    gradr[i, a] = 0.0
         if shift:
             vshift[i, 0] = 0.0
             vshift[i, 1] = 0.0
@@ -130,16 +135,19 @@ def _pair_sums_body(kernel_id, dim, masked, interface, grad, shift, div_mode, x,
                     dv0 = v[i, 0] - v[uj, 0]
                     dv1 = v[i, 1] - v[uj, 1]
                     dv2 = v[i, 2] - v[uj, 2]
-                    drho = rho[i] - rho[uj]
+                    drho = rho[i] - rho[uj] if grad_r else 0.0
                 s0 = dv0 * volj
                 s1 = dv1 * volj
                 g00 -= s0 * wi0
                 g01 -= s0 * wi1
                 g10 -= s1 * wi0
                 g11 -= s1 * wi1
-                sr = drho * volj
-                r0 -= sr * wi0
-                r1 -= sr * wi1
+                if grad_r:
+                    sr = drho * volj
+                    r0 -= sr * wi0
+                    r1 -= sr * wi1
+                    if dim == 3:
+                        r2 -= sr * wi2
                 if dim == 3:
                     s2 = dv2 * volj
                     g02 -= s0 * wi2
@@ -147,7 +155,6 @@ def _pair_sums_body(kernel_id, dim, masked, interface, grad, shift, div_mode, x,
                     g20 -= s2 * wi0
                     g21 -= s2 * wi1
                     g22 -= s2 * wi2
-                    r2 -= sr * wi2
                 if both and not (masked and need[uj] == 0):
                     t0 = dv0 * volp
                     t1 = dv1 * volp
@@ -167,11 +174,12 @@ def _pair_sums_body(kernel_id, dim, masked, interface, grad, shift, div_mode, x,
                         gradv[uj, 6] += t2 * wj0
                         gradv[uj, 7] += t2 * wj1
                         gradv[uj, 8] += t2 * wj2
-                    tr_ = drho * volp
-                    gradr[uj, 0] += tr_ * wj0
-                    gradr[uj, 1] += tr_ * wj1
-                    if dim == 3:
-                        gradr[uj, 2] += tr_ * wj2
+                    if grad_r:
+                        tr_ = drho * volp
+                        gradr[uj, 0] += tr_ * wj0
+                        gradr[uj, 1] += tr_ * wj1
+                        if dim == 3:
+                            gradr[uj, 2] += tr_ * wj2
             # with div_rows only the colour gradient of the rows in drows: no divr, no other row's terms
             div_j = both and (not div_rows or drows[uj] != 0)
             if div and (div_i or div_j):
@@ -243,10 +251,11 @@ def _pair_sums_body(kernel_id, dim, masked, interface, grad, shift, div_mode, x,
             gradv[i, 6] += g20
             gradv[i, 7] += g21
             gradv[i, 8] += g22
-        gradr[i, 0] += r0
-        gradr[i, 1] += r1
-        if dim == 3:
-            gradr[i, 2] += r2
+        if grad_r:
+            gradr[i, 0] += r0
+            gradr[i, 1] += r1
+            if dim == 3:
+                gradr[i, 2] += r2
     if shift:
         # the rows of types left out by exclude/type do not shift
         for i in range(nlocal):
@@ -256,10 +265,10 @@ def _pair_sums_body(kernel_id, dim, masked, interface, grad, shift, div_mode, x,
 
 
 @variants
-def _pair_sums_for(kernel_id, dim, masked, interface, grad, shift, div_mode):
+def _pair_sums_for(kernel_id, dim, masked, interface, grad_mode, shift, div_mode):
     @lazy_kernel
     def run(x, v, rho, mass, nlocal, nall, pairs, need, grad_out, shift_in, shift_out, div_out, iface, consts, tds):
-        _pair_sums_body(kernel_id, dim, masked, interface, grad, shift, div_mode, x, v, rho, mass, nlocal, nall,
+        _pair_sums_body(kernel_id, dim, masked, interface, grad_mode, shift, div_mode, x, v, rho, mass, nlocal, nall,
                         pairs, need, grad_out, shift_in, shift_out, div_out, iface, consts, tds)
     return run
 
@@ -273,12 +282,13 @@ NO_VSHIFT = np.zeros((1, 3))   # the vshift argument of a scene without shifting
 _NO_DIV = (np.zeros(1), np.zeros((1, 3)), _ALL_ROWS)
 
 
-def pair_sums(*, pairs, x, v, rho, mass, nlocal, dim, gradients=None, need=None, vshift=None, divergence=None,
-              divergence_rows=None, interface=None):
+def pair_sums(*, pairs, x, v, rho, mass, nlocal, dim, gradients=None, density_gradient=True, need=None, vshift=None,
+              divergence=None, divergence_rows=None, interface=None):
     """The sums of the module doc over the pair table ``pairs`` (:class:`.pairs.PairTable`, filled at
     these positions and corrected), each part only if its outputs are given:
 
-    * ``gradients``: (gradv (nall, dim*dim), gradr (nall, dim)); with ``need`` (uint8 (nall,), ghost
+    * ``gradients``: (gradv (nall, dim*dim), gradr (nall, dim)); gradr only with ``density_gradient``
+      (without, it is not touched); with ``need`` (uint8 (nall,), ghost
       rows 0) only the owned rows with ``need`` are complete, and pairs between two unneeded rows are
       skipped by every part: the vshift and divergence sums of the needed rows are complete too,
       those of the others lack those pairs (fix rheo's mask, :func:`.gradients.fluid_adjacent_rows`,
@@ -309,7 +319,7 @@ def pair_sums(*, pairs, x, v, rho, mass, nlocal, dim, gradients=None, need=None,
         div_mode, div_out = DIV_ALL, (divergence[0], divergence[1], _ALL_ROWS)
     else:
         div_mode, div_out = DIV_GRADC_ROWS, (divergence[0], divergence[1], divergence_rows)
-    run = _pair_sums_for(pairs.kernel_id, dim, masked, interface is not None, gradients is not None,
-                         vshift is not None, div_mode)
+    grad_mode = GRAD_OFF if gradients is None else (GRAD_V_R if density_gradient else GRAD_V)
+    run = _pair_sums_for(pairs.kernel_id, dim, masked, interface is not None, grad_mode, vshift is not None, div_mode)
     run(x, v, rho, mass, nlocal, x.shape[0], pairs.arrays(), need if masked else _ALL_ROWS, gradients or _NO_GRAD,
         shift_in, shift_out, div_out, interface or NO_INTERFACE, (pairs.h, pre_wp_quintic), pairs.ds)
