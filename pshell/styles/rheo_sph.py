@@ -18,7 +18,8 @@ Per-atom state that lives from one step to the next (kernel corrections ``rk_c``
 ``vshift``) is kept in the particle store, so it migrates with its atoms and is restarted: a run
 continued from a restart is bitwise the uninterrupted one.  The gradients (``gradv`` row-major
 dv_a/dx_b in 1/time, ``gradr`` in mass/length^(dim+1)) are fields too, so one message carries them to
-the ghosts.  All arrays are rank-local; sums over the owned rows are complete without reverse
+the ghosts (pre_force forms gradr, and sends it, only for the RK1 and RK2 kernels, whose rho/damp reads
+it; the early gradients of initial_integrate always form both).  All arrays are rank-local; sums over the owned rows are complete without reverse
 communication (the half list plus its owned-ghost complement, :mod:`pshell.kernels.sph`).
 
 The SPH kernels are imported here, and this module is imported only when a scene has a RHEO pair
