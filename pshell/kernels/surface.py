@@ -19,10 +19,28 @@ pairs it leaves to the other rank, so no pass needs reverse communication; see
 
 import math
 
+import numba
 import numpy as np
 
 from ..state.status import BULK, LAYER, PHASECHECK, SPLASH, SURFACE, SURFACEMASK
 from .jit import kernel, uidx
+
+
+@numba.njit(inline="always")
+def _count_within(x, xi0, xi1, xi2, nbr, k0, k1, hsq, coord, count_partner):
+    """How many entries [k0, k1) of ``nbr`` lie closer than sqrt(hsq) to (xi0, xi1, xi2), without a
+    branch on the distance; with ``count_partner`` (the half list) each partner's count is raised too."""
+    c = 0
+    for kk in range(k0, k1):
+        uj = uidx(nbr[uidx(kk)])
+        d0 = xi0 - x[uj, 0]
+        d1 = xi1 - x[uj, 1]
+        d2 = xi2 - x[uj, 2]
+        inside = np.int32(d0 * d0 + d1 * d1 + d2 * d2 < hsq)
+        c += inside
+        if count_partner:
+            coord[uj] += inside
+    return c
 
 
 @kernel("void(float64[:, ::1], int64, int64, int64[::1], int32[::1], int64[::1], int32[::1], float64, int32[::1])")
@@ -40,29 +58,25 @@ def coordination(x, nlocal, nall, start, nbr, start2, nbr2, h, coord):
     for i in range(nall):
         coord[i] = 0
     for i in range(nlocal):
-        c = 0
         xi0 = x[i, 0]
         xi1 = x[i, 1]
         xi2 = x[i, 2]
-        for kk in range(start[i], start[i + 1]):
-            uk = uidx(kk)
-            j = nbr[uk]
-            uj = uidx(j)
-            d0 = xi0 - x[uj, 0]
-            d1 = xi1 - x[uj, 1]
-            d2 = xi2 - x[uj, 2]
-            inside = np.int32(d0 * d0 + d1 * d1 + d2 * d2 < hsq)
-            c += inside
-            coord[uj] += inside
-        for kk in range(start2[i], start2[i + 1]):
-            uk = uidx(kk)
-            j = nbr2[uk]
-            uj = uidx(j)
-            d0 = xi0 - x[uj, 0]
-            d1 = xi1 - x[uj, 1]
-            d2 = xi2 - x[uj, 2]
-            c += np.int32(d0 * d0 + d1 * d1 + d2 * d2 < hsq)
+        c = _count_within(x, xi0, xi1, xi2, nbr, start[i], start[i + 1], hsq, coord, True)
+        c += _count_within(x, xi0, xi1, xi2, nbr2, start2[i], start2[i + 1], hsq, coord, False)
         coord[i] += c
+
+
+@numba.njit(inline="always")
+def _coordination_class(coord, status, in_group, zsurf, zsplash):
+    """The surface-class bit a row's coordination gives it: 0 outside the group, BULK for a solid,
+    SPLASH below ``zsplash``, SURFACE below ``zsurf``, else BULK (the rule of :func:`classify`)."""
+    if not in_group:
+        return 0
+    if status & PHASECHECK:
+        return BULK
+    if coord < zsurf:
+        return SPLASH if coord < zsplash else SURFACE
+    return BULK
 
 
 @kernel("int64(int32[::1], int64[::1], int64, int64, int64, int64, float64, int32[::1], float64[::1])")
@@ -73,31 +87,22 @@ def classify(coord, mask, groupbit, nlocal, zsurf, zsplash, h, status, rsurface)
     nopen = 0
     for i in range(nlocal):
         keep = status[i] & SURFACEMASK
-        if not (mask[i] & groupbit):
-            status[i] = keep
-            rsurface[i] = 0.0
-            continue
-        if keep & PHASECHECK:
-            status[i] = keep | BULK
-            rsurface[i] = h
-        elif coord[i] < zsurf:
-            status[i] = keep | (SPLASH if coord[i] < zsplash else SURFACE)
-            rsurface[i] = 0.0
-        else:
-            status[i] = keep | BULK
-            rsurface[i] = h
+        cls = _coordination_class(coord[i], keep, (mask[i] & groupbit) != 0, zsurf, zsplash)
+        status[i] = keep | cls
+        rsurface[i] = h if cls == BULK else 0.0
+        if cls == BULK and not (keep & PHASECHECK):
             nopen += 1
     return nopen
 
 
 @kernel("void(int32[::1], int32[::1], int64[::1], int64, int64, int64, int64, int64, uint8[::1])")
 def surface_rows(coord, status, mask, groupbit, nlocal, nall, zsurf, zsplash, out):
-    """out[i] = 1 for the owned rows :func:`classify` will mark SURFACE from this coordination (in the
-    group, not solid, ``zsplash <= coord < zsurf``), 0 for the other owned rows and the ghosts: the
-    rows whose colour gradient the surface normals read."""
+    """out[i] = 1 for the owned rows :func:`classify` will mark SURFACE from this coordination (its rule,
+    :func:`_coordination_class`), 0 for the other owned rows and the ghosts: the rows whose colour
+    gradient the surface normals read."""
     for i in range(nlocal):
-        c = coord[i]
-        out[i] = 1 if (mask[i] & groupbit) and not (status[i] & PHASECHECK) and zsplash <= c < zsurf else 0
+        cls = _coordination_class(coord[i], status[i], (mask[i] & groupbit) != 0, zsurf, zsplash)
+        out[i] = 1 if cls == SURFACE else 0
     for i in range(nlocal, nall):
         out[i] = 0
 
@@ -154,8 +159,7 @@ def surface_distance(x, nlocal, start, nbr, start2, nbr2, h, status, rsurface):
         if open_i:
             for kk in range(start2[i], start2[i + 1]):
                 uk = uidx(kk)
-                j = nbr2[uk]
-                uj = uidx(j)
+                uj = uidx(nbr2[uk])
                 if not (status[uj] & SURFACE):
                     continue
                 d0 = x[i, 0] - x[uj, 0]

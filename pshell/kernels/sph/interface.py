@@ -132,8 +132,7 @@ def _reconstruct(x, status, rho, pnow, fp_store, nlocal, nall, pairs, h, pre_w, 
         mid = tmid[i]
         for kk in range(tstart[i], tstart[i + 1]):
             uk = uidx(kk)
-            j = pj[uk]
-            uj = uidx(j)
+            uj = uidx(pj[uk])
             fluidj = (status[uj] & PHASECHECK) == 0
             d0 = x[i, 0] - x[uj, 0]
             d1 = x[i, 1] - x[uj, 1]

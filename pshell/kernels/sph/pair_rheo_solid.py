@@ -78,8 +78,7 @@ def _compute_body(do_virial, x, v, atype, status, nlocal, start, nbr, start2, nb
             hi = start[i + 1] if half == 0 else start2[i + 1]
             for kk in range(lo, hi):
                 uk = uidx(kk)
-                j = nbr[uk] if half == 0 else nbr2[uk]
-                uj = uidx(j)
+                uj = uidx(nbr[uk] if half == 0 else nbr2[uk])
                 if not (status[uj] & SOLID):
                     continue
                 factor = 1.0

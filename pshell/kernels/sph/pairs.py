@@ -141,8 +141,7 @@ def _correct_body(kernel_id, dim, x, nlocal, tstart, tj, tw, twpr, h, cmat, c0, 
         ci = corrected[i] != 0
         for kk in range(tstart[i], tstart[i + 1]):
             uk = uidx(kk)
-            j = tj[uk]
-            uj = uidx(j)
+            uj = uidx(tj[uk])
             d0 = x[i, 0] - x[uj, 0]
             d1 = x[i, 1] - x[uj, 1]
             d2 = x[i, 2] - x[uj, 2]
@@ -174,9 +173,9 @@ def _correct_body(kernel_id, dim, x, nlocal, tstart, tj, tw, twpr, h, cmat, c0, 
                     a2 = cdot(cmat, i, 3, hb, mdim) * w if dim == 3 else 0.0
                 if cj:
                     hb = basis(order, dim, -d0, -d1, -d2, hinv, hsqinv)
-                    b0 = cdot(cmat, j, 1, hb, mdim) * w
-                    b1 = cdot(cmat, j, 2, hb, mdim) * w
-                    b2 = cdot(cmat, j, 3, hb, mdim) * w if dim == 3 else 0.0
+                    b0 = cdot(cmat, uj, 1, hb, mdim) * w
+                    b1 = cdot(cmat, uj, 2, hb, mdim) * w
+                    b2 = cdot(cmat, uj, 3, hb, mdim) * w if dim == 3 else 0.0
             dwi[uk, 0] = a0
             dwi[uk, 1] = a1
             dwi[uk, 2] = a2

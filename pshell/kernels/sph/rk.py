@@ -207,8 +207,7 @@ def _rk_coefficients_body(kernel_id, dim, x, rho, mass, nlocal, nall, pairs, h, 
         mid = tmid[i]
         for kk in range(tstart[i], tstart[i + 1]):
             uk = uidx(kk)
-            j = pj[uk]
-            uj = uidx(j)
+            uj = uidx(pj[uk])
             w = tw[uk]
             vj = mass[uj] / rho[uj]
             both = kk < mid
@@ -222,7 +221,7 @@ def _rk_coefficients_body(kernel_id, dim, x, rho, mass, nlocal, nall, pairs, h, 
                 d2 = x[i, 2] - x[uj, 2]
                 _moment_add(mom, i, basis(order, dim, d0, d1, d2, hinv, hsqinv), mdim, w, vj)
                 if both:
-                    _moment_add(mom, j, basis(order, dim, -d0, -d1, -d2, hinv, hsqinv), mdim, w, vi)
+                    _moment_add(mom, uj, basis(order, dim, -d0, -d1, -d2, hinv, hsqinv), mdim, w, vi)
     nfail = 0
     a = np.zeros((mdim, mdim))
     stack = np.empty((2 * MDIM_MAX + 2, 3), dtype=np.int64)

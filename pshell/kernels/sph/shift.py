@@ -71,8 +71,7 @@ def _cross_type_body(kernel_id, dim, x, rho, mass, atype, nlocal, nall, pairs, s
         mid = tmid[i]
         for kk in range(tstart[i], tstart[i + 1]):
             uk = uidx(kk)
-            j = pj[uk]
-            uj = uidx(j)
+            uj = uidx(pj[uk])
             w = tw[uk]
             if atype[uj] != ti:
                 volj = mass[uj] / rho[uj]

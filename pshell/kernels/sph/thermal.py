@@ -120,8 +120,7 @@ def _energy_gradient_body(kernel_id, dim, interface, x, esph, rho, mass, nlocal,
         mid = tmid[i]
         for kk in range(tstart[i], tstart[i + 1]):
             uk = uidx(kk)
-            j = pj[uk]
-            uj = uidx(j)
+            uj = uidx(pj[uk])
             both = kk < mid
             # a pair adds nothing to rows nobody reads, nor where the energies are equal
             if not (need[i] or (both and need[uj])) or esph[i] == esph[uj]:
@@ -156,8 +155,7 @@ def _conduction_body(kernel_id, dim, harmonic, interface, x, rho, mass, temperat
         mid = tmid[i]
         for kk in range(tstart[i], tstart[i + 1]):
             uk = uidx(kk)
-            j = pj[uk]
-            uj = uidx(j)
+            uj = uidx(pj[uk])
             if temperature[i] == temperature[uj]:      # q = 0: both ends gain exactly nothing
                 continue
             d0, d1, d2, wi0, wi1, wi2, wj0, wj1, wj2 = pair_gradient(kernel_id, x, i, uj, uk, twpr, dwi, dwj)
