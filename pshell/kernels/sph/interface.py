@@ -57,14 +57,26 @@ def pair_rho(i, j, fluid_i, fluid_j, rho, type_, rho0):
 
 
 @numba.njit(inline="always", fastmath=False)
-def pair_volumes(interface, i, j, fluid_i, fluid_j, voli, rho, mass, type_, rho0):
-    """(V_i, V_j) = m / rho of one pair's ends (length^dim): ``voli`` (the row's own, computed once
-    per row) and m_j / rho_j, or with interface/reconstruct (``interface``, a compile-time switch of
-    the calling kernel) both from :func:`pair_rho`'s corrected densities."""
+def row_volumes(interface, mass, rho, nall):
+    """V = m / rho of rows [0, nall) (length^dim), formed once per call of a pair pass instead of once
+    per pair: the same division of the same operands, so the same bits.  Empty with
+    interface/reconstruct (``interface``, a compile-time switch), where a pair's volumes come from its
+    own corrected densities (:func:`pair_volumes`)."""
+    vol = np.empty(0 if interface else nall)
+    if not interface:
+        for i in range(nall):
+            vol[i] = mass[i] / rho[i]
+    return vol
+
+
+@numba.njit(inline="always", fastmath=False)
+def pair_volumes(interface, i, j, fluid_i, fluid_j, vol, rho, mass, type_, rho0):
+    """(V_i, V_j) = m / rho of one pair's ends (length^dim): from ``vol`` (:func:`row_volumes`), or
+    with interface/reconstruct both from :func:`pair_rho`'s corrected densities."""
     if interface:
         rhoi, rhoj = pair_rho(i, j, fluid_i, fluid_j, rho, type_, rho0)
         return mass[i] / rhoi, mass[j] / rhoj
-    return voli, mass[j] / rho[j]
+    return vol[i], vol[j]
 
 
 @numba.njit(inline="always", fastmath=False)

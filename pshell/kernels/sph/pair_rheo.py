@@ -54,7 +54,7 @@ import numpy as np
 
 from ...state.status import PHASECHECK
 from ..jit import lazy_kernel, uidx, variants
-from .interface import NO_INTERFACE, pair_rho, pair_v
+from .interface import NO_INTERFACE, pair_rho, pair_v, row_volumes
 from .pairs import add_virial, pair_gradient
 from .smoothing import RK1, RK2
 
@@ -63,7 +63,7 @@ EPSILON = 1e-2
 
 @numba.njit(inline="always", fastmath=False)
 def _pair_rheo_body(kernel_id, dim, interface, flags, x, v, rho, mass, type_, status, pressure, viscosity, rho0,
-                    cs_type, csq_atom, gradv, gradr, nlocal, pairs, h, av, rho_damp, f, drho, virial, iface, pcorr,
+                    cs_type, csq_atom, gradv, gradr, nlocal, nall, pairs, h, av, rho_damp, f, drho, virial, iface, pcorr,
                     fp_store):
     do_av, do_damp, harmonic, conservative, variable_csq, do_virial, do_virial_lammps = flags
     chi = iface[2]
@@ -73,10 +73,11 @@ def _pair_rheo_body(kernel_id, dim, interface, flags, x, v, rho, mass, type_, st
     hinv3 = (1.0 / h) * 3.0
     # the virial in registers (stored into ``virial`` at the end): slots 0-5 pshell's form, 6-11 LAMMPS's
     w0 = w1 = w2 = w3 = w4 = w5 = w6 = w7 = w8 = w9 = w10 = w11 = 0.0
+    vol = row_volumes(interface, mass, rho, nall)
     for i in range(nlocal):
         ti = uidx(type_[i])
         fluid_i = (status[i] & PHASECHECK) == 0
-        voli = mass[i] / rho[i]
+        voli = mass[i] / rho[i] if interface else vol[i]
         cs_i = math.sqrt(csq_atom[i]) if variable_csq else cs_type[ti]
         mid = tmid[i]
         for kk in range(tstart[i], tstart[i + 1]):
@@ -120,7 +121,7 @@ def _pair_rheo_body(kernel_id, dim, interface, flags, x, v, rho, mass, type_, st
                 rhoi = rho[i]
                 rhoj = rho[uj]
                 volp = voli
-                volj = mass[uj] / rho[uj]
+                volj = vol[uj]
                 fp = pressure[i] + pressure[uj]
                 dv0 = v[i, 0] - v[uj, 0]
                 dv1 = v[i, 1] - v[uj, 1]
@@ -264,11 +265,11 @@ def _pair_rheo_for(kernel_id, dim, interface, do_av, do_damp, harmonic, conserva
     and a scene uses one combination."""
     @lazy_kernel
     def run(x, v, rho, mass, type_, status, pressure, viscosity, rho0, cs_type, csq_atom, gradv, gradr, nlocal,
-            pairs, h, av, rho_damp, f, drho, virial, iface, pcorr, fp_store):
+            nall, pairs, h, av, rho_damp, f, drho, virial, iface, pcorr, fp_store):
         _pair_rheo_body(kernel_id, dim, interface, (do_av, do_damp, harmonic, conservative, variable_csq, do_virial,
                                                     do_virial_lammps),
                         x, v, rho, mass, type_, status, pressure, viscosity, rho0, cs_type, csq_atom, gradv, gradr,
-                        nlocal, pairs, h, av, rho_damp, f, drho, virial, iface, pcorr, fp_store)
+                        nlocal, nall, pairs, h, av, rho_damp, f, drho, virial, iface, pcorr, fp_store)
     return run
 
 
@@ -307,7 +308,7 @@ def pair_rheo(*, pairs, x, v, rho, mass, type, status, pressure, viscosity, rho0
         raise ValueError("pair_rheo: conservative is not combined with interface/reconstruct")
     run = _pair_rheo_for(pairs.kernel_id, dim, interface is not None, *flags)
     run(x, v, rho, mass, type, status, pressure, viscosity, np.asarray(rho0, dtype=np.float64), cs_type,
-        csq_atom if csq_atom is not None else _NONE1, gradv, gradr, nlocal, pairs.arrays(), pairs.h,
+        csq_atom if csq_atom is not None else _NONE1, gradv, gradr, nlocal, pairs.nall, pairs.arrays(), pairs.h,
         float(artificial_visc or 0.0), float(rho_damp or 0.0), f, drho, vir, interface or NO_INTERFACE,
         _NONE1 if pcorr is None else pcorr, _NONE13 if fp_store is None else fp_store)
     if virial is not None:

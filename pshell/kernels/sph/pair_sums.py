@@ -30,7 +30,7 @@ import numpy as np
 
 from ...state.status import NO_SHIFT, PHASECHECK
 from ..jit import lazy_kernel, uidx, variants
-from .interface import NO_INTERFACE, pair_rho, pair_v
+from .interface import NO_INTERFACE, pair_rho, pair_v, row_volumes
 from .pairs import pair_gradient
 from .smoothing import QUINTIC, WENDLAND_C4, prefactors, wp_quintic
 
@@ -56,12 +56,7 @@ def _pair_sums_body(kernel_id, dim, masked, interface, grad_mode, shift, div_mod
     istatus, itype, chi, rho0, ih, wall_max = iface
     h, pre_wp_quintic = consts
     vmag = np.empty(nall if shift else 0)      # |v| of every row, once per call
-    # V = m / rho of every row, once per call instead of once per pair: the same division of the same
-    # operands, so the same bits (with interface/reconstruct a pair's densities are its own)
-    vol = np.empty(0 if interface else nall)
-    if not interface:
-        for i in range(nall):
-            vol[i] = mass[i] / rho[i]
+    vol = row_volumes(interface, mass, rho, nall)
     for i in range(nall):
         if grad:
             for k in range(dim * dim):

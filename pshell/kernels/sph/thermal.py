@@ -34,7 +34,7 @@ import numpy as np
 from ...state.status import FREEZING, MELTING, NO_INTEGRATION, NO_SHIFT, PHASECHECK, PHASEMASK, SOLID
 from ..jit import kernel, lazy_kernel, uidx, variants
 from .binder import by_name
-from .interface import NO_INTERFACE, pair_volumes
+from .interface import NO_INTERFACE, pair_volumes, row_volumes
 from .pairs import pair_gradient
 
 
@@ -115,8 +115,8 @@ def _energy_gradient_body(kernel_id, dim, interface, x, esph, rho, mass, nlocal,
     for i in range(nall):
         for a in range(dim):
             grade[i, a] = 0.0
+    vol = row_volumes(interface, mass, rho, nall)
     for i in range(nlocal):
-        voli = mass[i] / rho[i]
         mid = tmid[i]
         for kk in range(tstart[i], tstart[i + 1]):
             uk = uidx(kk)
@@ -127,7 +127,7 @@ def _energy_gradient_body(kernel_id, dim, interface, x, esph, rho, mass, nlocal,
                 continue
             d0, d1, d2, wi0, wi1, wi2, wj0, wj1, wj2 = pair_gradient(kernel_id, x, i, uj, uk, twpr, dwi, dwj)
             voli, volj = pair_volumes(interface, i, uj, (status[i] & PHASECHECK) == 0, (status[uj] & PHASECHECK) == 0,
-                                      voli, rho, mass, atype, rho0)
+                                      vol, rho, mass, atype, rho0)
             de = esph[i] - esph[uj]
             se = de * volj
             grade[i, 0] -= se * wi0
@@ -144,12 +144,12 @@ def _energy_gradient_body(kernel_id, dim, interface, x, esph, rho, mass, nlocal,
 
 
 @numba.njit(inline="always", fastmath=False)
-def _conduction_body(kernel_id, dim, harmonic, interface, x, rho, mass, temperature, alpha, atype, cv, nlocal, pairs,
-                     heatflow, status, rho0):
+def _conduction_body(kernel_id, dim, harmonic, interface, x, rho, mass, temperature, alpha, atype, cv, nlocal, nall,
+                     pairs, heatflow, status, rho0):
     tstart, tmid, pj, tr, tw, twp, twpr, dwi, dwj = pairs
+    vol = row_volumes(interface, mass, rho, nall)
     for i in range(nlocal):
         ti = uidx(atype[i])
-        voli = mass[i] / rho[i]
         mcvi = mass[i] * cv[ti]
         ai = alpha[i]
         mid = tmid[i]
@@ -162,7 +162,7 @@ def _conduction_body(kernel_id, dim, harmonic, interface, x, rho, mass, temperat
             rinv = 1.0 / tr[uk]
             tj = uidx(atype[uj])
             voli, volj = pair_volumes(interface, i, uj, (status[i] & PHASECHECK) == 0, (status[uj] & PHASECHECK) == 0,
-                                      voli, rho, mass, atype, rho0)
+                                      vol, rho, mass, atype, rho0)
             dotij = d0 * wi0 + d1 * wi1 + d2 * wi2
             aj = alpha[uj]
             if harmonic:
@@ -188,9 +188,9 @@ def _energy_gradient_for(kernel_id, dim, interface):
 @variants
 def _conduction_for(kernel_id, dim, harmonic, interface):
     @lazy_kernel
-    def run(x, rho, mass, temperature, alpha, atype, cv, nlocal, pairs, heatflow, status, rho0):
+    def run(x, rho, mass, temperature, alpha, atype, cv, nlocal, nall, pairs, heatflow, status, rho0):
         _conduction_body(kernel_id, dim, harmonic, interface, x, rho, mass, temperature, alpha, atype, cv, nlocal,
-                         pairs, heatflow, status, rho0)
+                         nall, pairs, heatflow, status, rho0)
     return run
 
 
@@ -287,7 +287,7 @@ def conduction(*, pairs, x, rho, mass, temperature, conductivity, atype, rho0, c
     _diffusivity(conductivity, rho0, cv, atype, pairs.nall, alpha)
     interface = status is not None
     _conduction_for(pairs.kernel_id, dim, bool(harmonic_means), interface)(
-        x, rho, mass, temperature, alpha, atype, cv, nlocal, pairs.arrays(), heatflow,
+        x, rho, mass, temperature, alpha, atype, cv, nlocal, pairs.nall, pairs.arrays(), heatflow,
         status if interface else NO_INTERFACE[0], rho0)
 
 
