@@ -12,6 +12,7 @@ from pshell.kernels.sph import gradients, pair_sums, pairs as sph_pairs, rk, shi
 from sph_reference import cloud, split_lists
 
 H = 2.6
+REACH = H + 0.4          # the neighbour lists' cutoff (h plus a skin)
 SOLID, NO_SHIFT = 1, 64
 
 
@@ -20,7 +21,7 @@ def _scene(dim, kernel_id, seed):
     x = cloud(8 if dim == 2 else 4, dim, seed)
     n = len(x)
     owned = np.sort(rng.choice(n, n // 2, replace=False))
-    rows, nlocal, s1, n1, s2, n2 = split_lists(x, owned, H, H + 0.4)
+    rows, nlocal, s1, n1, s2, n2 = split_lists(x, owned, H, REACH)
     x = np.ascontiguousarray(x[rows])
     v = np.zeros((n, 3))
     v[:, :dim] = rng.uniform(-0.3, 0.3, (n, dim))
@@ -38,6 +39,7 @@ def _scene(dim, kernel_id, seed):
         corrections.cmat[:] = rng.uniform(-0.2, 0.2, corrections.cmat.shape)
         corrections.cmat[:, 0] += 1.0
         corrections.corrected[:] = (rng.random(n) < 0.8).astype(corrections.corrected.dtype)
+    s["lists"] = lists
     s["pairs"] = sph_pairs.from_lists(kernel_id=kernel_id, x=x, nlocal=nlocal, h=H, dim=dim,
                                       corrections=corrections, **lists)
     s["iface"] = (status, s["atype"], rng.uniform(0.0, 1.0, n), np.array([0.0, 1.0, 0.95]), H,
@@ -78,36 +80,50 @@ def test_fused_walk_gives_the_bits_of_the_separate_passes(dim, kernel_id, with_i
     assert not sep["vs"][:nlocal][s["atype"][:nlocal] == 2].any()
 
 
-def _solid_block(s):
-    """Make every atom left of 70% of the cloud's width solid, so some solids have no fluid within h."""
+def _solid_block(s, fraction=0.7):
+    """Make every atom left of ``fraction`` of the cloud's width solid, so some solids have no fluid
+    within h (nor within the lists' reach, for a large enough fraction)."""
     x0 = s["x"][:, 0]
-    s["status"][:] = np.where(x0 < x0.min() + 0.7 * (x0.max() - x0.min()), SOLID, 0)
+    s["status"][:] = np.where(x0 < x0.min() + fraction * (x0.max() - x0.min()), SOLID, 0)
 
 
 def _adjacent_reference(s):
-    """need by numpy: owned fluid rows, and owned solids with a fluid partner within h (any row)."""
+    """need by numpy: owned fluid rows, and owned solids with a fluid partner within the lists' reach."""
     x, status, nlocal = s["x"], s["status"], s["nlocal"]
     fluid = (status & 3) == 0
     d = np.sqrt(((x[:nlocal, None, :] - x[None, :, :]) ** 2).sum(axis=2))
-    near = (d < H) & (d > 0)
+    near = (d < REACH) & (d > 0)
     need = np.zeros(len(x), np.uint8)
     need[:nlocal] = fluid[:nlocal] | (near & fluid[None, :]).any(axis=1)
     return need
 
 
+def _adjacent(s, need, phase):
+    return gradients.fluid_adjacent_rows(status=s["status"], nlocal=s["nlocal"], nall=len(s["x"]), need=need,
+                                         phase=phase, **s["lists"])
+
+
 @pytest.mark.parametrize("dim", [2, 3])
 def test_fluid_adjacent_rows_against_distances(dim):
     s = _scene(dim, smoothing.QUINTIC, seed=11 + dim)
-    _solid_block(s)
+    _solid_block(s, 0.9)
     n, nlocal = len(s["x"]), s["nlocal"]
     need = np.full(n, 7, np.uint8)
-    left = gradients.fluid_adjacent_rows(s["pairs"].start, s["pairs"].j, s["status"], nlocal, n, need)
+    phase = np.full(n, 9, np.int32)
+    left = _adjacent(s, need, phase)
     want = _adjacent_reference(s)
     assert np.array_equal(need[:n], want)
     assert left == nlocal - int(want[:nlocal].sum()) and 0 < left < nlocal
+    # the mask is kept while no row changes phase: the record says when one does (a ghost row included)
+    assert np.array_equal(phase, s["status"] & 3)
+    assert gradients.phases_unchanged(s["status"], phase, n)
+    s["status"][n - 1] ^= SOLID
+    assert not gradients.phases_unchanged(s["status"], phase, n)
+    s["status"][n - 1] ^= SOLID | NO_SHIFT                   # a bit other than the phase: still unchanged
+    assert gradients.phases_unchanged(s["status"], phase, n)
     s["status"][:] = 0                                       # no solid: nothing left out, need untouched
     need[:] = 7
-    assert gradients.fluid_adjacent_rows(s["pairs"].start, s["pairs"].j, s["status"], nlocal, n, need) == 0
+    assert _adjacent(s, need, phase) == 0
     assert (need == 7).all()
 
 
@@ -119,7 +135,7 @@ def test_masked_walk_keeps_every_sum_fix_rheo_reads(dim):
     n, nlocal = len(s["x"]), s["nlocal"]
     _solid_block(s)
     need = np.zeros(n, np.uint8)
-    assert gradients.fluid_adjacent_rows(s["pairs"].start, s["pairs"].j, s["status"], nlocal, n, need) > 0
+    assert _adjacent(s, need, np.zeros(n, np.int32)) > 0
     shift_type = np.array([1, 1, 1], np.int32)
     common = dict(pairs=s["pairs"], x=s["x"], v=s["v"], rho=s["rho"], mass=s["mass"], nlocal=nlocal, dim=dim)
     out = {}

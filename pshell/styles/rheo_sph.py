@@ -122,6 +122,9 @@ class RheoSPH:
         self._early_need = np.zeros(0, dtype=np.uint8)
         self.late_all_rows = True          # set by init
         self._late_need = np.zeros(0, dtype=np.uint8)
+        self._late_key = None              # (build, nlocal, nall) the mask was made for
+        self._late_phase = np.zeros(0, dtype=np.int32)
+        self._late_left = 0
         self.surface_gradc_only = False    # set by init
         self._surface_need = np.zeros(0, dtype=np.uint8)
 
@@ -250,16 +253,25 @@ class RheoSPH:
 
     def _late_rows(self, sim):
         """The rows pre_force's sums must complete: all (None) if init found a reader of a solid's sums
-        or no row can be left out; else every fluid row and every solid with a fluid partner
-        (:func:`pshell.kernels.sph.gradients.fluid_adjacent_rows`).  A pair of two solids left out
-        adds nothing to vshift, and nothing reads the gradients, divergence or normal of those rows,
-        so every value read is bitwise that of the full sums."""
+        or no row can be left out; else every fluid row and every solid with a fluid partner in the
+        neighbour lists (:func:`pshell.kernels.sph.gradients.fluid_adjacent_rows`).  A pair of two
+        solids left out adds nothing to vshift, and nothing reads the gradients, divergence or normal
+        of those rows, so every value read is bitwise that of the full sums.  The lists reach h plus
+        the skin, so the mask is made once per neighbour build and kept while no row changes phase."""
         if self.late_all_rows:
             return None
         p = sim.particles
-        self._late_need = need = _row_mask(self._late_need, p)
-        left = kgrad.fluid_adjacent_rows(self.pairs.start, self.pairs.j, p.status, p.nlocal, p.nall, need)
-        return need if left else None
+        key = (sim.nbuilds, p.nlocal, p.nall)
+        if key != self._late_key or not kgrad.phases_unchanged(p.status, self._late_phase, p.nall):
+            self._late_need = need = _row_mask(self._late_need, p)
+            if len(self._late_phase) < p.nall:
+                self._late_phase = np.zeros(p.capacity, dtype=np.int32)
+            start, nbr = sim.neighbor_pairs()
+            start2, nbr2 = sim.ghost_pairs()
+            self._late_left = kgrad.fluid_adjacent_rows(start, nbr, start2, nbr2, p.status, p.nlocal, p.nall, need,
+                                                        self._late_phase)
+            self._late_key = key
+        return self._late_need if self._late_left else None
 
     def _surface_rows(self, sim):
         """The owned rows the coordination labels will make SURFACE (:func:`pshell.kernels.surface.surface_rows`):

@@ -12,6 +12,8 @@ the velocity and density of a solid end are corrected (:mod:`.interface`).
     (and the j end with +=, V_i and dWji)
 """
 
+import numba
+
 from ...state.status import PHASECHECK
 from ..jit import kernel, uidx
 from .pair_sums import pair_sums
@@ -41,19 +43,36 @@ def fluid_rows(status, mask, groupbit, nlocal, nall, need):
         need[i] = 0
 
 
-@kernel("int64(int64[::1], int32[::1], int32[::1], int64, int64, uint8[::1])")
-def fluid_adjacent_rows(start, partner, status, nlocal, nall, need):
+@numba.njit(inline="always")
+def _mark_fluid_partners(start, nbr, i, fluid_i, status, nlocal, need):
+    """The adjacency rule over row i's entries of one list: a fluid row marks its owned partners, a
+    solid row is marked by a fluid partner."""
+    for kk in range(start[i], start[i + 1]):
+        j = nbr[uidx(kk)]
+        uj = uidx(j)
+        if fluid_i:
+            if j < nlocal:
+                need[uj] = 1
+        elif (status[uj] & PHASECHECK) == 0:
+            need[i] = 1
+
+
+@kernel("int64(int64[::1], int32[::1], int64[::1], int32[::1], int32[::1], int64, int64, uint8[::1], int32[::1])")
+def fluid_adjacent_rows(start, nbr, start2, nbr2, status, nlocal, nall, need, phase):
     """need[i] = 1 for the owned rows that are fluid (``status & PHASECHECK`` 0) or have a fluid partner
-    in the pair table (``start``, ``partner``: :class:`pshell.kernels.sph.pairs.PairTable`'s ``start``
-    and ``j``, every pair of an owned row), 0 for the other owned rows (solids inside a solid) and the
-    ghosts; returns how many owned rows are 0.  Those are the rows whose pre_force sums nothing reads
-    in a scene that reads no gradient, divergence or normal of a solid (fix rheo's pre_force).  With
-    no solid row at all it returns 0 at once (``need`` then unset)."""
+    in the neighbour lists (the half list ``start``/``nbr``, both ends, and its owned-ghost complement
+    ``start2``/``nbr2``), 0 for the other owned rows (solids inside a solid) and the ghosts; returns
+    how many owned rows are 0.  Those are the rows whose pre_force sums nothing reads in a scene that
+    reads no gradient, divergence or normal of a solid (fix rheo's pre_force).  The lists reach h
+    plus the skin, so the mask holds every row with a fluid partner within h at any step until the
+    next build, as long as no phase changes: ``phase[i]`` receives ``status[i] & PHASECHECK`` of rows
+    [0, nall) for :func:`phases_unchanged`.  With no solid row at all it returns 0 at once (``need``
+    then unset)."""
     solid = 0
     for i in range(nall):
-        if status[i] & PHASECHECK:
+        phase[i] = status[i] & PHASECHECK
+        if phase[i]:
             solid += 1
-            break
     if solid == 0:
         return 0
     for i in range(nlocal):
@@ -62,16 +81,20 @@ def fluid_adjacent_rows(start, partner, status, nlocal, nall, need):
         need[i] = 0
     for i in range(nlocal):
         fluid_i = (status[i] & PHASECHECK) == 0
-        for kk in range(start[i], start[i + 1]):
-            j = partner[uidx(kk)]
-            uj = uidx(j)
-            if fluid_i:
-                if j < nlocal:
-                    need[uj] = 1
-            elif (status[uj] & PHASECHECK) == 0:
-                need[i] = 1
+        _mark_fluid_partners(start, nbr, i, fluid_i, status, nlocal, need)
+        _mark_fluid_partners(start2, nbr2, i, fluid_i, status, nlocal, need)
     left = 0
     for i in range(nlocal):
         if need[i] == 0:
             left += 1
     return left
+
+
+@kernel("boolean(int32[::1], int32[::1], int64)")
+def phases_unchanged(status, phase, nall):
+    """Whether ``status[i] & PHASECHECK`` of every row [0, nall) is still ``phase[i]``
+    (:func:`fluid_adjacent_rows`'s record; ``phase`` at least nall long)."""
+    for i in range(nall):
+        if (status[i] & PHASECHECK) != phase[i]:
+            return False
+    return True
