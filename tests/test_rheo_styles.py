@@ -17,6 +17,7 @@ from mpi4py import MPI
 from pshell import Simulation
 from pshell.io.dumpfile import read_dump
 
+COMM = MPI.COMM_WORLD
 HERE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "rheo_lammps")
 
 
@@ -237,6 +238,74 @@ def test_early_gradients_complete_every_row_only_when_a_gradient_can_be_read(run
     fix = next(f for f in sim.engine.fixes if f.style == "rheo")
     assert fix.sph.early_all_rows is read
     sim.close()
+
+
+# a free 2D fluid block with bulk inside and a surface around it (h = 3 on the unit square lattice: the
+# interior has about 28 neighbours, the edge rows fewer than Zsurf = 22)
+FREE_BLOCK = """
+dimension 2
+units lj
+atom_style rheo
+boundary p p p
+comm_modify vel yes
+region box block -12 12 -12 12 -0.01 0.01 units box
+create_box 1 box
+lattice sq 1.0
+region blob block -6 6 -6 6 EDGE EDGE units box
+create_atoms 1 region blob
+displace_atoms all random 0.05 0.05 0 4711 units box
+mass * 1.0
+set group all rheo/rho 1.0
+timestep 0.05
+pair_style rheo 3.0 artificial/visc 0.1
+pair_coeff * *
+fix 1 all rheo 3.0 quintic 0 shift surface/detection coordination 22 8
+fix 2 all rheo/viscosity * constant 0.1
+fix 3 all rheo/pressure * linear
+fix 4 all enforce2d
+"""
+SURFACE_R_READ = "compute rs all rheo/property/atom surface/r\ncompute rmax all reduce max c_rs\nthermo_style custom step c_rmax"
+
+
+@pytest.mark.parametrize("reader, read", [
+    ("", False),
+    ("compute st all rheo/property/atom status surface/r", False),       # defined, never read
+    (SURFACE_R_READ, True),
+    ("compute st all rheo/property/atom status\ndump d all custom 50 st.txt id c_st", True),
+    ("compute sf all rheo/property/atom surface\ndump d all custom 50 sf.txt id c_sf", False),  # no LAYER in it
+])
+def test_surface_distance_runs_only_when_read_or_seen(rundir, monkeypatch, reader, read):
+    """rsurface and the LAYER bit (the surface-distance pass) feed nothing in a fluid step without
+    oxidation or shell bonds, so pshell forms them at every step only when a compute reading them is
+    read, and otherwise at the steps whose state can be seen from outside: the run's last, and a
+    dump's.
+    The final state is bitwise the one with every step formed, LAYER atoms included."""
+    from pshell.kernels import surface as ksurf
+    calls = []
+    real = ksurf.surface_distance
+    monkeypatch.setattr(ksurf, "surface_distance", lambda *a: (calls.append(1), real(*a))[1])
+
+    def final(extra):
+        calls.clear()
+        sim = Simulation.from_text(FREE_BLOCK + extra + "\nrun 12\n", log="none", screen=False)
+        fix = next(f for f in sim.engine.fixes if f.style == "rheo")
+        p = sim.engine.particles
+        rows = sim.engine.par.allgather_rows(p.pack(np.arange(p.nlocal)))
+        n = COMM.allreduce(len(calls))
+        every = fix.distance_every_step
+        sim.close()
+        return rows[np.argsort(rows["tag"])], n, every
+
+    got, n, every = final(reader)
+    assert every is read
+    ref, nref, every_ref = final(SURFACE_R_READ)
+    assert every_ref and nref >= 13                  # set-up and the 12 steps, on some rank
+    if not read:
+        # the last step, and step 0 where a dump writes, on the ranks with bulk fluid
+        assert 1 <= n <= (2 if "dump" in reader else 1) * COMM.size
+    for name in ("status", "rsurface", "x", "v", "rho"):
+        assert np.array_equal(got[name], ref[name]), name
+    assert np.any(got["status"] & 8) and np.any(got["status"] & 16)   # LAYER and SURFACE atoms
 
 
 def test_timing_table_lists_the_fluid_parts_inside_modify(rundir):

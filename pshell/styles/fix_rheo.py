@@ -52,6 +52,17 @@ def reads_ghost_layers(sim):
     return any(s.style == "rheo/shell" for s in subs)
 
 
+def reads_surface_distance(sim):
+    """Whether something reads an owned row's rsurface or LAYER bit, the surface-distance pass's output,
+    during a run: the readers of the ghosts' (:func:`reads_ghost_layers`), or a compute
+    rheo/property/atom with ``status`` or ``surface/r`` that something reads.  Otherwise the pass runs
+    only on the steps whose state can be seen from outside the step (:meth:`FixRheo.surface_distance_due`)."""
+    if reads_ghost_layers(sim):
+        return True
+    return any(getattr(c, "style", None) == "rheo/property/atom" and any(a in ("status", "surface/r") for a in c.props)
+               and sim.compute_is_read(c.id) for c in sim.computes.values())
+
+
 def uses_sph(sim):
     """True when the scene's pair style is ``rheo`` or a hybrid with it: the fluid is simulated."""
     pair = sim.pair
@@ -83,6 +94,7 @@ class FixRheo(VerletFix):
         nt = sim.ntypes
         self.detect = None            # None, "coordination" or "divergence"
         self.refresh_layers = True     # ghosts get the surface-distance pass's LAYER and rsurface (init)
+        self.distance_every_step = True   # something reads rsurface or LAYER at any step (init)
         self.shift = False
         self.shift_exclude = []
         self.cross_type = None        # (scale, cmin, wmin) of shift scale/cross/type
@@ -173,6 +185,7 @@ class FixRheo(VerletFix):
 
     def init(self, sim):
         self.refresh_layers = reads_ghost_layers(sim)
+        self.distance_every_step = reads_surface_distance(sim)
         if not uses_sph(sim):
             if self.given:
                 raise DeckError(f"fix {self.id} rheo {self.given[0]} needs pair_style rheo: without it pshell's "
@@ -251,7 +264,7 @@ class FixRheo(VerletFix):
                                           status=p.status, rsurface=p.rsurface)
             nopen = 1
         plan = ex.forward_changing(SURFACE_FIELDS + tuple(also), may_change=nopen > 0)
-        if nopen and ksurf.count_with_bits(p.status, p.nall, ksurf.SURFACE):
+        if nopen and self.surface_distance_due(sim) and ksurf.count_with_bits(p.status, p.nall, ksurf.SURFACE):
             start, nbr = sim.neighbor_pairs()
             start2, nbr2 = sim.ghost_pairs()
             ksurf.surface_distance(p.x, p.nlocal, start, nbr, start2, nbr2, self.h, p.status, p.rsurface)
@@ -259,6 +272,20 @@ class FixRheo(VerletFix):
         # when something reads them before the next step's forward (reads_ghost_layers)
         if self.refresh_layers:
             ex.refresh(SURFACE_FIELDS, plan)
+
+
+    def surface_distance_due(self, sim):
+        """Whether this step's surface detection must lower rsurface to the nearest surface and mark
+        LAYER (same verdict on every rank): at every step when something reads them
+        (:func:`reads_surface_distance`); else only where the state can be seen from outside the step:
+        the last step of a run (the API, write_restart and write_data after it), the steps of restart
+        files and of dumps.  Nothing in the step reads either, so the skipped steps change nothing
+        else, and the labels of the next step are made from the coordination afresh."""
+        if self.distance_every_step:
+            return True
+        s = sim.step
+        w = sim.restart_writer
+        return s == sim.run_last or (w is not None and s % w.every == 0) or any(d.due(sim) for d in sim.dumps)
 
 
 class RheoSolverFix(Fix):
