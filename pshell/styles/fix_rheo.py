@@ -273,7 +273,6 @@ class FixRheo(VerletFix):
         if self.refresh_layers:
             ex.refresh(SURFACE_FIELDS, plan)
 
-
     def surface_distance_due(self, sim):
         """Whether this step's surface detection must lower rsurface to the nearest surface and mark
         LAYER (same verdict on every rank): at every step when something reads them
