@@ -381,5 +381,20 @@ def test_rheo_solid_force_and_single(dim):
     # O(1) forces, a handful of pairs per atom summed in another order: round-off
     np.testing.assert_allclose(f[:nlocal], ref[rows[:nlocal]], rtol=0, atol=1e-14)
     assert np.abs(ref[rows[:nlocal]]).max() > 0.05
+    # only the entries within the largest sigma (1.2) plus a skin: the same terms in the same order, so
+    # the same bits, from fewer entries; each selected entry is one of the list's within that reach
+    xr = np.ascontiguousarray(x[rows])
+    a = pair_rheo_solid.near_entries(x=xr, nlocal=nlocal, start=s1, nbr=n1, reach=1.3)
+    b = pair_rheo_solid.near_entries(x=xr, nlocal=nlocal, start=s2, nbr=n2, reach=1.3)
+    for (st, idx), (s0, nb) in ((a, (s1, n1)), (b, (s2, n2))):
+        want = [kk for i in range(nlocal) for kk in range(s0[i], s0[i + 1])
+                if np.sum((xr[i] - xr[nb[kk]]) ** 2) < 1.3 ** 2]
+        assert list(idx[:st[nlocal]]) == want and 0 < len(want) < s0[nlocal]
+    f_near, vir_near = np.zeros((n, 3)), np.zeros(6)
+    pair_rheo_solid.compute(x=xr, v=np.ascontiguousarray(v[rows]), atype=atype[rows].copy(),
+                            status=status[rows].copy(), nlocal=nlocal, start=s1, nbr=n1, start2=s2, nbr2=n2,
+                            special_lj=w_of(s1, n1), special_lj2=w_of(s2, n2), ntypes=2, k=k, cutsq=cutsq, cut=cut,
+                            gamma=gamma, f=f_near, virial=vir_near, near=(a[0], a[1], b[0], b[1]))
+    assert np.array_equal(f_near, f) and np.array_equal(vir_near, vir)
     with pytest.raises(TypeError):
         pair_rheo_solid.single(rsq=1.0)

@@ -71,6 +71,32 @@ class PairRheoSolid(Pair):
             raise DeckError(f"pair rheo/solid: no pair_coeff for types {i} {j}") from None
         self._vir = np.zeros(6)
         self._ksolid = ksolid
+        self._near_key = None
+        self._near_sel = None
+
+    def _near(self, sim):
+        """The entries of both lists closer than the largest sigma plus the skin, made at the first force
+        call after each neighbour build, where x is the build's
+        (:func:`pshell.kernels.sph.pair_rheo_solid.near_entries`), or None where the rebuild rule does
+        not keep every atom within half the skin of its build position (``neigh_modify`` with
+        ``check no``, ``once``, ``every`` above 1 or a ``delay``): then every entry is visited.  With
+        the lists at cutoff + skin and sigma below the cutoff (the oxidation and balloon decks: sigma 1,
+        h 3) most entries are beyond sigma."""
+        s = sim.neighbor
+        if not s.check or s.once or s.every != 1 or s.delay != 0:
+            return None
+        p = sim.particles
+        key = (sim.nbuilds, p.nlocal, p.nall)
+        if key != self._near_key:
+            start, nbr = sim.neighbor_pairs()
+            start2, nbr2 = sim.ghost_pairs()
+            # a margin far above the rounding of the distances and of the displacement check
+            reach = (self.cutoff() + s.skin) * (1.0 + 1e-9)
+            a = self._ksolid.near_entries(x=p.x, nlocal=p.nlocal, start=start, nbr=nbr, reach=reach)
+            b = self._ksolid.near_entries(x=p.x, nlocal=p.nlocal, start=start2, nbr=nbr2, reach=reach)
+            self._near_sel = (a[0], a[1], b[0], b[1])
+            self._near_key = key
+        return self._near_sel
 
     def compute(self, sim):
         ksolid = self._ksolid
@@ -87,6 +113,7 @@ class PairRheoSolid(Pair):
         keep = GhostRows(sim, ("f",))
         ksolid.compute(x=p.x, v=p.v, atype=p.type, status=p.status, nlocal=p.nlocal, start=start, nbr=nbr,
                        start2=start2, nbr2=nbr2, special_lj=w, special_lj2=w2, ntypes=sim.ntypes, k=k,
-                       cutsq=cutsq, cut=cut, gamma=gamma, f=p.f, virial=vir if sim.virial_wanted else None)
+                       cutsq=cutsq, cut=cut, gamma=gamma, f=p.f, virial=vir if sim.virial_wanted else None,
+                       near=self._near(sim))
         keep.restore()
         sim.tally_pair_virial(vir)

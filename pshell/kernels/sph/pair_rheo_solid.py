@@ -64,9 +64,10 @@ def fpair_of(rsq, dxdv, k, cut, gamma, factor_lj):
 
 
 @numba.njit(inline="always", fastmath=False)
-def _compute_body(do_virial, x, v, atype, status, nlocal, start, nbr, start2, nbr2, special_lj, special_lj2, ntypes,
-                  k, cutsq, cut, gamma, f, virial):
+def _compute_body(do_virial, near, x, v, atype, status, nlocal, start, nbr, start2, nbr2, special_lj, special_lj2,
+                  ntypes, k, cutsq, cut, gamma, f, virial, sel):
     nt = ntypes + 1
+    sstart, sidx, sstart2, sidx2 = sel
     # the virial in registers, added to ``virial`` at the end (the same additions in the same order)
     w0 = w1 = w2 = w3 = w4 = w5 = 0.0
     for i in range(nlocal):
@@ -74,10 +75,17 @@ def _compute_body(do_virial, x, v, atype, status, nlocal, start, nbr, start2, nb
             continue
         ti = atype[i] * nt
         for half in range(2):
-            lo = start[i] if half == 0 else start2[i]
-            hi = start[i + 1] if half == 0 else start2[i + 1]
-            for kk in range(lo, hi):
-                uk = uidx(kk)
+            if near:
+                lo = sstart[i] if half == 0 else sstart2[i]
+                hi = sstart[i + 1] if half == 0 else sstart2[i + 1]
+            else:
+                lo = start[i] if half == 0 else start2[i]
+                hi = start[i + 1] if half == 0 else start2[i + 1]
+            for q in range(lo, hi):
+                # with ``near`` the loop runs over the selected entries of the lists, in their order
+                uk = uidx(q)
+                if near:
+                    uk = uidx(sidx[uk] if half == 0 else sidx2[uk])
                 uj = uidx(nbr[uk] if half == 0 else nbr2[uk])
                 if not (status[uj] & SOLID):
                     continue
@@ -116,28 +124,62 @@ def _compute_body(do_virial, x, v, atype, status, nlocal, start, nbr, start2, nb
 
 
 @variants
-def _compute_for(do_virial):
+def _compute_for(do_virial, near):
     @lazy_kernel
     def run(x, v, atype, status, nlocal, start, nbr, start2, nbr2, special_lj, special_lj2, ntypes, k, cutsq, cut,
-            gamma, f, virial):
-        _compute_body(do_virial, x, v, atype, status, nlocal, start, nbr, start2, nbr2, special_lj, special_lj2,
-                      ntypes, k, cutsq, cut, gamma, f, virial)
+            gamma, f, virial, sel):
+        _compute_body(do_virial, near, x, v, atype, status, nlocal, start, nbr, start2, nbr2, special_lj, special_lj2,
+                      ntypes, k, cutsq, cut, gamma, f, virial, sel)
     return run
 
 
+@kernel("int64(float64[:, ::1], int64, int64[::1], int32[::1], float64, int64[::1], int64[::1])")
+def _near_entries(x, nlocal, start, nbr, cutsq, out_start, out_idx):
+    """out_idx receives, row by row in list order, the index of every entry of (start, nbr) closer
+    than sqrt(cutsq) at positions x, out_start[i] where row i's begin; returns their number."""
+    m = 0
+    for i in range(nlocal):
+        out_start[i] = m
+        for kk in range(start[i], start[i + 1]):
+            uj = uidx(nbr[uidx(kk)])
+            d0 = x[i, 0] - x[uj, 0]
+            d1 = x[i, 1] - x[uj, 1]
+            d2 = x[i, 2] - x[uj, 2]
+            if d0 * d0 + d1 * d1 + d2 * d2 < cutsq:
+                out_idx[m] = kk
+                m += 1
+    out_start[nlocal] = m
+    return m
+
+
+def near_entries(*, x, nlocal, start, nbr, reach):
+    """(start, idx) of the entries of the list (start, nbr) closer than ``reach`` (length) at x, in the
+    list's order: made at a neighbour build with reach = the largest sigma plus the skin, it holds
+    every pair that can come within sigma before the next build (every atom moves less than half the
+    skin), so the force loop over it adds the same terms in the same order as over the whole list."""
+    out_start = np.zeros(nlocal + 1, dtype=np.int64)
+    out_idx = np.zeros(max(int(start[nlocal]), 1), dtype=np.int64)
+    m = _near_entries(x, nlocal, start, nbr, float(reach) * float(reach), out_start, out_idx)
+    return out_start, out_idx[:max(m, 1)]
+
+
+_NO_SELECTION = (np.zeros(1, dtype=np.int64),) * 4
 _NO_VIRIAL = np.zeros(6)
 
 
 def compute(*, x, v, atype, status, nlocal, start, nbr, start2, nbr2, special_lj, special_lj2, ntypes, k, cutsq, cut,
-            gamma, f, virial=None):
+            gamma, f, virial=None, near=None):
     """Adds the rheo/solid forces to f (nall, 3) (owned rows complete; a half-list pair also adds to its
     ghost end, which nothing reads).  x (nall, 3) length, v (nall, 3) length/time; status int32 (SOLID
     bit 1); special_lj / special_lj2: the lj weight of each entry of nbr / nbr2 (empty: all 1); k,
     cutsq, cut, gamma: flattened tables from :func:`tables`.  virial (6,) += [xx, yy, zz, xy, xz, yz] of
     the half-list pairs (each physical pair is in exactly one rank's half list; energy units); None:
-    not formed (the steps on which nothing reads it, :meth:`pshell.simulation.Simulation.virial_due`)."""
-    _compute_for(virial is not None)(x, v, atype, status, nlocal, start, nbr, start2, nbr2, special_lj, special_lj2,
-                                     ntypes, k, cutsq, cut, gamma, f, _NO_VIRIAL if virial is None else virial)
+    not formed (the steps on which nothing reads it, :meth:`pshell.simulation.Simulation.virial_due`).
+    ``near``: None (every entry of both lists), or (start, idx, start2, idx2) from :func:`near_entries`
+    of the half list and the complement: only those entries are visited, in the same order."""
+    _compute_for(virial is not None, near is not None)(
+        x, v, atype, status, nlocal, start, nbr, start2, nbr2, special_lj, special_lj2, ntypes, k, cutsq, cut, gamma,
+        f, _NO_VIRIAL if virial is None else virial, _NO_SELECTION if near is None else near)
 
 
 @kernel("float64(float64, float64, float64, float64, float64, float64, float64)")
