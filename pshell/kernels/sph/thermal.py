@@ -153,6 +153,9 @@ def _conduction_body(kernel_id, dim, harmonic, interface, x, rho, mass, temperat
         mcvi = mass[i] * cv[ti]
         ai = alpha[i]
         mid = tmid[i]
+        # row i's sum in a register, from what earlier rows added to it, stored after its pairs: no other
+        # term reaches row i meanwhile (j != i), so these are the additions of summing in memory
+        hi = heatflow[i]
         for kk in range(tstart[i], tstart[i + 1]):
             uk = uidx(kk)
             uj = uidx(pj[uk])
@@ -170,10 +173,11 @@ def _conduction_body(kernel_id, dim, harmonic, interface, x, rho, mass, temperat
             else:
                 aave = 0.5 * (ai + aj)
             q = 2.0 * aave * (temperature[i] - temperature[uj]) * rinv * rinv
-            heatflow[i] += dotij * q * volj * mcvi
+            hi += dotij * q * volj * mcvi
             if kk < mid:
                 dotji = d0 * wj0 + d1 * wj1 + d2 * wj2
                 heatflow[uj] += dotji * q * voli * (mass[uj] * cv[tj])
+        heatflow[i] = hi
 
 
 @variants
