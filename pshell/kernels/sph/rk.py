@@ -81,10 +81,13 @@ def potrf_upper(a, n):
     return potrf_upper_ws(a, n, np.empty((2 * MDIM_MAX + 2, 3), dtype=np.int64))
 
 
-@numba.njit(fastmath=False)
+@numba.njit(inline="always", fastmath=False)
 def potrf_upper_ws(a, n, stack):
     """:func:`potrf_upper` with the caller's (2 MDIM_MAX + 2, 3) int64 work array (one allocation per
-    pass instead of one per atom)."""
+    pass instead of one per atom).  Inlined, as :func:`potri_upper`, so that in the corrections pass
+    n is the variant's constant mdim and the loops are compiled for it: the factorisation and
+    inverse of the Taylor-Green state's 1600 RK1 rows took 177 us as calls and 114 us inlined, the
+    same operations (docs/performance.md)."""
     top = 0
     stack[0, 0] = 0
     stack[0, 1] = n
@@ -140,7 +143,7 @@ def potrf_upper_ws(a, n, stack):
     return 0
 
 
-@numba.njit(fastmath=False)
+@numba.njit(inline="always", fastmath=False)
 def potri_upper(a, n):
     """Inverse from the Cholesky factor as reference LAPACK's dpotri for n < 64: dtrti2 (inv(U),
     upper, non-unit, with dtrmv and dscal) then dlauu2 (inv(U) inv(U)^T, with ddot and dgemv), in their
