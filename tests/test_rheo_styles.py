@@ -308,6 +308,28 @@ def test_surface_distance_runs_only_when_read_or_seen(rundir, monkeypatch, reade
     assert np.any(got["status"] & 8) and np.any(got["status"] & 16)   # LAYER and SURFACE atoms
 
 
+@pytest.mark.parametrize("modify, selected", [("", True), ("neigh_modify check no", False),
+                                              ("neigh_modify every 2", False)])
+def test_rheo_solid_walks_its_near_entries_only_where_the_skin_rule_holds(rundir, modify, selected):
+    """pair rheo/solid (sigma 1 under lists for h 3 plus the skin) visits only the entries within
+    sigma plus the skin, chosen once per build, when the rebuild rule keeps every atom within half the
+    skin of where the lists were built; with another rule it walks every entry.  Both give the forces
+    of the full walk (tests/test_sph_integrate.py checks the bits; the LAMMPS comparison above runs
+    this deck with the selection)."""
+    with open(os.path.join(HERE, "in.hybrid_solid")) as fh:
+        text = fh.read().replace("run 50", modify + "\nrun 3")
+    text = "\n".join(line for line in text.splitlines() if not line.startswith("dump"))
+    sim = Simulation.from_text(text, log="none", screen=False)
+    solid = next(s for s in sim.engine.pair.styles if s.style == "rheo/solid")
+    sel = solid._near(sim.engine)
+    assert (sel is not None) is selected
+    if selected:
+        start, _ = sim.engine.neighbor_pairs()
+        n = sim.engine.particles.nlocal
+        assert 0 < sel[0][n] < start[n]          # fewer entries than the half list, but some
+    sim.close()
+
+
 def test_timing_table_lists_the_fluid_parts_inside_modify(rundir):
     """After a fluid run the log breaks fix rheo's share of Modify into its parts (the issue's
     breakdown: kernel, gradients, surface, integration, messages); they run inside fix rheo's hooks,
