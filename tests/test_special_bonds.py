@@ -83,7 +83,10 @@ def test_entry_weights_equal_a_set_lookup_of_the_bonded_pairs():
     base = 1002
     keys = np.unique([min(p) * base + max(p) for p in bonded if len(p) == 2]).astype(np.int64)
     out = np.full(len(nbr), -1.0)
-    special.entry_weights(tag, nlocal, start, nbr, len(nbr), keys, base, 0.0, out)
+    first = special.key_offsets(keys, base)
+    assert all(np.all(keys[first[t]:first[t + 1]] // base == t) for t in range(base))
+    assert first[base] == len(keys)
+    special.entry_weights(tag, nlocal, start, nbr, len(nbr), keys, first, base, 0.0, out)
     want = _reference_weights(tag, nlocal, start, nbr, {p for p in bonded if len(p) == 2}, 0.0)
     assert np.array_equal(out, want)
 

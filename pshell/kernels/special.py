@@ -4,10 +4,10 @@ LAMMPS marks a neighbour entry (i, j) as 1-2 when tag j is in i's special list (
 a pair style reads ``factor_lj = special_lj[1]`` for it.  pshell's 1-2 pairs are the live bonds
 (type > 0) of the bond types that enter special lists (every type but rheo/shell's: oxidation
 shells never do).  :class:`SpecialWeights` keeps one float64 weight per entry of the half list and of
-its owned-ghost complement, built at every list build by :func:`entry_weights` (a binary search of
-the sorted bonded ``(tag, tag)`` keys), and returns a broken bond's entries to weight 1 as LAMMPS's
-``fix update/special/bonds`` does: at the next force call after the break (its ``pre_force``), the
-pair force of the breaking call itself still having weight 0.
+its owned-ghost complement, built at every list build by :func:`entry_weights` (a look-up among the
+sorted bonded ``(tag, tag)`` keys of the entry's lower tag), and returns a broken bond's entries to
+weight 1 as LAMMPS's ``fix update/special/bonds`` does: at the next force call after the break (its
+``pre_force``), the pair force of the breaking call itself still having weight 0.
 
 Key of a pair: ``min(tag) * base + max(tag)`` with ``base = maxtag + 1`` (int64; tags are below
 3e9, so keys fit).  All arrays are rank-local.
@@ -20,29 +20,43 @@ from .jit import kernel, uidx
 _CSR = "int64[::1], int32[::1]"
 
 
-@kernel("void(int64[::1], int64, " + _CSR + ", int64, int64[::1], int64, float64, float64[::1])")
-def entry_weights(tag, nlocal, start, nbr, npair, keys, base, w12, out):
+@kernel("void(int64[::1], int64, int64[::1])")
+def _key_offsets(keys, base, first):
+    for n in range(keys.shape[0]):
+        first[uidx(keys[n] // base + 1)] += 1
+    for t in range(1, first.shape[0]):
+        first[t] += first[t - 1]
+
+
+def key_offsets(keys, base):
+    """(base + 1,) int64: ``first[t]`` is the index in the sorted ``keys`` of the first key whose lower
+    tag is t or more, so the keys of the pairs whose lower tag is t are ``keys[first[t]:first[t + 1]]``
+    (rank-local; O(keys + base))."""
+    first = np.zeros(int(base) + 1, dtype=np.int64)
+    _key_offsets(keys, int(base), first)
+    return first
+
+
+@kernel("void(int64[::1], int64, " + _CSR + ", int64, int64[::1], int64[::1], int64, float64, float64[::1])")
+def entry_weights(tag, nlocal, start, nbr, npair, keys, first, base, w12, out):
     """out[k] = w12 if entry k of the CSR list (start, nbr) of rows [0, nlocal) joins a bonded pair
-    (its key is in the sorted ``keys``), else 1.0; ``npair`` = start[nlocal] entries."""
-    nk = keys.shape[0]
+    (its key is in the sorted ``keys``), else 1.0; ``npair`` = start[nlocal] entries.  ``first`` from
+    :func:`key_offsets`: an entry looks only at the keys of its lower tag (a few: its bonds), in
+    ascending order, instead of searching all of them."""
     for i in range(nlocal):
         ti = tag[i]
         for kk in range(start[i], start[i + 1]):
             uk = uidx(kk)
             tj = tag[uidx(nbr[uk])]
-            key = min(ti, tj) * base + max(ti, tj)
+            a = min(ti, tj)
+            key = a * base + max(ti, tj)
             w = 1.0
-            if nk > 0:
-                lo = 0
-                hi = nk
-                while lo < hi:
-                    mid = (lo + hi) >> 1
-                    if keys[uidx(mid)] < key:
-                        lo = mid + 1
-                    else:
-                        hi = mid
-                if lo < nk and keys[uidx(lo)] == key:
-                    w = w12
+            for q in range(first[uidx(a)], first[uidx(a + 1)]):
+                kq = keys[uidx(q)]
+                if kq >= key:
+                    if kq == key:
+                        w = w12
+                    break
             out[uk] = w
 
 
@@ -114,8 +128,9 @@ class SpecialWeights:
             self.half = np.ones(len(nbr))
         if len(self.complement) < n2:
             self.complement = np.ones(len(nbr2))
-        entry_weights(p.tag, p.nlocal, start, nbr, n1, keys, int(base), self.w12, self.half)
-        entry_weights(p.tag, p.nlocal, start2, nbr2, n2, keys, int(base), self.w12, self.complement)
+        first = key_offsets(keys, base)
+        entry_weights(p.tag, p.nlocal, start, nbr, n1, keys, first, int(base), self.w12, self.half)
+        entry_weights(p.tag, p.nlocal, start2, nbr2, n2, keys, first, int(base), self.w12, self.complement)
         self._broken = []
         self.valid = True
 
