@@ -368,10 +368,10 @@ class Simulation:
         ghost cutoff to cover it, or stop if it spans more than half a periodic box (or the whole
         box), which no ghost layer can reach sensibly (collective)."""
         p, b, box = self.particles, self.bonds, self.box
-        live = np.flatnonzero(b.btype[:b.n] > 0)
-        length = b.lengths(p.x, live, box)
-        k = int(np.argmax(length)) if len(live) else -1
-        longest = float(length[k]) if k >= 0 else 0.0
+        out = np.zeros(1)
+        n = kneigh.longest_bond(p.x, b.i1, b.i2, b.btype, b.n, np.ascontiguousarray(box.prd, dtype=np.float64),
+                                np.asarray(box.periodic, dtype=np.bool_), out)
+        longest = float(out[0]) if n >= 0 else 0.0
         glob = self.par.max(longest)
         need = glob * self.bond_style.max_stretch() + self.neighbor.skin
         if need <= self.cutghost:
@@ -380,8 +380,7 @@ class Simulation:
                     [float(np.linalg.norm(box.prd[:box.dimension]))])
         if glob > limit:
             msg = None
-            if k >= 0 and longest == glob:
-                n = live[k]
+            if n >= 0 and longest == glob:
                 why = ("a pending bond with no oxidation cutoff has no length limit: give its type a fix "
                        "rheo/oxidation or delete it" if not b.enabled[n] else
                        "an enabled bond this long means the dynamics blew up: check the timestep and the forces")

@@ -197,3 +197,37 @@ def resolve_bonds(x, tagmap, sametag, tag1, nb, tag2, btype, i1, i2, missing, nl
                 missing[nmiss] = b
             nmiss += 1
     return nmiss
+
+
+@kernel("int64(float64[:, ::1], int64[::1], int64[::1], int32[::1], int64, float64[::1], boolean[::1], "
+        "float64[::1])")
+def longest_bond(x, i1, i2, btype, nb, prd, periodic, out):
+    """The longest live bond (type > 0) of rows [0, nb): returns its row (-1: none) and puts its
+    length in out[0] (length; the minimum image where periodic, ``d -= L rint(d / L)`` as
+    ``Box.minimum_image``; an unresolved bond counts 0).  The first longest, and the first NaN if any,
+    as ``np.argmax`` over the lengths in row order (rank-local)."""
+    best = -1
+    longest = 0.0
+    for n in range(nb):
+        if btype[n] <= 0:
+            continue
+        a = i1[n]
+        b = i2[n]
+        r = 0.0
+        if a >= 0 and b >= 0:
+            ua = uidx(a)
+            ub = uidx(b)
+            rsq = 0.0
+            for k in range(3):
+                d = x[ua, k] - x[ub, k]
+                if periodic[k]:
+                    d -= prd[k] * np.rint(d / prd[k])
+                rsq = rsq + d * d if k > 0 else d * d
+            r = np.sqrt(rsq)
+        if best < 0 or r > longest or (r != r and longest == longest):
+            best = n
+            longest = r
+            if r != r:
+                break
+    out[0] = longest
+    return best

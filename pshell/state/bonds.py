@@ -174,17 +174,15 @@ class BondTable:
             arr[:m] = arr[idx]
         self.n = m
 
-    def lengths(self, x, index=None, box=None):
-        """Current length of each bond (or of rows ``index``) from positions ``x`` (length); the
-        partners must be resolved (rank-local).  With ``box``, the minimum image of the partner
-        (the resolved copy may be stale after large moves).  Unresolved rows give 0."""
+    def lengths(self, x, index=None):
+        """Current length of each bond (or of rows ``index``) from positions ``x`` (length), between the
+        resolved rows (rank-local; the longest with the minimum image is
+        :func:`pshell.kernels.neighbor.longest_bond`).  Unresolved rows give 0."""
         rows = np.arange(self.n) if index is None else np.asarray(index)
         a, b = self.i1[rows], self.i2[rows]
         ok = (a >= 0) & (b >= 0)
         out = np.zeros(len(rows))
         d = x[a[ok]] - x[b[ok]]
-        if box is not None:
-            d = box.minimum_image(d)
         out[ok] = np.sqrt((d * d).sum(axis=1))
         return out
 
