@@ -52,15 +52,19 @@ def reads_ghost_layers(sim):
     return any(s.style == "rheo/shell" for s in subs)
 
 
+def reads_rheo_property(sim, wanted):
+    """Whether a compute rheo/property/atom that something reads (:meth:`Simulation.compute_is_read`)
+    has a property for which ``wanted(name)`` is true (same verdict on every rank)."""
+    return any(getattr(c, "style", None) == "rheo/property/atom" and any(wanted(a) for a in c.props) and
+               sim.compute_is_read(c.id) for c in sim.computes.values())
+
+
 def reads_surface_distance(sim):
     """Whether something reads an owned row's rsurface or LAYER bit, the surface-distance pass's output,
     during a run: the readers of the ghosts' (:func:`reads_ghost_layers`), or a compute
     rheo/property/atom with ``status`` or ``surface/r`` that something reads.  Otherwise the pass runs
     only on the steps whose state can be seen from outside the step (:meth:`FixRheo.surface_distance_due`)."""
-    if reads_ghost_layers(sim):
-        return True
-    return any(getattr(c, "style", None) == "rheo/property/atom" and any(a in ("status", "surface/r") for a in c.props)
-               and sim.compute_is_read(c.id) for c in sim.computes.values())
+    return reads_ghost_layers(sim) or reads_rheo_property(sim, lambda a: a in ("status", "surface/r"))
 
 
 def uses_sph(sim):

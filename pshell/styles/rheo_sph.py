@@ -19,8 +19,9 @@ Per-atom state that lives from one step to the next (kernel corrections ``rk_c``
 continued from a restart is bitwise the uninterrupted one.  The gradients (``gradv`` row-major
 dv_a/dx_b in 1/time, ``gradr`` in mass/length^(dim+1)) are fields too, so one message carries them to
 the ghosts (pre_force forms gradr, and sends it, only for the RK1 and RK2 kernels, whose rho/damp reads
-it; the early gradients of initial_integrate always form both).  All arrays are rank-local; sums over the owned rows are complete without reverse
-communication (the half list plus its owned-ghost complement, :mod:`pshell.kernels.sph`).
+it; the early gradients of initial_integrate always form both).  All arrays are rank-local; sums over
+the owned rows are complete without reverse communication (the half list plus its owned-ghost
+complement, :mod:`pshell.kernels.sph`).
 
 The SPH kernels are imported here, and this module is imported only when a scene has a RHEO pair
 style, so a shell-only scene compiles and allocates none of it.
@@ -41,6 +42,7 @@ from ..kernels.sph import shift as kshift
 from ..kernels.sph import surface as ksph_surf
 from ..kernels.sph.smoothing import QUINTIC, RK0, RK1, RK2, WENDLAND_C4, prefactors
 from ..state.status import OPTIONSMASK
+from .fix_rheo import reads_rheo_property
 
 # the parts of the run's timing table (pshell.timing: inside "modify"), as the issue's breakdown asks
 KERNEL = "fluid kernel"          # coordination, rho/sum, RK corrections
@@ -134,19 +136,13 @@ class RheoSPH:
         only a compute that something reads counts (the official dam-break deck defines one and
         never reads it)."""
         fix = self.fix
-
-        def read_property(wanted):
-            """Whether a compute rheo/property/atom that something reads has a property ``wanted`` accepts."""
-            return any(getattr(c, "style", None) == "rheo/property/atom" and any(wanted(a) for a in c.props) and
-                       sim.compute_is_read(c.id) for c in sim.computes.values())
-
-        asked = read_property(lambda a: a == "surface/divr" or a.startswith("surface/n/"))
+        asked = reads_rheo_property(sim, lambda a: a == "surface/divr" or a.startswith("surface/n/"))
         self.want_normals = fix.shift or asked or fix.detect == "divergence"
         # with coordination labels and no reader of divr or of every normal, the normals of the
         # SURFACE rows (shifting's correction) are all the divergence part is for: only their colour
         # gradient is summed (ksurf.surface_rows, from the coordination of the same pre_force)
         self.surface_gradc_only = fix.detect == "coordination" and not asked
-        self.early_all_rows = read_property(lambda a: a.startswith("grad/v"))
+        self.early_all_rows = reads_rheo_property(sim, lambda a: a.startswith("grad/v"))
         # pre_force's sums may leave out the solids with no fluid partner (_late_rows) unless something
         # reads their gradients (a read grad/v, the power-law viscosity of every row), their divergence
         # (divergence labels, a read surface/divr) or their normals (a read surface/n/*), or the
