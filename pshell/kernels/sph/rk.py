@@ -31,6 +31,7 @@ import numba
 import numpy as np
 
 from ..jit import lazy_kernel, uidx, variants
+from .interface import row_volumes
 from .smoothing import QUINTIC, RK0, RK1, RK2, WENDLAND_C4
 
 MDIM_MAX = 10
@@ -205,14 +206,15 @@ def _rk_coefficients_body(kernel_id, dim, x, rho, mass, nlocal, nall, pairs, h, 
     for i in range(nall):
         for k in range(ntri):
             mom[i, k] = 0.0
+    vol = row_volumes(False, mass, rho, nall)      # the RK kernels never run with interface/reconstruct
     for i in range(nlocal):
-        vi = mass[i] / rho[i]
+        vi = vol[i]
         mid = tmid[i]
         for kk in range(tstart[i], tstart[i + 1]):
             uk = uidx(kk)
             uj = uidx(pj[uk])
             w = tw[uk]
-            vj = mass[uj] / rho[uj]
+            vj = vol[uj]
             both = kk < mid
             if order == 0:
                 mom[i, 0] += w * vj
