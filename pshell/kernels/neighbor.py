@@ -222,7 +222,7 @@ def longest_bond(x, i1, i2, btype, nb, prd, periodic, out):
                 d = x[ua, k] - x[ub, k]
                 if periodic[k]:
                     d -= prd[k] * np.rint(d / prd[k])
-                rsq = rsq + d * d if k > 0 else d * d
+                rsq += d * d          # from 0.0: the same bits as numpy's row sum of d*d
             r = np.sqrt(rsq)
         if best < 0 or r > longest or (r != r and longest == longest):
             best = n
