@@ -91,23 +91,6 @@ def forward_i32_f64(a, b, idx, offsets, first):
             g += one
 
 
-@kernel("void(int32[::1], float64[::1], int64[::1], float64[:, ::1])")
-def pack_i32_f64(a, b, idx, buf):
-    """buf[i] = (a[idx[i]], b[idx[i]]): a 1-D int32 (exact in a float64) and a 1-D float64 field."""
-    for i in range(len(idx)):
-        j = uidx(idx[i])
-        buf[i, 0] = a[j]
-        buf[i, 1] = b[j]
-
-
-@kernel("void(int32[::1], float64[::1], int64, int64, float64[:, ::1])")
-def unpack_i32_f64(a, b, first, n, buf):
-    for i in range(n):
-        g = uidx(first + i)
-        a[g] = np.int32(buf[i, 0])
-        b[g] = buf[i, 1]
-
-
 @kernel("void(int32[::1], int64[::1], int64[::1], int64[::1])")
 def forward_i32(arr, idx, offsets, first):
     one = np.uint64(1)
@@ -198,41 +181,61 @@ def _scatter_for(ncol, op):
 
 
 @lazy_kernel
-def pack_f64_fields(fields, offs, xcol, idx, shift, buf):
-    """buf[i, offs[c]:offs[c] + k_c] = fields[c][idx[i]] for every float64 field of a multi-field message
-    (``fields`` a tuple of 2-D views), with ``shift`` (3,) added to field ``xcol`` (the positions; -1:
-    none): one call for the whole message."""
-    n = len(idx)
-    c = 0
-    for a in fields:
-        c0 = offs[c]
-        k = a.shape[1]
-        if c == xcol:
+def pack_segment(fields, offs, xcol, ints, icols, sendlists, shifts, bufs):
+    """Fill the send buffer of every MPI swap of a segment, all fields of the message in one call:
+    ``bufs[s][i, offs[c]:offs[c] + k_c] = fields[c][sendlists[s][i]]`` for the float64 fields
+    (``fields`` a tuple of 2-D views; field ``xcol``, the positions, plus ``shifts[s]``; -1: none) and
+    ``bufs[s][i, icols[m]] = ints[m][sendlists[s][i]]`` for the int32 fields (exact in a float64;
+    ``icols`` may be empty, ``ints`` then holds a placeholder).  Rows of a buffer past its send list
+    (the refresh flag row) are left alone."""
+    for s in range(len(bufs)):
+        idx = sendlists[s]
+        buf = bufs[s]
+        n = len(idx)
+        c = 0
+        for a in fields:
+            c0 = offs[c]
+            k = a.shape[1]
+            if c == xcol:
+                for i in range(n):
+                    j = uidx(idx[i])
+                    for q in range(k):
+                        buf[i, c0 + q] = a[j, q] + shifts[s, q]
+            else:
+                for i in range(n):
+                    j = uidx(idx[i])
+                    for q in range(k):
+                        buf[i, c0 + q] = a[j, q]
+            c += 1
+        for m in range(len(icols)):
+            arr = ints[m]
+            cm = icols[m]
             for i in range(n):
-                j = uidx(idx[i])
-                for q in range(k):
-                    buf[i, c0 + q] = a[j, q] + shift[q]
-        else:
-            for i in range(n):
-                j = uidx(idx[i])
-                for q in range(k):
-                    buf[i, c0 + q] = a[j, q]
-        c += 1
+                buf[i, cm] = arr[uidx(idx[i])]
 
 
 @lazy_kernel
-def unpack_f64_fields(fields, offs, first, n, buf):
-    """fields[c][first + i] = buf[i, offs[c]:offs[c] + k_c] for i < n, for every float64 field of a
-    message in one call."""
-    c = 0
-    for a in fields:
-        c0 = offs[c]
-        k = a.shape[1]
-        for i in range(n):
-            g = uidx(first + i)
-            for q in range(k):
-                a[g, q] = buf[i, c0 + q]
-        c += 1
+def unpack_segment(fields, offs, ints, icols, firsts, counts, bufs):
+    """The ghost rows ``firsts[s] .. firsts[s] + counts[s]`` of every field from the received buffer
+    of swap s of a segment (the inverse of :func:`pack_segment`; a count of 0 skips a swap)."""
+    for s in range(len(bufs)):
+        buf = bufs[s]
+        g0 = firsts[s]
+        n = counts[s]
+        c = 0
+        for a in fields:
+            c0 = offs[c]
+            k = a.shape[1]
+            for i in range(n):
+                g = uidx(g0 + i)
+                for q in range(k):
+                    a[g, q] = buf[i, c0 + q]
+            c += 1
+        for m in range(len(icols)):
+            arr = ints[m]
+            cm = icols[m]
+            for i in range(n):
+                arr[uidx(g0 + i)] = np.int32(buf[i, cm])
 
 
 @lazy_kernel
@@ -244,16 +247,3 @@ def forward_f64_fields(fields, xcol, idx, offsets, first, shift):
     for a in fields:
         forward_f64(a, idx, offsets, first, shift, 1 if c == xcol else 0)
         c += 1
-
-
-@kernel("void(int32[::1], int64[::1], float64[:, ::1], int64)")
-def pack_col_i32(arr, idx, buf, c):
-    """buf[i, c] = arr[idx[i]]; an int32 is exact in a float64."""
-    for i in range(len(idx)):
-        buf[i, c] = arr[uidx(idx[i])]
-
-
-@kernel("void(int32[::1], int64, int64, float64[:, ::1], int64)")
-def unpack_col_i32(arr, first, n, buf, c):
-    for i in range(n):
-        arr[uidx(first + i)] = np.int32(buf[i, c])

@@ -45,31 +45,46 @@ class Channel:
     Built on first use after :meth:`Exchange.borders` and freed at the next, so a timestep sets up no
     MPI request.
 
-    ``steps`` follows :meth:`Exchange._segments`: a :class:`SelfRun` gives ``(run, None, None, None)``,
-    a tuple of MPI swaps ``(swaps, sbufs, rbufs, requests)`` with ``sbufs[i]`` (len(sendlist) + extra,
-    k) and ``rbufs[i]`` (nrecv + extra, k) for swap i and ``requests`` the receives then the sends (for
-    a reverse channel the roles swap: ``rbufs`` go out, ``sbufs`` come in)."""
+    ``steps`` follows :meth:`Exchange._segments`: a :class:`SelfRun` gives ``(run, None, None, None,
+    None)``, a tuple of MPI swaps ``(swaps, sbufs, rbufs, requests, rows)`` with the tuples ``sbufs[i]``
+    (len(sendlist) + extra, k) and ``rbufs[i]`` (nrecv + extra, k) for swap i, ``requests`` the
+    receives then the sends (for a reverse channel the roles swap: ``rbufs`` go out, ``sbufs`` come
+    in) and ``rows`` the swaps' :class:`SegmentRows`."""
 
     def __init__(self, par, segments, k, extra, reverse):
         self.par = par
         self.steps = []
         for seg in segments:
             if isinstance(seg, SelfRun):
-                self.steps.append((seg, None, None, None))
+                self.steps.append((seg, None, None, None, None))
                 continue
-            sbufs = [np.zeros((len(sw.sendlist) + extra, k)) for sw in seg]
-            rbufs = [np.zeros((sw.nrecv + extra, k)) for sw in seg]
+            sbufs = tuple(np.zeros((len(sw.sendlist) + extra, k)) for sw in seg)
+            rbufs = tuple(np.zeros((sw.nrecv + extra, k)) for sw in seg)
             if reverse:
                 pairs = [(rb, sw.recv_rank, sb, sw.send_rank) for sw, sb, rb in zip(seg, sbufs, rbufs)]
             else:
                 pairs = [(sb, sw.send_rank, rb, sw.recv_rank) for sw, sb, rb in zip(seg, sbufs, rbufs)]
-            self.steps.append((seg, sbufs, rbufs, par.persistent(pairs)))
+            self.steps.append((seg, sbufs, rbufs, par.persistent(pairs), SegmentRows(seg)))
 
     def free(self):
-        for _, _, _, reqs in self.steps:
+        for _, _, _, reqs, _ in self.steps:
             if reqs is not None:
                 self.par.free(reqs)
         self.steps = []
+
+
+class SegmentRows:
+    """The rows of the MPI swaps of one segment as :func:`pshell.kernels.comm.pack_segment` and
+    :func:`~pshell.kernels.comm.unpack_segment` take them: the send lists (a tuple), the periodic
+    shifts (nswap, 3), and the first ghost row and count of each swap's received rows."""
+
+    __slots__ = ("sendlists", "shifts", "firsts", "counts")
+
+    def __init__(self, seg):
+        self.sendlists = tuple(sw.sendlist for sw in seg)
+        self.shifts = np.array([sw.shift for sw in seg], dtype=np.float64).reshape(len(seg), 3)
+        self.firsts = np.array([sw.first for sw in seg], dtype=np.int64)
+        self.counts = np.array([sw.nrecv for sw in seg], dtype=np.int64)
 
 
 class Exchange:
@@ -259,7 +274,7 @@ class Exchange:
         """Drive a forward communication of width ``k``: ``pack(swap, sbuf)`` fills the send buffer
         from owned (or earlier ghost) rows, ``unpack(swap, rbuf)`` stores received rows as ghosts,
         ``self_run(run)`` handles a run of self-copies."""
-        for seg, sbufs, rbufs, reqs in self._channel(k).steps:
+        for seg, sbufs, rbufs, reqs, _ in self._channel(k).steps:
             if reqs is None:
                 self_run(seg)
                 continue
@@ -272,7 +287,7 @@ class Exchange:
     def _reverse(self, k, pack, scatter, self_run):
         """Drive a reverse communication: ``pack(swap, buf)`` fills ``buf`` from the swap's ghost rows,
         ``scatter(swap, buf)`` folds the returned values into the sent rows; swaps in reverse order."""
-        for seg, sbufs, rbufs, reqs in reversed(self._channel(k, reverse=True).steps):
+        for seg, sbufs, rbufs, reqs, _ in reversed(self._channel(k, reverse=True).steps):
             if reqs is None:
                 self_run(seg)
                 continue
@@ -291,8 +306,15 @@ class Exchange:
                 return self._forward_xv()
             if len(names) > 1:
                 cols = self._columns(names)
-                self._forward(cols[1], lambda s, buf: _pack(cols, s, buf), lambda s, buf: _unpack(cols, s, buf, s.nrecv),
-                              lambda run: _self_forward(cols, run))
+                fc = cols[3]
+                for seg, sbufs, rbufs, reqs, rows in self._channel(cols[1]).steps:
+                    if reqs is None:
+                        _self_forward(cols, seg)
+                        continue
+                    kcomm.pack_segment(fc.f64, fc.offs, fc.xcol, fc.ints, fc.icols, rows.sendlists, rows.shifts,
+                                       sbufs)
+                    self.par.start(reqs)
+                    kcomm.unpack_segment(fc.f64, fc.offs, fc.ints, fc.icols, rows.firsts, rows.counts, rbufs)
                 return
             names = names[0]
         arr = getattr(self.p, names) if isinstance(names, str) else names
@@ -322,7 +344,7 @@ class Exchange:
 
     def _columns(self, names):
         """[(name, array, 2-D view or None for int32, first column)] of a multi-field message, its
-        width and whether it is the (1-D int32, 1-D float64) pair that has one-pass kernels; cached
+        width and whether it is the (1-D int32, 1-D float64) pair that has a one-pass self-copy kernel; cached
         while the store keeps the same arrays (it reallocates them as it grows, and swaps ``x``)."""
         got = self._cols.get(names)
         if got is None or any(getattr(self.p, c[0]) is not c[1] for c in got[0]):
@@ -363,19 +385,18 @@ class Exchange:
         k = cols[1]
         plan = []
         running = bool(may_change)
-        for seg, sbufs, rbufs, reqs in self._channel(k, extra=1).steps:
+        fc = cols[3]
+        for seg, sbufs, rbufs, reqs, rows in self._channel(k, extra=1).steps:
             if reqs is None:
                 _self_forward(cols, seg)
                 plan.append(running)
                 continue
-            for s, buf in zip(seg, sbufs):
-                _pack(cols, s, buf)
+            kcomm.pack_segment(fc.f64, fc.offs, fc.xcol, fc.ints, fc.icols, rows.sendlists, rows.shifts, sbufs)
+            for buf in sbufs:
                 buf[-1, 0] = 1.0 if running else 0.0
             self.par.start(reqs)
-            again = []
-            for s, buf in zip(seg, rbufs):
-                _unpack(cols, s, buf, s.nrecv)
-                again.append(s.recv_rank != MPI.PROC_NULL and buf[-1, 0] != 0.0)
+            kcomm.unpack_segment(fc.f64, fc.offs, fc.ints, fc.icols, rows.firsts, rows.counts, rbufs)
+            again = [s.recv_rank != MPI.PROC_NULL and buf[-1, 0] != 0.0 for s, buf in zip(seg, rbufs)]
             plan.append((running, again))
             running = running or any(again)
         return plan
@@ -384,7 +405,8 @@ class Exchange:
         """Re-send fields ``names`` along the swaps of ``plan`` (from :meth:`forward_changing` with the
         same names) whose sender said its rows may have changed; the others are skipped at both ends."""
         cols = self._columns(names)
-        for (seg, sbufs, rbufs, reqs), step in zip(self._channel(cols[1]).steps, plan):
+        fc = cols[3]
+        for (seg, sbufs, rbufs, reqs, rows), step in zip(self._channel(cols[1]).steps, plan):
             if reqs is None:
                 if step:
                     _self_forward(cols, seg)
@@ -396,12 +418,12 @@ class Exchange:
             if not active:
                 continue
             if send:
-                for s, buf in zip(seg, sbufs):
-                    _pack(cols, s, buf)
+                kcomm.pack_segment(fc.f64, fc.offs, fc.xcol, fc.ints, fc.icols, rows.sendlists, rows.shifts,
+                                   sbufs)
             self.par.start(active)
-            for s, buf, recv in zip(seg, rbufs, again):
-                if recv:
-                    _unpack(cols, s, buf, s.nrecv)
+            if any(again):
+                counts = np.where(np.array(again), rows.counts, 0)
+                kcomm.unpack_segment(fc.f64, fc.offs, fc.ints, fc.icols, rows.firsts, counts, rbufs)
 
     def reverse(self, names, op="sum"):
         """Fold ghost values back into their owners, walking the swaps in reverse, one message per MPI
@@ -449,36 +471,23 @@ class Exchange:
 class FieldColumns:
     """The fields of a multi-field message as its kernels take them: ``f64`` a tuple of the float64
     fields' 2-D views and ``offs`` their first columns (one kernel call packs, unpacks or self-copies
-    them all), ``xcol`` which of them is ``x`` (shifted; -1: none), ``i32`` [(1-D int32 field, column)]
-    (one call each)."""
+    them all), ``xcol`` which of them is ``x`` (shifted; -1: none), ``ints`` the 1-D int32 fields (a
+    tuple; a placeholder when there are none) and ``icols`` their columns, ``i32`` [(int32 field,
+    column)] for the self-copies."""
 
-    __slots__ = ("f64", "offs", "xcol", "i32")
+    __slots__ = ("f64", "has_f64", "offs", "xcol", "ints", "icols", "i32")
 
     def __init__(self, f64, offs, xcol, i32):
-        self.f64, self.offs, self.xcol, self.i32 = f64, offs, xcol, i32
+        self.has_f64 = bool(f64)
+        self.f64 = f64 if f64 else (_NO_F64,)
+        self.offs = offs if f64 else np.zeros(1, dtype=np.int64)
+        self.xcol, self.i32 = xcol, i32
+        self.ints = tuple(arr for arr, _ in i32) or (_NO_I32,)
+        self.icols = np.array([c for _, c in i32], dtype=np.int64)
 
 
-def _pack(columns, s, buf):
-    """Fill ``buf`` with the columns (see :meth:`Exchange._columns`) of swap ``s``'s send rows."""
-    cols, _, pair, fc = columns
-    if pair:
-        kcomm.pack_i32_f64(cols[0][1], cols[1][1], s.sendlist, buf)
-        return
-    if fc.f64:
-        kcomm.pack_f64_fields(fc.f64, fc.offs, fc.xcol, s.sendlist, s.shift, buf)
-    for arr, c0 in fc.i32:
-        kcomm.pack_col_i32(arr, s.sendlist, buf, c0)
-
-
-def _unpack(columns, s, buf, n):
-    cols, _, pair, fc = columns
-    if pair:
-        kcomm.unpack_i32_f64(cols[0][1], cols[1][1], s.first, n, buf)
-        return
-    if fc.f64:
-        kcomm.unpack_f64_fields(fc.f64, fc.offs, s.first, n, buf)
-    for arr, c0 in fc.i32:
-        kcomm.unpack_col_i32(arr, s.first, n, buf, c0)
+_NO_F64 = np.zeros((0, 0))                 # a message without float64 fields: no columns to copy
+_NO_I32 = np.zeros(0, dtype=np.int32)      # without int32 fields (icols is empty: never read)
 
 
 def _self_forward(columns, run):
@@ -486,7 +495,7 @@ def _self_forward(columns, run):
     if pair:
         kcomm.forward_i32_f64(cols[0][1], cols[1][1], run.idx, run.offsets, run.first)
         return
-    if fc.f64:
+    if fc.has_f64:
         kcomm.forward_f64_fields(fc.f64, fc.xcol, run.idx, run.offsets, run.first, run.shift)
     for arr, _ in fc.i32:
         run.forward(arr, False)
