@@ -117,6 +117,36 @@ def test_pair_matches_reference(dim, kern, iopt):
         assert not drho.any()
 
 
+@pytest.mark.parametrize("kern", [ref.QUINTIC, ref.RK1])
+def test_planar_table_gives_the_full_forms_values(kern):
+    """A 2D table whose rows share one z is planar, and pair rheo on it (z terms left out) gives the
+    values of the full form (the same table with the flag off): bitwise in x and y, and f_z zero in
+    both (there it is a sum of +-0).  A row off the plane, or a 3D table, turns the flag off."""
+    s = scene(2, kern, solid=True)
+    tab = table(s["x"], s["lists"], s["corr"], 2)
+    assert tab.planar
+    opt = dict(artificial_visc=0.1, rho_damp=0.05)
+    out = {}
+    for planar in (True, False):
+        tab.planar = planar
+        f = np.zeros((s["n"], 3))
+        drho = np.zeros(s["n"])
+        vir = np.zeros(6)
+        pair_rheo.pair_rheo(pairs=tab, x=s["x"], v=s["v"], rho=s["rho"], mass=s["mass"], type=s["types"],
+                            status=s["status"], pressure=s["P"], viscosity=s["eta"], rho0=s["rho0"], csq=s["csq"],
+                            gradv=s["gv"], gradr=s["gr"], nlocal=s["n"], dim=2, f=f, drho=drho, virial=vir, **opt)
+        out[planar] = (f, drho, vir)
+    (f1, d1, v1), (f0, d0, v0) = out[True], out[False]
+    assert np.abs(f1[:, :2]).max() > 0
+    assert np.array_equal(f1[:, :2], f0[:, :2]) and np.array_equal(d1, d0) and np.array_equal(v1, v0)
+    assert not f1[:, 2].any() and not f0[:, 2].any()
+    x = s["x"].copy()
+    x[7, 2] = 1e-9
+    assert not table(x, s["lists"], s["corr"], 2).planar
+    s3 = scene(3, kern)
+    assert not table(s3["x"], s3["lists"], s3["corr"], 3).planar
+
+
 def test_fluid_solid_logic():
     s = scene(2, ref.QUINTIC, solid=True)
     solid = (s["status"] & 3) != 0

@@ -39,6 +39,12 @@ Virial (6 components xx, yy, zz, xy, xz, yz; energy units), two forms, both chea
   ``thermo press`` only when the half list is oriented as LAMMPS's (1 rank, its atom order; measured
   exact on tests/data/sph_lammps); it is 0 with ``conservative yes``.
 
+On a planar table (:attr:`pshell.kernels.sph.pairs.PairTable.planar`: 2D, every z equal) every dz is
+an exact +0, so the z terms of r^2, of the dot products with dx and of mu are left out, and the z
+components of the forces are not added (they are sums of +-0; ``fix enforce2d`` zeroes f_z after the
+force pass, as it does in LAMMPS).  The values are the same; at most the sign of an exactly zero
+term can differ.  The virial keeps its z terms.
+
 With ``interface/reconstruct`` (3.7 step 4, 3.11): for a fluid-solid pair the solid end's velocity,
 density and pressure are corrected (:mod:`.interface`; the pressure from the corrected density), there
 is no artificial viscosity, both ends get the wall repulsion ``fmag dx`` with
@@ -62,7 +68,7 @@ EPSILON = 1e-2
 
 
 @numba.njit(inline="always", fastmath=False)
-def _pair_rheo_body(kernel_id, dim, interface, flags, x, v, rho, mass, type_, status, pressure, viscosity, rho0,
+def _pair_rheo_body(kernel_id, dim, planar, interface, flags, x, v, rho, mass, type_, status, pressure, viscosity, rho0,
                     cs_type, csq_atom, gradv, gradr, nlocal, nall, pairs, h, av, rho_damp, f, drho, virial, iface, pcorr,
                     fp_store):
     do_av, do_damp, harmonic, conservative, variable_csq, do_virial, do_virial_lammps = flags
@@ -91,10 +97,15 @@ def _pair_rheo_body(kernel_id, dim, interface, flags, x, v, rho, mass, type_, st
                 continue
             d0, d1, d2, wi0, wi1, wi2, wj0, wj1, wj2 = pair_gradient(kernel_id, x, i, uj, uk, twpr, dwi, dwj)
             r = tr[uk]
-            rsq = d0 * d0 + d1 * d1 + d2 * d2
             rinv = 1.0 / r
-            dotij = d0 * wi0 + d1 * wi1 + d2 * wi2
-            dotji = d0 * wj0 + d1 * wj1 + d2 * wj2
+            if planar:
+                rsq = d0 * d0 + d1 * d1
+                dotij = d0 * wi0 + d1 * wi1
+                dotji = d0 * wj0 + d1 * wj1
+            else:
+                rsq = d0 * d0 + d1 * d1 + d2 * d2
+                dotij = d0 * wi0 + d1 * wi1 + d2 * wi2
+                dotji = d0 * wj0 + d1 * wj1 + d2 * wj2
             if interface:
                 # the solid end's v, rho and p as the fluid end sees them, and the wall repulsion fmag
                 vi0, vi1, vi2, vj0, vj1, vj2 = pair_v(i, uj, fluid_i, fluid_j, v, chi, h, wall_max)
@@ -145,7 +156,7 @@ def _pair_rheo_body(kernel_id, dim, interface, flags, x, v, rho, mass, type_, st
                     du1 -= 0.5 * (gradv[i, dim + b] + gradv[uj, dim + b]) * db
                     if dim == 3:
                         du2 -= 0.5 * (gradv[i, 6 + b] + gradv[uj, 6 + b]) * db
-                mu = (du0 * d0 + du1 * d1 + du2 * d2) * hinv3
+                mu = (du0 * d0 + du1 * d1 if planar else du0 * d0 + du1 * d1 + du2 * d2) * hinv3
                 # a pair moving apart (numerator >= 0, -0.0 included) has min(0, mu) = 0 whatever the
                 # positive denominator: no division then.  The same qav bits, as min(0.0, -0.0) and
                 # 0.0 give the same -2 cs mu + mu^2 = +0.0; a NaN numerator takes the full form.
@@ -198,11 +209,13 @@ def _pair_rheo_body(kernel_id, dim, interface, flags, x, v, rho, mass, type_, st
                     fj2 -= fs2
             f[i, 0] += fi0
             f[i, 1] += fi1
-            f[i, 2] += fi2
+            if not planar:
+                f[i, 2] += fi2
             if both:
                 f[uj, 0] += fj0
                 f[uj, 1] += fj1
-                f[uj, 2] += fj2
+                if not planar:
+                    f[uj, 2] += fj2
             if do_virial:
                 w0 += 0.5 * d0 * fi0
                 w1 += 0.5 * d1 * fi1
@@ -257,8 +270,8 @@ def _pair_rheo_body(kernel_id, dim, interface, flags, x, v, rho, mass, type_, st
 
 
 @variants
-def _pair_rheo_for(kernel_id, dim, interface, do_av, do_damp, harmonic, conservative, variable_csq, do_virial,
-                   do_virial_lammps):
+def _pair_rheo_for(kernel_id, dim, planar, interface, do_av, do_damp, harmonic, conservative, variable_csq,
+                   do_virial, do_virial_lammps):
     """The kernel with every switch a compile-time constant: with the seven optional terms decided at
     compile time pair rheo ran 17-25% faster than with them tested per pair on the dam-break,
     ice-cube and oxidation states (docs/performance.md),
@@ -266,8 +279,8 @@ def _pair_rheo_for(kernel_id, dim, interface, do_av, do_damp, harmonic, conserva
     @lazy_kernel
     def run(x, v, rho, mass, type_, status, pressure, viscosity, rho0, cs_type, csq_atom, gradv, gradr, nlocal,
             nall, pairs, h, av, rho_damp, f, drho, virial, iface, pcorr, fp_store):
-        _pair_rheo_body(kernel_id, dim, interface, (do_av, do_damp, harmonic, conservative, variable_csq, do_virial,
-                                                    do_virial_lammps),
+        _pair_rheo_body(kernel_id, dim, planar, interface,
+                        (do_av, do_damp, harmonic, conservative, variable_csq, do_virial, do_virial_lammps),
                         x, v, rho, mass, type_, status, pressure, viscosity, rho0, cs_type, csq_atom, gradv, gradr,
                         nlocal, nall, pairs, h, av, rho_damp, f, drho, virial, iface, pcorr, fp_store)
     return run
@@ -306,7 +319,7 @@ def pair_rheo(*, pairs, x, v, rho, mass, type, status, pressure, viscosity, rho0
              csq_atom is not None, virial is not None, virial_lammps is not None)
     if interface is not None and conservative:
         raise ValueError("pair_rheo: conservative is not combined with interface/reconstruct")
-    run = _pair_rheo_for(pairs.kernel_id, dim, interface is not None, *flags)
+    run = _pair_rheo_for(pairs.kernel_id, dim, pairs.planar, interface is not None, *flags)
     run(x, v, rho, mass, type, status, pressure, viscosity, np.asarray(rho0, dtype=np.float64), cs_type,
         csq_atom if csq_atom is not None else _NONE1, gradv, gradr, nlocal, pairs.nall, pairs.arrays(), pairs.h,
         float(artificial_visc or 0.0), float(rho_damp or 0.0), f, drho, vir, interface or NO_INTERFACE,

@@ -21,6 +21,11 @@ Rank-local arrays (rows ``[0, nlocal)`` owned, ``[nlocal, nall)`` ghosts):
   :meth:`PairTable.correct` once the corrections of the step are known.  For the other kernels a
   pass forms ``dW_ij = dx W'/r`` itself (:func:`pair_gradient`), as LAMMPS does.
 
+``planar``: the scene is 2D and every row (owned and ghost) has the same z, as in every 2D deck, whose
+atoms start at z = 0 and which ``fix enforce2d`` keeps there.  Every dz is then an exact +0, and the
+pair passes may leave out the terms it multiplies (``pair rheo``: :mod:`.pair_rheo`); the fill checks
+it each time, so a scene whose atoms leave the plane gets the full form.
+
 The table is valid from the pre_force that filled it until the positions next change (the drift of
 the next step): the early gradients of initial_integrate (old x, previous corrections, RHEO_SPEC 2.1
 step 1.4) read the previous pre_force's table.  :attr:`PairTable.token` says which neighbour build
@@ -38,18 +43,22 @@ from .smoothing import RK0, RK1, RK2, prefactors, w_of, wp_of
 
 
 @numba.njit(inline="always", fastmath=False)
-def _keep_within(x, xi0, xi1, xi2, nbr, k0, k1, hsq, tj, tr, n, coord, count_partner):
+def _keep_within(planar, x, xi0, xi1, xi2, nbr, k0, k1, hsq, tj, tr, n, coord, count_partner):
     """The first pass of :func:`_fill_body` over list entries [k0, k1) of the row at (xi0, xi1, xi2):
     each entry's partner and r^2 go to slot ``n``, which advances only for an entry within h (``not
     r^2 >= h^2``); with ``count_partner`` (the half list) a kept partner's coordination is counted
-    too.  Returns the next free slot."""
+    too.  With ``planar`` (every row at the same z) r^2 leaves out dz^2, an exact +0 there, which
+    gives the same r^2.  Returns the next free slot."""
     for kk in range(k0, k1):
         j = nbr[uidx(kk)]
         uj = uidx(j)
         d0 = xi0 - x[uj, 0]
         d1 = xi1 - x[uj, 1]
-        d2 = xi2 - x[uj, 2]
-        rsq = d0 * d0 + d1 * d1 + d2 * d2
+        if planar:
+            rsq = d0 * d0 + d1 * d1
+        else:
+            d2 = xi2 - x[uj, 2]
+            rsq = d0 * d0 + d1 * d1 + d2 * d2
         un = uidx(n)
         tj[un] = j
         tr[un] = rsq
@@ -71,25 +80,23 @@ def _fill_body(kernel_id, need_w, need_shift, x, nlocal, nall, start, nbr, start
     NaN included.  The second pass takes r, W', W'/r and W of the kept pairs in one flat loop with no
     branch, which LLVM vectorises (sqrt and the divisions are correctly rounded in a vector lane too).
     The same values in the same slots as one pass with the branch: bitwise (docs/performance.md).
-    With ``need_shift`` it also takes the shifting velocity's radial factor of each pair (:func:`shift_factor`)."""
+    With ``need_shift`` it also takes the shifting velocity's radial factor of each pair (:func:`shift_factor`).
+    Returns (pairs kept, whether every row [0, nall) has the same z: :attr:`PairTable.planar`)."""
     hsq = h * h
     cutthird = h / 3.0
     w0 = w_of(kernel_id, cutthird, h, pre_w)
     w0_4 = w0 * w0 * w0 * w0
+    planar = True       # every row [0, nall) at the same z (a NaN z is not)
+    z0 = x[0, 2] if nall > 0 else 0.0
     for i in range(nall):
         coord[i] = 0
+        if not x[i, 2] == z0:
+            planar = False
     n = 0
-    for i in range(nlocal):
-        tstart[i] = n
-        n0 = n
-        xi0 = x[i, 0]
-        xi1 = x[i, 1]
-        xi2 = x[i, 2]
-        n = _keep_within(x, xi0, xi1, xi2, nbr, start[i], start[i + 1], hsq, tj, tr, n, coord, True)
-        tmid[i] = n
-        n = _keep_within(x, xi0, xi1, xi2, nbr2, start2[i], start2[i + 1], hsq, tj, tr, n, coord, False)
-        coord[i] += n - n0
-    tstart[nlocal] = n
+    if planar:
+        n = _kept_rows(True, x, nlocal, start, nbr, start2, nbr2, hsq, coord, tstart, tmid, tj, tr)
+    else:
+        n = _kept_rows(False, x, nlocal, start, nbr, start2, nbr2, hsq, coord, tstart, tmid, tj, tr)
     for m in range(n):
         r = math.sqrt(tr[m])
         wp = wp_of(kernel_id, r, h, pre_wp)
@@ -102,6 +109,24 @@ def _fill_body(kernel_id, need_w, need_shift, x, nlocal, nall, start, nbr, start
                 tw[m] = w
             if need_shift:
                 tds[m] = shift_factor(w, wp, r, cutthird, w0_4)
+    return n, planar
+
+
+@numba.njit(inline="always", fastmath=False)
+def _kept_rows(planar, x, nlocal, start, nbr, start2, nbr2, hsq, coord, tstart, tmid, tj, tr):
+    """The first pass of :func:`_fill_body` over every owned row; returns the number of pairs kept."""
+    n = 0
+    for i in range(nlocal):
+        tstart[i] = n
+        n0 = n
+        xi0 = x[i, 0]
+        xi1 = x[i, 1]
+        xi2 = x[i, 2]
+        n = _keep_within(planar, x, xi0, xi1, xi2, nbr, start[i], start[i + 1], hsq, tj, tr, n, coord, True)
+        tmid[i] = n
+        n = _keep_within(planar, x, xi0, xi1, xi2, nbr2, start2[i], start2[i + 1], hsq, tj, tr, n, coord, False)
+        coord[i] += n - n0
+    tstart[nlocal] = n
     return n
 
 
@@ -234,6 +259,7 @@ class PairTable:
         self.n = 0
         self.nlocal = 0
         self.nall = 0           # rows [0, nall) of the positions it was filled from
+        self.planar = False     # 2D with every row [0, nall) at the same z (module doc)
         self.token = None
         self._alloc(0, 0)
 
@@ -260,8 +286,10 @@ class PairTable:
             # room for some growth, so that the table is not reallocated at every neighbour build
             self._alloc(max(int(1.2 * nlocal), self.start.shape[0] - 1), max(int(1.2 * cap), self.j.shape[0]))
         run = _fill_for(self.kernel_id, self.need_w, self.need_shift)
-        self.n = int(run(x, nlocal, nall, start, nbr, start2, nbr2, self.h, self.pre_w, self.pre_wp, coord,
-                         self.start, self.mid, self.j, self.r, self.w, self.wp, self.wpr, self.ds))
+        n, planar = run(x, nlocal, nall, start, nbr, start2, nbr2, self.h, self.pre_w, self.pre_wp, coord,
+                        self.start, self.mid, self.j, self.r, self.w, self.wp, self.wpr, self.ds)
+        self.n = int(n)
+        self.planar = self.dim == 2 and bool(planar)
         self.nlocal = nlocal
         self.nall = nall
         self.token = token
