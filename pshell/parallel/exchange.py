@@ -271,18 +271,17 @@ class Exchange:
         return ch
 
     def _forward(self, k, pack, unpack, self_run):
-        """Drive a forward communication of width ``k``: ``pack(swap, sbuf)`` fills the send buffer
-        from owned (or earlier ghost) rows, ``unpack(swap, rbuf)`` stores received rows as ghosts,
-        ``self_run(run)`` handles a run of self-copies."""
-        for seg, sbufs, rbufs, reqs, _ in self._channel(k).steps:
+        """Drive a forward communication of width ``k``, segment by segment: ``pack(swaps, sbufs,
+        rows)`` fills the send buffers of a segment's MPI swaps from owned (or earlier ghost) rows,
+        ``unpack(swaps, rbufs, rows)`` stores their received rows as ghosts (``rows`` the segment's
+        :class:`SegmentRows`), ``self_run(run)`` handles a run of self-copies."""
+        for seg, sbufs, rbufs, reqs, rows in self._channel(k).steps:
             if reqs is None:
                 self_run(seg)
                 continue
-            for s, buf in zip(seg, sbufs):
-                pack(s, buf)
+            pack(seg, sbufs, rows)
             self.par.start(reqs)
-            for s, buf in zip(seg, rbufs):
-                unpack(s, buf)
+            unpack(seg, rbufs, rows)
 
     def _reverse(self, k, pack, scatter, self_run):
         """Drive a reverse communication: ``pack(swap, buf)`` fills ``buf`` from the swap's ghost rows,
@@ -307,14 +306,9 @@ class Exchange:
             if len(names) > 1:
                 cols = self._columns(names)
                 fc = cols[3]
-                for seg, sbufs, rbufs, reqs, rows in self._channel(cols[1]).steps:
-                    if reqs is None:
-                        _self_forward(cols, seg)
-                        continue
-                    kcomm.pack_segment(fc.f64, fc.offs, fc.xcol, fc.ints, fc.icols, rows.sendlists, rows.shifts,
-                                       sbufs)
-                    self.par.start(reqs)
-                    kcomm.unpack_segment(fc.f64, fc.offs, fc.ints, fc.icols, rows.firsts, rows.counts, rbufs)
+                self._forward(cols[1], lambda seg, bufs, rows: _pack_segment(fc, rows, bufs),
+                              lambda seg, bufs, rows: _unpack_segment(fc, rows, rows.counts, bufs),
+                              lambda run: _self_forward(cols, run))
                 return
             names = names[0]
         arr = getattr(self.p, names) if isinstance(names, str) else names
@@ -323,14 +317,17 @@ class Exchange:
         k = a.shape[1]
 
         if arr.dtype == np.float64:
-            def pack(s, buf):
-                kcomm.pack_rows(a, s.sendlist, s.shift if is_x else s.zeros[:k], buf)
+            def pack(seg, bufs, rows):
+                for s, buf in zip(seg, bufs):
+                    kcomm.pack_rows(a, s.sendlist, s.shift if is_x else s.zeros[:k], buf)
         else:
-            def pack(s, buf):
-                buf[:] = a[s.sendlist]
+            def pack(seg, bufs, rows):
+                for s, buf in zip(seg, bufs):
+                    buf[:] = a[s.sendlist]
 
-        def unpack(s, buf):
-            a[s.first:s.first + s.nrecv] = buf
+        def unpack(seg, bufs, rows):
+            for s, buf in zip(seg, bufs):
+                a[s.first:s.first + s.nrecv] = buf
 
         self._forward(k, pack, unpack, lambda run: run.forward(arr, is_x))
 
@@ -338,9 +335,16 @@ class Exchange:
         """Positions and velocities to the ghosts in one message per MPI swap (the every-step case,
         one kernel per swap)."""
         x, v = self.p.x, self.p.v
-        self._forward(6, lambda s, buf: kcomm.pack_xv(x, v, s.sendlist, s.shift, buf),
-                      lambda s, buf: kcomm.unpack_xv(x, v, s.first, buf),
-                      lambda run: kcomm.forward_xv(x, v, run.idx, run.offsets, run.first, run.shift))
+
+        def pack(seg, bufs, rows):
+            for s, buf in zip(seg, bufs):
+                kcomm.pack_xv(x, v, s.sendlist, s.shift, buf)
+
+        def unpack(seg, bufs, rows):
+            for s, buf in zip(seg, bufs):
+                kcomm.unpack_xv(x, v, s.first, buf)
+
+        self._forward(6, pack, unpack, lambda run: kcomm.forward_xv(x, v, run.idx, run.offsets, run.first, run.shift))
 
     def _columns(self, names):
         """[(name, array, 2-D view or None for int32, first column)] of a multi-field message, its
@@ -391,11 +395,11 @@ class Exchange:
                 _self_forward(cols, seg)
                 plan.append(running)
                 continue
-            kcomm.pack_segment(fc.f64, fc.offs, fc.xcol, fc.ints, fc.icols, rows.sendlists, rows.shifts, sbufs)
+            _pack_segment(fc, rows, sbufs)
             for buf in sbufs:
                 buf[-1, 0] = 1.0 if running else 0.0
             self.par.start(reqs)
-            kcomm.unpack_segment(fc.f64, fc.offs, fc.ints, fc.icols, rows.firsts, rows.counts, rbufs)
+            _unpack_segment(fc, rows, rows.counts, rbufs)
             again = [s.recv_rank != MPI.PROC_NULL and buf[-1, 0] != 0.0 for s, buf in zip(seg, rbufs)]
             plan.append((running, again))
             running = running or any(again)
@@ -418,12 +422,10 @@ class Exchange:
             if not active:
                 continue
             if send:
-                kcomm.pack_segment(fc.f64, fc.offs, fc.xcol, fc.ints, fc.icols, rows.sendlists, rows.shifts,
-                                   sbufs)
+                _pack_segment(fc, rows, sbufs)
             self.par.start(active)
             if any(again):
-                counts = np.where(np.array(again), rows.counts, 0)
-                kcomm.unpack_segment(fc.f64, fc.offs, fc.ints, fc.icols, rows.firsts, counts, rbufs)
+                _unpack_segment(fc, rows, np.where(np.array(again), rows.counts, 0), rbufs)
 
     def reverse(self, names, op="sum"):
         """Fold ghost values back into their owners, walking the swaps in reverse, one message per MPI
@@ -488,6 +490,18 @@ class FieldColumns:
 
 _NO_F64 = np.zeros((0, 0))                 # a message without float64 fields: no columns to copy
 _NO_I32 = np.zeros(0, dtype=np.int32)      # without int32 fields (icols is empty: never read)
+
+
+def _pack_segment(fc, rows, bufs):
+    """The send buffers ``bufs`` of a segment's MPI swaps (``rows``, :class:`SegmentRows`) from the
+    message's fields (``fc``, :class:`FieldColumns`), in one kernel call."""
+    kcomm.pack_segment(fc.f64, fc.offs, fc.xcol, fc.ints, fc.icols, rows.sendlists, rows.shifts, bufs)
+
+
+def _unpack_segment(fc, rows, counts, bufs):
+    """The ghost rows of a segment's swaps from their received ``bufs``, ``counts[s]`` rows of swap s
+    (0: not received), in one kernel call."""
+    kcomm.unpack_segment(fc.f64, fc.offs, fc.ints, fc.icols, rows.firsts, counts, bufs)
 
 
 def _self_forward(columns, run):
